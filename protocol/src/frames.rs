@@ -1,0 +1,241 @@
+//! Frame conversions: the one place where the paper's z-up frames meet MAVLink's z-down frames.
+//!
+//! Inside both programs the paper's equations hold as written (paper, Section 2):
+//! world frame **ENU** (x east, y north, z up, gravity `-g e_z`), body frame **FLU** (x forward,
+//! y left, z up), Z-Y-X Euler angles `(phi, theta, psi)` with `R = Rz(psi) Ry(theta) Rx(phi)`.
+//!
+//! On the wire (MAVLink) the local frame is **NED**, the body frame **FRD**, quaternions are
+//! `[w, x, y, z]` rotating FRD into NED, yaw 0 is north and positive yaw is clockwise seen from
+//! above.
+//!
+//! With `T = [[0,1,0],[1,0,0],[0,0,-1]]` (ENU -> NED) and `D = diag(1,-1,-1)` (FLU -> FRD):
+//! - world vectors: `p_ned = T p_enu = (p.y, p.x, -p.z)`;
+//! - body vectors: `v_frd = D v_flu = (v.x, -v.y, -v.z)`;
+//! - attitude: `R_ned_frd = T R_enu_flu D`, which in Z-Y-X Euler angles is
+//!   `roll_frd = roll_flu`, `pitch_frd = -pitch_flu`, `yaw_ned = pi/2 - yaw_enu`.
+//!
+//! Both maps are involutions (`T T = I`, `D D = I`), so each function is its own inverse; the
+//! inverse names exist so call sites read in the direction they convert.
+
+use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// World vector ENU -> NED: `(e, n, u) -> (n, e, -u)`. Positions in m, velocities in m/s, ...
+#[inline]
+pub fn enu_to_ned(v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.y, v.x, -v.z)
+}
+
+/// World vector NED -> ENU: `(n, e, d) -> (e, n, -d)`.
+#[inline]
+pub fn ned_to_enu(v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.y, v.x, -v.z)
+}
+
+/// Body vector FLU -> FRD: `(f, l, u) -> (f, -l, -u)`. Body rates in rad/s, forces in N, ...
+#[inline]
+pub fn flu_to_frd(v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.x, -v.y, -v.z)
+}
+
+/// Body vector FRD -> FLU: `(f, r, d) -> (f, -r, -d)`.
+#[inline]
+pub fn frd_to_flu(v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.x, -v.y, -v.z)
+}
+
+fn t_enu_ned() -> UnitQuaternion<f64> {
+    // T = [[0,1,0],[1,0,0],[0,0,-1]]: a half turn about (1,1,0)/sqrt(2).
+    let m = Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
+}
+
+fn d_flu_frd() -> UnitQuaternion<f64> {
+    // D = diag(1,-1,-1): a half turn about body x.
+    UnitQuaternion::from_quaternion(Quaternion::new(0.0, 1.0, 0.0, 0.0))
+}
+
+/// Attitude ENU/FLU -> NED/FRD: `R_ned_frd = T R_enu_flu D`.
+pub fn attitude_enu_flu_to_ned_frd(q_enu_flu: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+    t_enu_ned() * q_enu_flu * d_flu_frd()
+}
+
+/// Attitude NED/FRD -> ENU/FLU: `R_enu_flu = T R_ned_frd D` (T and D are their own inverses).
+pub fn attitude_ned_frd_to_enu_flu(q_ned_frd: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+    t_enu_ned() * q_ned_frd * d_flu_frd()
+}
+
+/// Wraps an angle to `(-pi, pi]`, rad.
+#[inline]
+pub fn wrap_pi(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w <= -PI {
+        w + 2.0 * PI
+    } else {
+        w
+    }
+}
+
+/// Z-Y-X Euler angles `(roll, pitch, yaw)` in rad, FLU/ENU -> FRD/NED:
+/// `roll_frd = roll_flu`, `pitch_frd = -pitch_flu`, `yaw_ned = pi/2 - yaw_enu` (wrapped).
+#[inline]
+pub fn euler_enu_flu_to_ned_frd(e: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(e.x, -e.y, wrap_pi(FRAC_PI_2 - e.z))
+}
+
+/// Z-Y-X Euler angles `(roll, pitch, yaw)` in rad, FRD/NED -> FLU/ENU (the same map).
+#[inline]
+pub fn euler_ned_frd_to_enu_flu(e: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(e.x, -e.y, wrap_pi(FRAC_PI_2 - e.z))
+}
+
+/// Z-Y-X Euler angles `(phi, theta, psi)` of a rotation, `R = Rz(psi) Ry(theta) Rx(phi)`, rad.
+#[inline]
+pub fn euler_zyx(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (r, p, y) = q.euler_angles();
+    Vector3::new(r, p, y)
+}
+
+/// The rotation `R = Rz(psi) Ry(theta) Rx(phi)` (paper, Section 2) from Z-Y-X Euler angles, rad.
+#[inline]
+pub fn from_euler_zyx(e: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(e.x, e.y, e.z)
+}
+
+/// A quaternion as MAVLink carries it: `[w, x, y, z]`, f32.
+#[inline]
+pub fn quat_to_wire(q: &UnitQuaternion<f64>) -> [f32; 4] {
+    [q.w as f32, q.i as f32, q.j as f32, q.k as f32]
+}
+
+/// A MAVLink `[w, x, y, z]` quaternion, or `None` unless finite and unit within `tol`.
+pub fn quat_from_wire(q: [f32; 4], tol: f64) -> Option<UnitQuaternion<f64>> {
+    let q = Quaternion::new(q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64);
+    let n = q.norm();
+    if !n.is_finite() || (n - 1.0).abs() > tol {
+        return None;
+    }
+    Some(UnitQuaternion::from_quaternion(q))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const EPS: f64 = 1e-12;
+
+    fn close(a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+        (a - b).norm() < EPS
+    }
+
+    #[test]
+    fn position_north_east_up() {
+        // One metre east, two north, three up.
+        let ned = enu_to_ned(&Vector3::new(1.0, 2.0, 3.0));
+        assert_eq!(ned, Vector3::new(2.0, 1.0, -3.0), "north, east, down");
+        assert_eq!(ned_to_enu(&ned), Vector3::new(1.0, 2.0, 3.0));
+    }
+
+    #[test]
+    fn body_vector_left_is_minus_right() {
+        // A rate about body +y (FLU, left) is a rate about -y (FRD, right): nose down in FLU terms
+        // is nose down in FRD terms too.
+        let frd = flu_to_frd(&Vector3::new(0.1, 0.2, 0.3));
+        assert_eq!(frd, Vector3::new(0.1, -0.2, -0.3));
+        assert_eq!(frd_to_flu(&frd), Vector3::new(0.1, 0.2, 0.3));
+    }
+
+    #[test]
+    fn level_facing_east_is_yaw_90_ned() {
+        // ENU yaw 0 is nose east; in NED east is yaw +90 deg.
+        let q = attitude_enu_flu_to_ned_frd(&UnitQuaternion::identity());
+        let e = euler_zyx(&q);
+        assert!(close(&e, &Vector3::new(0.0, 0.0, FRAC_PI_2)), "{e}");
+    }
+
+    #[test]
+    fn facing_north_is_yaw_zero_ned() {
+        let q = attitude_enu_flu_to_ned_frd(&from_euler_zyx(&Vector3::new(0.0, 0.0, FRAC_PI_2)));
+        let e = euler_zyx(&q);
+        assert!(e.norm() < EPS, "{e}");
+    }
+
+    #[test]
+    fn rolled_right_is_positive_roll_in_both() {
+        // Rolled right: the right side goes down. In FLU that is +x rotation (left side up).
+        let q_flu = from_euler_zyx(&Vector3::new(0.2, 0.0, 0.0));
+        let left_wing_world = q_flu * Vector3::new(0.0, 1.0, 0.0);
+        assert!(left_wing_world.z > 0.0, "left wing up when rolled right");
+        let e = euler_zyx(&attitude_enu_flu_to_ned_frd(&q_flu));
+        assert!((e.x - 0.2).abs() < EPS, "roll_frd = roll_flu: {e}");
+    }
+
+    #[test]
+    fn nose_up_is_positive_pitch_frd_negative_flu() {
+        // Nose up: the body x axis points up.
+        let q_flu = from_euler_zyx(&Vector3::new(0.0, -0.3, 0.0));
+        let nose_world = q_flu * Vector3::new(1.0, 0.0, 0.0);
+        assert!(nose_world.z > 0.0, "negative FLU pitch is nose up");
+        let q_frd = attitude_enu_flu_to_ned_frd(&q_flu);
+        let e = euler_zyx(&q_frd);
+        assert!((e.y - 0.3).abs() < EPS, "positive FRD pitch: {e}");
+        let nose_ned = q_frd * Vector3::new(1.0, 0.0, 0.0);
+        assert!(nose_ned.z < 0.0, "nose up is -down in NED");
+    }
+
+    #[test]
+    fn yaw_left_is_negative_yaw_rate_ned() {
+        // ENU yaw grows counter-clockwise; NED yaw grows clockwise.
+        let a = euler_enu_flu_to_ned_frd(&Vector3::new(0.0, 0.0, 0.1));
+        let b = euler_enu_flu_to_ned_frd(&Vector3::new(0.0, 0.0, 0.2));
+        assert!(b.z < a.z);
+    }
+
+    #[test]
+    fn wire_quaternion_rejects_non_unit_and_nan() {
+        assert!(quat_from_wire([1.0, 0.0, 0.0, 0.0], 1e-3).is_some());
+        assert!(quat_from_wire([0.0; 4], 1e-3).is_none());
+        assert!(quat_from_wire([f32::NAN, 0.0, 0.0, 0.0], 1e-3).is_none());
+        assert!(quat_from_wire([1.01, 0.0, 0.0, 0.0], 1e-3).is_none());
+        assert!(quat_from_wire([1.0005, 0.0, 0.0, 0.0], 1e-3).is_some());
+    }
+
+    #[test]
+    fn wrap_pi_range() {
+        assert!((wrap_pi(3.0 * PI) - PI).abs() < EPS);
+        assert!((wrap_pi(-PI) - PI).abs() < EPS);
+        assert!((wrap_pi(0.5) - 0.5).abs() < EPS);
+        assert!((wrap_pi(-0.5 - 4.0 * PI) + 0.5).abs() < 1e-9);
+    }
+
+    proptest! {
+        /// The rotation map and the Euler map agree, and sending a world vector through either
+        /// path gives the same NED vector (checked to 1e-12).
+        #[test]
+        fn attitude_map_matches_euler_and_vector_maps(
+            r in -1.5f64..1.5, p in -1.5f64..1.5, y in -3.1f64..3.1,
+            vx in -10.0f64..10.0, vy in -10.0f64..10.0, vz in -10.0f64..10.0,
+        ) {
+            let e = Vector3::new(r, p, y);
+            let q_enu = from_euler_zyx(&e);
+            let q_ned = attitude_enu_flu_to_ned_frd(&q_enu);
+            let e_ned = euler_zyx(&q_ned);
+            let expect = euler_enu_flu_to_ned_frd(&e);
+            prop_assert!((e_ned.x - expect.x).abs() < 1e-9);
+            prop_assert!((e_ned.y - expect.y).abs() < 1e-9);
+            prop_assert!(wrap_pi(e_ned.z - expect.z).abs() < 1e-9);
+            // R_ned_frd v_frd == T (R_enu_flu v_flu)
+            let v_flu = Vector3::new(vx, vy, vz);
+            let lhs = q_ned * flu_to_frd(&v_flu);
+            let rhs = enu_to_ned(&(q_enu * v_flu));
+            prop_assert!((lhs - rhs).norm() < 1e-9);
+            // Round trips.
+            let back = attitude_ned_frd_to_enu_flu(&q_ned);
+            prop_assert!(back.angle_to(&q_enu) < 1e-9);
+            let eb = euler_ned_frd_to_enu_flu(&e_ned);
+            prop_assert!((eb.x - r).abs() < 1e-9 && (eb.y - p).abs() < 1e-9);
+            prop_assert!(wrap_pi(eb.z - y).abs() < 1e-9);
+        }
+    }
+}

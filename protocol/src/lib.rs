@@ -1,0 +1,18 @@
+//! What `vehicle-sim` and `offboard` share.
+//!
+//! - [`frames`]: ENU/FLU (the paper's frames) <-> NED/FRD (MAVLink's), the only place frames are
+//!   converted.
+//! - [`airframe`]: airframe parameters (paper, Table 1) with units; TOML load and validation.
+
+pub mod airframe;
+pub mod frames;
+
+pub use airframe::Airframe;
+
+/// Errors of the `protocol` crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An airframe file or value is unusable.
+    #[error("airframe: {0}")]
+    Airframe(String),
+}

@@ -1,0 +1,362 @@
+//! The rigid-body and rotor model of the paper, Section 2, eqs. (1)-(7).
+//!
+//! ```text
+//! p'       = v                                             (1)
+//! theta'   = W(phi, theta) Omega                           (2)  (integrated as q' = q (0,Omega)/2)
+//! m v'     = -m g e_z + T R e_z  [- c (v - wind)]           (3)
+//! I Omega' = -Omega x I Omega - G_a + tau_a                (4)
+//! T        = b sum w_i^2                                   (5)
+//! G_a      = sum I_r (Omega x e_z) (-1)^(i+1) w_i          (6)
+//! tau_a    = (b l (w4^2 - w2^2), b l (w3^2 - w1^2),
+//!             k (w2^2 + w4^2 - w1^2 - w3^2))               (7)
+//! ```
+//! World frame ENU, body frame FLU, "+" layout (reading note 3). The attitude is integrated as a
+//! unit quaternion so the model has no singularity at theta = +-90 deg; `W` is exposed for the
+//! control laws, which work in Euler angles.
+
+use super::mixer::Mixer;
+use super::state::{Derivative, State};
+use nalgebra::{Matrix3, Quaternion, Vector3, Vector4};
+use protocol::Airframe;
+
+/// Eq. (6): gyroscopic torque of the spinning rotors on the body, N m (FLU).
+///
+/// `G_a = I_r (Omega x e_z) (w1 - w2 + w3 - w4)`: rotors 1 and 3 spin counter-clockwise seen
+/// from above (angular momentum along +z), 2 and 4 clockwise.
+#[inline]
+pub fn gyroscopic_torque(
+    body_rates: &Vector3<f64>,
+    rotor_speeds: &Vector4<f64>,
+    rotor_inertia: f64,
+) -> Vector3<f64> {
+    let imbalance = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3];
+    body_rates.cross(&Vector3::z()) * (rotor_inertia * imbalance)
+}
+
+/// Eq. (2): `W(phi, theta)`, mapping body rates to Z-Y-X Euler-angle rates.
+///
+/// ```text
+///     [1  sin(phi) tan(theta)  cos(phi) tan(theta)]
+/// W = [0  cos(phi)            -sin(phi)           ]
+///     [0  sin(phi) sec(theta)  cos(phi) sec(theta)]
+/// ```
+/// Singular at `theta = +-90 deg`.
+#[inline]
+pub fn euler_rate_matrix(phi: f64, theta: f64) -> Matrix3<f64> {
+    let (sp, cp) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let tt = st / ct;
+    Matrix3::new(1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct)
+}
+
+/// The inverse of `W`: Euler-angle rates to body rates.
+///
+/// ```text
+///          [1   0        -sin(theta)         ]
+/// W^-1  =  [0   cos(phi)  sin(phi) cos(theta)]
+///          [0  -sin(phi)  cos(phi) cos(theta)]
+/// ```
+/// Defined everywhere (it is singular at `theta = +-90 deg`, where `W` does not exist).
+#[inline]
+pub fn euler_rate_matrix_inverse(phi: f64, theta: f64) -> Matrix3<f64> {
+    let (sp, cp) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    Matrix3::new(1.0, 0.0, -st, 0.0, cp, sp * ct, 0.0, -sp, cp * ct)
+}
+
+/// The time derivative `W'` of eq. (2)'s matrix for Euler rates `(phi', theta')`, 1/s.
+#[inline]
+pub fn euler_rate_matrix_dot(phi: f64, theta: f64, phi_dot: f64, theta_dot: f64) -> Matrix3<f64> {
+    let (sp, cp) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let tt = st / ct;
+    let sec = 1.0 / ct;
+    let sec2 = sec * sec;
+    Matrix3::new(
+        0.0,
+        cp * phi_dot * tt + sp * sec2 * theta_dot,
+        -sp * phi_dot * tt + cp * sec2 * theta_dot,
+        0.0,
+        -sp * phi_dot,
+        -cp * phi_dot,
+        0.0,
+        cp * phi_dot * sec + sp * sec * tt * theta_dot,
+        -sp * phi_dot * sec + cp * sec * tt * theta_dot,
+    )
+}
+
+/// Eqs. (1)-(7): the state derivative under rotor-speed commands `w_cmd` (rad/s, already
+/// clamped to `[0, w_max]`). Pure: no I/O, no clock.
+///
+/// The forces and torques come from the current rotor speeds `state.rotor_speeds`; with a motor
+/// time constant `tau_m > 0` they follow the command as `w' = (w_cmd - w) / tau_m`, otherwise
+/// they are held (the caller sets them to the command).
+#[inline]
+pub fn derivative(state: &State, w_cmd: &Vector4<f64>, a: &Airframe) -> Derivative {
+    let w = &state.rotor_speeds;
+    let wrench = Mixer::new(a).forward(w);
+    let omega = &state.body_rates;
+    let inertia = Vector3::new(a.inertia[0], a.inertia[1], a.inertia[2]);
+
+    // (3): translational dynamics in the world frame.
+    let body_z_world = state.attitude * Vector3::z();
+    let mut accel = body_z_world * (wrench.thrust / a.mass) - Vector3::z() * a.gravity;
+    if a.linear_drag > 0.0 {
+        let wind = Vector3::new(a.wind[0], a.wind[1], a.wind[2]);
+        accel -= (state.velocity - wind) * (a.linear_drag / a.mass);
+    }
+
+    // (4) with (6) and (7): rotational dynamics in the body frame.
+    let i_omega = inertia.component_mul(omega);
+    let gyro = gyroscopic_torque(omega, w, a.rotor_inertia);
+    let omega_dot = (-omega.cross(&i_omega) - gyro + wrench.torque).component_div(&inertia);
+
+    // Attitude kinematics (the quaternion form of (2)).
+    let q_dot = state.attitude.into_inner() * Quaternion::from_parts(0.0, *omega) * 0.5;
+
+    let rotor_dot = if a.motor_time_constant > 0.0 {
+        (w_cmd - w) / a.motor_time_constant
+    } else {
+        Vector4::zeros()
+    };
+
+    Derivative {
+        position: state.velocity,
+        velocity: accel,
+        attitude: q_dot,
+        body_rates: omega_dot,
+        rotor_speeds: rotor_dot,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{integrator::rk4, Plant};
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    fn table1() -> Airframe {
+        Airframe::table1()
+    }
+
+    #[test]
+    fn hover_speeds_hold_the_vehicle_still() {
+        let a = table1();
+        let w = Vector4::repeat(a.hover_rotor_speed());
+        let mut plant = Plant::new(a);
+        for _ in 0..10_000 {
+            plant.step(&w, 1e-3);
+        }
+        let drift = plant.state.position.norm();
+        assert!(drift < 1e-9, "drift {drift:e} m over 10 s");
+        assert!(plant.state.body_rates.norm() < 1e-12);
+    }
+
+    #[test]
+    fn free_fall_with_rotors_stopped() {
+        let mut plant = Plant::new(table1());
+        let t = 2.0;
+        for _ in 0..2000 {
+            plant.step(&Vector4::zeros(), 1e-3);
+        }
+        let expect = -0.5 * 9.81 * t * t;
+        assert!(
+            (plant.state.position.z - expect).abs() < 1e-9,
+            "{}",
+            plant.state.position.z
+        );
+        assert!((plant.state.velocity.z + 9.81 * t).abs() < 1e-9);
+        assert!(plant.state.position.xy().norm() < 1e-12);
+    }
+
+    #[test]
+    fn pure_roll_torque_gives_phi_ddot_tau_over_ix() {
+        let a = table1();
+        // Rotor 4 (left) faster than rotor 2 (right) by the same thrust as 1 and 3 keep: roll.
+        let wh = a.hover_rotor_speed();
+        let w = Vector4::new(wh, wh - 20.0, wh, wh + 20.0);
+        let s = State {
+            rotor_speeds: w,
+            ..State::default()
+        };
+        let d = derivative(&s, &w, &a);
+        let tau = a.thrust_coefficient * a.arm_length * (w[3] * w[3] - w[1] * w[1]);
+        assert!(tau > 0.0, "left rotor faster rolls right (positive roll)");
+        assert!((d.body_rates.x - tau / a.inertia[0]).abs() < 1e-12);
+        assert!(d.body_rates.y.abs() < 1e-15);
+        // Equal speeds on 2 and 4 changed the (2,4) vs (1,3) balance: yaw torque appears too.
+        let yaw = a.drag_torque_coefficient * (w[1] * w[1] + w[3] * w[3] - 2.0 * wh * wh);
+        assert!((d.body_rates.z - yaw / a.inertia[2]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn roll_torque_from_rest_matches_integrated_angle() {
+        let a = table1();
+        let wh = a.hover_rotor_speed();
+        // Rotor 4 up, rotor 2 down so that T and the yaw torque stay as at hover.
+        let d = 10.0;
+        let w4 = (wh * wh + 2.0 * wh * d).sqrt();
+        let w2 = (wh * wh - 2.0 * wh * d).sqrt();
+        let w = Vector4::new(wh, w2, wh, w4);
+        let tau = a.thrust_coefficient * a.arm_length * (w4 * w4 - w2 * w2);
+        let mut plant = Plant::new(a.clone());
+        let t = 0.1;
+        for _ in 0..100 {
+            plant.step(&w, 1e-3);
+        }
+        let phi = plant.state.euler().x;
+        let expect = 0.5 * tau / a.inertia[0] * t * t;
+        assert!(
+            (phi - expect).abs() / expect < 1e-3,
+            "phi {phi} vs {expect}"
+        );
+    }
+
+    #[test]
+    fn gyroscopic_torque_changes_sign_with_rotor_imbalance() {
+        let omega = Vector3::new(0.5, -0.2, 0.1);
+        let ccw_fast = Vector4::new(700.0, 600.0, 700.0, 600.0);
+        let cw_fast = Vector4::new(600.0, 700.0, 600.0, 700.0);
+        let g1 = gyroscopic_torque(&omega, &ccw_fast, 3.36e-5);
+        let g2 = gyroscopic_torque(&omega, &cw_fast, 3.36e-5);
+        assert!(g1.norm() > 0.0);
+        assert!((g1 + g2).norm() < 1e-15, "{g1} vs {g2}");
+        // (Omega x e_z) = (q, -p, 0): no yaw component, and zero for a pure yaw rate.
+        assert_eq!(g1.z, 0.0);
+        let balanced = Vector4::repeat(650.0);
+        assert_eq!(
+            gyroscopic_torque(&omega, &balanced, 3.36e-5),
+            Vector3::zeros()
+        );
+        assert_eq!(
+            gyroscopic_torque(&Vector3::z(), &ccw_fast, 3.36e-5),
+            Vector3::zeros()
+        );
+    }
+
+    #[test]
+    fn gyroscopic_coupling_appears_in_the_rate_dynamics() {
+        let a = table1();
+        let w = Vector4::new(700.0, 600.0, 700.0, 600.0);
+        let s = State {
+            body_rates: Vector3::new(1.0, 0.0, 0.0),
+            rotor_speeds: w,
+            ..State::default()
+        };
+        let d = derivative(&s, &w, &a);
+        // Omega = (p, 0, 0) with the CCW pair 200 rad/s faster: G_a = I_r (0, -p, 0) 200, so
+        // (4) gives q' = +I_r p 200 / I_y.
+        let expect_q_dot = a.rotor_inertia * 200.0 * 1.0 / a.inertia[1];
+        assert!(
+            (d.body_rates.y - expect_q_dot).abs() < 1e-9,
+            "{}",
+            d.body_rates.y
+        );
+    }
+
+    #[test]
+    fn w_matrix_maps_body_rates_to_euler_rates() {
+        // Integrate a constant body rate; compare finite differences of the Euler angles.
+        let e0 = Vector3::new(0.3, -0.4, 1.0);
+        let q0 = protocol::frames::from_euler_zyx(&e0);
+        let omega = Vector3::new(0.2, -0.1, 0.3);
+        let s = State {
+            attitude: q0,
+            body_rates: omega,
+            ..State::default()
+        };
+        let h = 1e-6;
+        let f = |s: &State| Derivative {
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+            attitude: s.attitude.into_inner() * Quaternion::from_parts(0.0, s.body_rates) * 0.5,
+            body_rates: Vector3::zeros(),
+            rotor_speeds: Vector4::zeros(),
+        };
+        let s1 = rk4(&s, h, f);
+        let sm = rk4(&s, -h, f);
+        let numeric = (s1.euler() - sm.euler()) / (2.0 * h);
+        let analytic = euler_rate_matrix(e0.x, e0.y) * omega;
+        assert!(
+            (numeric - analytic).norm() < 1e-8,
+            "{numeric} vs {analytic}"
+        );
+        let inv = euler_rate_matrix_inverse(e0.x, e0.y);
+        assert!((inv * euler_rate_matrix(e0.x, e0.y) - Matrix3::identity()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn w_dot_matches_numerical_differentiation() {
+        let (phi, theta) = (0.4, -0.7);
+        let (pd, td) = (0.9, -1.3);
+        let h = 1e-6;
+        let numeric = (euler_rate_matrix(phi + pd * h, theta + td * h)
+            - euler_rate_matrix(phi - pd * h, theta - td * h))
+            / (2.0 * h);
+        let analytic = euler_rate_matrix_dot(phi, theta, pd, td);
+        assert!(
+            (numeric - analytic).norm() < 1e-7,
+            "{numeric} vs {analytic}"
+        );
+    }
+
+    #[test]
+    fn tilted_thrust_accelerates_sideways() {
+        // Rolled right (phi > 0, facing east) the body z axis leans to world -y (south), and
+        // so does the thrust.
+        let a = table1();
+        let w = Vector4::repeat(a.hover_rotor_speed());
+        let s = State {
+            attitude: UnitQuaternion::from_euler_angles(0.1, 0.0, 0.0),
+            rotor_speeds: w,
+            ..State::default()
+        };
+        let d = derivative(&s, &w, &a);
+        assert!(d.velocity.y < 0.0, "{}", d.velocity);
+        assert!(d.velocity.x.abs() < 1e-12);
+    }
+
+    #[test]
+    fn motor_lag_follows_the_command() {
+        let mut a = table1();
+        a.motor_time_constant = 0.02;
+        let mut plant = Plant::new(a);
+        let cmd = Vector4::repeat(600.0);
+        for _ in 0..20 {
+            plant.step(&cmd, 1e-3);
+        }
+        // After one time constant: 1 - 1/e of the way.
+        let w = plant.state.rotor_speeds[0];
+        assert!((w - 600.0 * (1.0 - (-1.0f64).exp())).abs() < 0.5, "{w}");
+    }
+
+    #[test]
+    fn rotor_commands_are_clamped_to_the_limit() {
+        let mut plant = Plant::new(table1());
+        plant.step(&Vector4::new(5000.0, -10.0, f64::NAN, 100.0), 1e-3);
+        assert_eq!(
+            plant.state.rotor_speeds,
+            Vector4::new(1000.0, 0.0, 0.0, 100.0)
+        );
+        assert!(plant.state.is_finite());
+    }
+
+    #[test]
+    fn attitude_integration_passes_through_vertical_without_singularity() {
+        // A steady pitch rate carries the vehicle through theta = 90 deg: the quaternion stays
+        // unit and finite where Euler angles would be singular.
+        let a = table1();
+        let mut plant = Plant::new(a);
+        plant.state.body_rates = Vector3::new(0.0, 2.0, 0.0);
+        for _ in 0..2000 {
+            plant.step(&Vector4::zeros(), 1e-3);
+        }
+        assert!(plant.state.is_finite());
+        assert!((plant.state.attitude.into_inner().norm() - 1.0).abs() < 1e-12);
+        let angle = plant.state.attitude.angle();
+        assert!(
+            (angle - 4.0).abs() < 1e-6 || (angle - (2.0 * std::f64::consts::PI - 4.0)).abs() < 1e-6,
+            "{angle}"
+        );
+    }
+}

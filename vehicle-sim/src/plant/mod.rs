@@ -1,0 +1,80 @@
+//! The quadrotor plant of the paper (Section 2, eqs. 1-7) as pure functions: no I/O, no clock.
+//!
+//! - [`state`]: the state (position, velocity, attitude, body rates, rotor speeds) and its
+//!   derivative.
+//! - [`dynamics`]: eqs. (1)-(7), `derivative(state, rotor commands, airframe)`; the Euler-rate
+//!   matrix `W` of eq. (2) and its time derivative; the gyroscopic torque (6).
+//! - [`mixer`]: eqs. (5) and (7), rotor speeds <-> total thrust and body torques.
+//! - [`integrator`]: fixed-step RK4 with quaternion renormalisation.
+//! - [`Plant`]: state + airframe + ground contact, stepped by a caller-owned clock.
+
+pub mod dynamics;
+pub mod ground;
+pub mod integrator;
+pub mod mixer;
+pub mod state;
+
+pub use dynamics::{derivative, euler_rate_matrix, euler_rate_matrix_dot, gyroscopic_torque};
+pub use ground::{Contact, Ground};
+pub use mixer::{Mixer, Wrench};
+pub use state::{Derivative, State};
+
+use nalgebra::Vector4;
+use protocol::Airframe;
+
+/// A simulated quadrotor: the state, its airframe, and the ground it may stand on.
+///
+/// `step` advances the state by `dt` under held rotor-speed commands (zero-order hold).
+#[derive(Debug, Clone)]
+pub struct Plant {
+    /// Current state.
+    pub state: State,
+    /// Parameters of eqs. (1)-(7) and the extensions.
+    pub airframe: Airframe,
+    /// Ground contact model (`None`: free space, as in the paper's Section 5).
+    pub ground: Option<Ground>,
+    /// Simulated time since start, s.
+    pub time: f64,
+    mixer: Mixer,
+}
+
+impl Plant {
+    /// A plant at rest at the origin, in free space.
+    pub fn new(airframe: Airframe) -> Self {
+        let mixer = Mixer::new(&airframe);
+        Self {
+            state: State::default(),
+            airframe,
+            ground: None,
+            time: 0.0,
+            mixer,
+        }
+    }
+
+    /// The same plant standing on solid ground at `z = 0`.
+    pub fn with_ground(mut self) -> Self {
+        self.ground = Some(Ground::default());
+        self
+    }
+
+    /// The mixer of this airframe (eqs. 5 and 7).
+    pub fn mixer(&self) -> &Mixer {
+        &self.mixer
+    }
+
+    /// Advances by `dt` seconds (one RK4 step) with rotor-speed commands `w_cmd` in rad/s, held
+    /// over the step and clamped to `[0, w_max]`. Returns the ground contact event of the step.
+    pub fn step(&mut self, w_cmd: &Vector4<f64>, dt: f64) -> Contact {
+        let w_cmd = mixer::clamp_rotor_speeds(w_cmd, self.airframe.rotor_speed_max);
+        if self.airframe.motor_time_constant == 0.0 {
+            // No motor dynamics (paper, Section 5): the rotors run at their command.
+            self.state.rotor_speeds = w_cmd;
+        }
+        self.state = integrator::rk4(&self.state, dt, |s| derivative(s, &w_cmd, &self.airframe));
+        self.time += dt;
+        match &mut self.ground {
+            Some(g) => g.resolve(&mut self.state, &self.airframe, dt),
+            None => Contact::Airborne,
+        }
+    }
+}
