@@ -1,1 +1,39 @@
-fn main() {}
+//! Controller benchmarks: one update of the whole law (9)-(22) with the mixer inverse, and the
+//! whole 60 s `proposed` case of Section 5 (6,000 updates, 60,000 RK4 steps).
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use nalgebra::{UnitQuaternion, Vector3};
+use offboard::controller::{Controller, ControllerConfig};
+use offboard::reproduce::{paper_cases, simulate, Options};
+use offboard::trajectory::{Rectangle, Trajectory};
+use protocol::{Airframe, VehicleState};
+
+fn controller_update(c: &mut Criterion) {
+    let a = Airframe::table1();
+    let mut ctrl = Controller::new(ControllerConfig::proposed(), &a).unwrap();
+    let state = VehicleState {
+        position: Vector3::new(10.2, 0.3, -0.1),
+        velocity: Vector3::new(0.9, 0.1, 0.0),
+        attitude: UnitQuaternion::from_euler_angles(0.02, 0.05, 0.01),
+        body_rates: Vector3::new(0.1, -0.05, 0.01),
+        ..Default::default()
+    };
+    let r = Rectangle { altitude: 0.0 }.sample(10.0);
+    c.bench_function("controller/update", |b| {
+        b.iter(|| ctrl.update(black_box(&state), black_box(&r)).unwrap())
+    });
+}
+
+fn proposed_case(c: &mut Criterion) {
+    let case = paper_cases()[0];
+    let opts = Options::default();
+    let mut g = c.benchmark_group("reproduce");
+    g.sample_size(20);
+    g.bench_function("proposed_60s", |b| {
+        b.iter(|| simulate(black_box(&case), &opts).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, controller_update, proposed_case);
+criterion_main!(benches);

@@ -75,10 +75,8 @@ impl Airframe {
     pub fn load(path: &Path) -> Result<Self, Error> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::Airframe(format!("{}: {e}", path.display())))?;
-        Self::from_toml(&text).map_err(|e| match e {
-            Error::Airframe(m) => Error::Airframe(format!("{}: {m}", path.display())),
-            other => other,
-        })
+        Self::from_toml(&text)
+            .map_err(|Error::Airframe(m)| Error::Airframe(format!("{}: {m}", path.display())))
     }
 
     /// Checks every parameter is finite and physically meaningful.

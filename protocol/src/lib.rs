@@ -3,11 +3,14 @@
 //! - [`frames`]: ENU/FLU (the paper's frames) <-> NED/FRD (MAVLink's), the only place frames are
 //!   converted.
 //! - [`airframe`]: airframe parameters (paper, Table 1) with units; TOML load and validation.
+//! - [`telemetry`]: the vehicle state a controller sees, in the paper's frames.
 
 pub mod airframe;
 pub mod frames;
+pub mod telemetry;
 
 pub use airframe::Airframe;
+pub use telemetry::VehicleState;
 
 /// Errors of the `protocol` crate.
 #[derive(Debug, thiserror::Error)]

@@ -1,1 +1,21 @@
-fn main() {}
+//! Plant benchmarks: one RK4 step of eqs. (1)-(7) (the rate is 1 / its time).
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use nalgebra::{Vector3, Vector4};
+use protocol::Airframe;
+use vehicle_sim::plant::Plant;
+
+fn rk4_step(c: &mut Criterion) {
+    let a = Airframe::table1();
+    let w = Vector4::new(630.0, 610.0, 625.0, 615.0);
+    let mut plant = Plant::new(a);
+    plant.state.body_rates = Vector3::new(0.1, -0.2, 0.05);
+    c.bench_function("plant/rk4_step_1ms", |b| {
+        b.iter(|| {
+            plant.step(black_box(&w), black_box(1e-3));
+        })
+    });
+}
+
+criterion_group!(benches, rk4_step);
+criterion_main!(benches);

@@ -1,0 +1,153 @@
+//! Reference trajectories: `p_c(t)`, `p_c'(t)`, `p_c''(t)` and the commanded yaw `psi_c(t)`.
+//!
+//! All in the paper's world frame (ENU, z up), SI units.
+
+use nalgebra::Vector3;
+
+/// A commanded point of a trajectory at one time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    /// `p_c`, m.
+    pub position: Vector3<f64>,
+    /// `p_c'`, m/s.
+    pub velocity: Vector3<f64>,
+    /// `p_c''`, m/s^2.
+    pub acceleration: Vector3<f64>,
+    /// `psi_c`, rad (ENU yaw: 0 = facing east, counter-clockwise positive).
+    pub yaw: f64,
+}
+
+/// A reference trajectory, a pure function of time.
+pub trait Trajectory: Send + Sync {
+    /// The reference at `t` seconds from the trajectory's start.
+    fn sample(&self, t: f64) -> Reference;
+    /// Its natural length, s (the flight may run longer with `--duration`).
+    fn duration(&self) -> f64;
+    /// A short name for reports.
+    fn name(&self) -> &str;
+}
+
+/// `sign(x)` with `sign(0) = 0`, as the paper's `fsg` needs (Rust's `signum(0.0)` is 1).
+#[inline]
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// The paper's interval function `fsg(x, a, b) = [sign(x - a) - sign(x - b)] / 2`, `0 <= a < b`:
+/// 1 inside `(a, b)`, 1/2 at either end, 0 outside.
+#[inline]
+pub fn fsg(x: f64, a: f64, b: f64) -> f64 {
+    0.5 * (sign(x - a) - sign(x - b))
+}
+
+/// The horizontal rectangle of Section 5, exactly as the paper writes it:
+/// ```text
+/// x_c = t fsg(t,0,20) + 20 fsg(t,20,40) + (60 - t) fsg(t,40,60)
+/// y_c = (t - 20) fsg(t,20,40) + 20 fsg(t,40,60)
+/// z_c = 0   (here: `altitude`)
+/// ```
+/// Velocities (reading note 8): `x_c' = fsg(t,0,20) - fsg(t,40,60)`, `y_c' = fsg(t,20,40)`,
+/// `p_c'' = 0` between corners, `psi_c = 0`. After t = 60 s it commands `(0, 0, altitude)`: the
+/// last side is a 20 m step, not a ramp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rectangle {
+    /// `z_c`, m: 0 in the paper; the flight flies it at its flight altitude.
+    pub altitude: f64,
+}
+
+impl Trajectory for Rectangle {
+    fn sample(&self, t: f64) -> Reference {
+        let x = t * fsg(t, 0.0, 20.0) + 20.0 * fsg(t, 20.0, 40.0) + (60.0 - t) * fsg(t, 40.0, 60.0);
+        let y = (t - 20.0) * fsg(t, 20.0, 40.0) + 20.0 * fsg(t, 40.0, 60.0);
+        let vx = fsg(t, 0.0, 20.0) - fsg(t, 40.0, 60.0);
+        let vy = fsg(t, 20.0, 40.0);
+        Reference {
+            position: Vector3::new(x, y, self.altitude),
+            velocity: Vector3::new(vx, vy, 0.0),
+            acceleration: Vector3::zeros(),
+            yaw: 0.0,
+        }
+    }
+    fn duration(&self) -> f64 {
+        60.0
+    }
+    fn name(&self) -> &str {
+        "rectangle"
+    }
+}
+
+/// Hold a point and a heading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hover {
+    /// m, ENU.
+    pub position: Vector3<f64>,
+    /// rad, ENU.
+    pub yaw: f64,
+    /// s.
+    pub duration: f64,
+}
+
+impl Trajectory for Hover {
+    fn sample(&self, _t: f64) -> Reference {
+        Reference {
+            position: self.position,
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
+            yaw: self.yaw,
+        }
+    }
+    fn duration(&self) -> f64 {
+        self.duration
+    }
+    fn name(&self) -> &str {
+        "hover"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fsg_is_an_interval_indicator() {
+        assert_eq!(fsg(10.0, 0.0, 20.0), 1.0);
+        assert_eq!(fsg(20.0, 0.0, 20.0), 0.5);
+        assert_eq!(fsg(0.0, 0.0, 20.0), 0.5);
+        assert_eq!(fsg(25.0, 0.0, 20.0), 0.0);
+        assert_eq!(fsg(-1.0, 0.0, 20.0), 0.0);
+    }
+
+    #[test]
+    fn rectangle_corners_and_sides() {
+        let r = Rectangle { altitude: 0.0 };
+        let at = |t: f64| r.sample(t).position;
+        assert_eq!(at(0.0), Vector3::zeros());
+        assert_eq!(at(10.0), Vector3::new(10.0, 0.0, 0.0));
+        assert_eq!(at(20.0), Vector3::new(20.0, 0.0, 0.0));
+        assert_eq!(at(30.0), Vector3::new(20.0, 10.0, 0.0));
+        assert_eq!(at(40.0), Vector3::new(20.0, 20.0, 0.0));
+        assert_eq!(at(50.0), Vector3::new(10.0, 20.0, 0.0));
+        assert_eq!(at(59.0), Vector3::new(1.0, 20.0, 0.0));
+        // After 60 s the formulas command the origin: the last side is a step.
+        assert_eq!(at(61.0), Vector3::zeros());
+        assert_eq!(r.sample(45.0).velocity, Vector3::new(-1.0, 0.0, 0.0));
+        assert_eq!(r.sample(25.0).velocity, Vector3::new(0.0, 1.0, 0.0));
+        assert_eq!(r.sample(65.0).velocity, Vector3::zeros());
+    }
+
+    #[test]
+    fn rectangle_velocity_is_the_derivative_of_position() {
+        let r = Rectangle { altitude: 2.0 };
+        for t in [1.0, 13.3, 27.0, 44.4, 59.0] {
+            let h = 1e-6;
+            let num = (r.sample(t + h).position - r.sample(t - h).position) / (2.0 * h);
+            assert!((num - r.sample(t).velocity).norm() < 1e-6, "t = {t}");
+        }
+    }
+}
