@@ -75,8 +75,7 @@ impl Airframe {
     pub fn load(path: &Path) -> Result<Self, Error> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::Airframe(format!("{}: {e}", path.display())))?;
-        Self::from_toml(&text)
-            .map_err(|Error::Airframe(m)| Error::Airframe(format!("{}: {m}", path.display())))
+        Self::from_toml(&text).map_err(|e| Error::Airframe(format!("{}: {e}", path.display())))
     }
 
     /// Checks every parameter is finite and physically meaningful.

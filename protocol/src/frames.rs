@@ -32,6 +32,30 @@ pub fn ned_to_enu(v: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(v.y, v.x, -v.z)
 }
 
+/// Per-axis optional world vector NED -> ENU (for setpoints whose axes may be ignored).
+#[inline]
+pub fn ned_to_enu_axes(v: [Option<f64>; 3]) -> [Option<f64>; 3] {
+    [v[1], v[0], v[2].map(|z| -z)]
+}
+
+/// Per-axis optional world vector ENU -> NED.
+#[inline]
+pub fn enu_to_ned_axes(v: [Option<f64>; 3]) -> [Option<f64>; 3] {
+    [v[1], v[0], v[2].map(|z| -z)]
+}
+
+/// Yaw angle, rad: NED (0 = north, clockwise) -> ENU (0 = east, counter-clockwise).
+#[inline]
+pub fn yaw_ned_to_enu(yaw: f64) -> f64 {
+    wrap_pi(FRAC_PI_2 - yaw)
+}
+
+/// Yaw angle, rad: ENU -> NED (the same map).
+#[inline]
+pub fn yaw_enu_to_ned(yaw: f64) -> f64 {
+    wrap_pi(FRAC_PI_2 - yaw)
+}
+
 /// Body vector FLU -> FRD: `(f, l, u) -> (f, -l, -u)`. Body rates in rad/s, forces in N, ...
 #[inline]
 pub fn flu_to_frd(v: &Vector3<f64>) -> Vector3<f64> {
@@ -199,6 +223,19 @@ mod tests {
         assert!(quat_from_wire([f32::NAN, 0.0, 0.0, 0.0], 1e-3).is_none());
         assert!(quat_from_wire([1.01, 0.0, 0.0, 0.0], 1e-3).is_none());
         assert!(quat_from_wire([1.0005, 0.0, 0.0, 0.0], 1e-3).is_some());
+    }
+
+    #[test]
+    fn per_axis_setpoints_and_yaw() {
+        // North 1 m, east unset, down 2 m -> east unset, north 1 m, up -2 m.
+        let enu = ned_to_enu_axes([Some(1.0), None, Some(2.0)]);
+        assert_eq!(enu, [None, Some(1.0), Some(-2.0)]);
+        assert_eq!(enu_to_ned_axes(enu), [Some(1.0), None, Some(2.0)]);
+        // Facing east: NED yaw +90 deg, ENU yaw 0.
+        assert!(yaw_ned_to_enu(FRAC_PI_2).abs() < EPS);
+        assert!((yaw_enu_to_ned(0.0) - FRAC_PI_2).abs() < EPS);
+        // Facing west: NED -90 deg, ENU 180 deg.
+        assert!((yaw_ned_to_enu(-FRAC_PI_2).abs() - PI).abs() < EPS);
     }
 
     #[test]

@@ -1,0 +1,116 @@
+//! PX4 flight modes and their `custom_mode` encoding: `main << 16 | sub << 24`.
+//!
+//! Main modes: MANUAL 1, ALTCTL 2, POSCTL 3, AUTO 4, ACRO 5, OFFBOARD 6, STABILIZED 7.
+//! AUTO sub-modes: READY 1, TAKEOFF 2, LOITER 3, MISSION 4, RTL 5, LAND 6.
+
+use std::fmt;
+
+/// PX4 main mode AUTO.
+pub const PX4_MAIN_AUTO: u8 = 4;
+/// PX4 main mode OFFBOARD.
+pub const PX4_MAIN_OFFBOARD: u8 = 6;
+/// PX4 main mode POSCTL.
+pub const PX4_MAIN_POSCTL: u8 = 3;
+/// AUTO sub-mode TAKEOFF.
+pub const PX4_SUB_TAKEOFF: u8 = 2;
+/// AUTO sub-mode LOITER ("Hold").
+pub const PX4_SUB_LOITER: u8 = 3;
+/// AUTO sub-mode LAND.
+pub const PX4_SUB_LAND: u8 = 6;
+
+/// The flight modes vehicle-sim flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FlightMode {
+    /// OFFBOARD: follow the offboard setpoint stream.
+    Offboard,
+    /// AUTO.TAKEOFF: climb to the takeoff altitude, then LOITER.
+    Takeoff,
+    /// AUTO.LOITER ("Hold"): hold position.
+    Loiter,
+    /// AUTO.LAND: descend, touch down, disarm.
+    Land,
+    /// POSCTL: hold position (no sticks here, so it flies like LOITER).
+    Position,
+}
+
+impl FlightMode {
+    /// Every mode, in a stable order.
+    pub const ALL: [FlightMode; 5] = [
+        FlightMode::Offboard,
+        FlightMode::Takeoff,
+        FlightMode::Loiter,
+        FlightMode::Land,
+        FlightMode::Position,
+    ];
+
+    /// `(main, sub)` in PX4's numbering.
+    pub fn px4(self) -> (u8, u8) {
+        match self {
+            FlightMode::Offboard => (PX4_MAIN_OFFBOARD, 0),
+            FlightMode::Takeoff => (PX4_MAIN_AUTO, PX4_SUB_TAKEOFF),
+            FlightMode::Loiter => (PX4_MAIN_AUTO, PX4_SUB_LOITER),
+            FlightMode::Land => (PX4_MAIN_AUTO, PX4_SUB_LAND),
+            FlightMode::Position => (PX4_MAIN_POSCTL, 0),
+        }
+    }
+
+    /// HEARTBEAT `custom_mode`: `main << 16 | sub << 24`.
+    pub fn custom_mode(self) -> u32 {
+        let (main, sub) = self.px4();
+        ((main as u32) << 16) | ((sub as u32) << 24)
+    }
+
+    /// The mode a `custom_mode` names, if we fly it.
+    pub fn from_custom_mode(custom_mode: u32) -> Option<Self> {
+        let main = ((custom_mode >> 16) & 0xff) as u8;
+        let sub = ((custom_mode >> 24) & 0xff) as u8;
+        Self::from_px4(main, sub)
+    }
+
+    /// The mode of DO_SET_MODE's `param2` (main) and `param3` (sub), if we fly it.
+    pub fn from_px4(main: u8, sub: u8) -> Option<Self> {
+        match (main, sub) {
+            (PX4_MAIN_OFFBOARD, _) => Some(FlightMode::Offboard),
+            (PX4_MAIN_AUTO, PX4_SUB_TAKEOFF) => Some(FlightMode::Takeoff),
+            (PX4_MAIN_AUTO, PX4_SUB_LOITER) => Some(FlightMode::Loiter),
+            (PX4_MAIN_AUTO, PX4_SUB_LAND) => Some(FlightMode::Land),
+            (PX4_MAIN_POSCTL, _) => Some(FlightMode::Position),
+            _ => None,
+        }
+    }
+
+    /// PX4's name, as QGroundControl and pymavlink show it.
+    pub fn name(self) -> &'static str {
+        match self {
+            FlightMode::Offboard => "OFFBOARD",
+            FlightMode::Takeoff => "TAKEOFF",
+            FlightMode::Loiter => "LOITER",
+            FlightMode::Land => "LAND",
+            FlightMode::Position => "POSCTL",
+        }
+    }
+}
+
+impl fmt::Display for FlightMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn px4_encoding() {
+        assert_eq!(FlightMode::Offboard.custom_mode(), 6 << 16);
+        assert_eq!(FlightMode::Loiter.custom_mode(), (4 << 16) | (3 << 24));
+        assert_eq!(FlightMode::Land.custom_mode(), 0x0604_0000);
+        assert_eq!(FlightMode::Takeoff.custom_mode(), 0x0204_0000);
+        for m in FlightMode::ALL {
+            assert_eq!(FlightMode::from_custom_mode(m.custom_mode()), Some(m));
+        }
+        assert_eq!(FlightMode::from_px4(4, 4), None, "MISSION is not flown");
+        assert_eq!(FlightMode::from_px4(1, 0), None, "MANUAL is not flown");
+    }
+}

@@ -1,0 +1,558 @@
+//! Validated setpoints, in the paper's frames, and their MAVLink messages.
+//!
+//! The vehicle decodes with `*_from_mavlink` (rejecting anything non-finite, out of range or
+//! malformed as a whole); the offboard encodes with `*_to_mavlink`, which validates first, so
+//! a non-finite setpoint never reaches the wire.
+
+use crate::frames;
+use mavlink::dialects::common::{
+    AttitudeTargetTypemask, HilActuatorControlsFlags, MavFrame, MavModeFlag,
+    PositionTargetTypemask, HIL_ACTUATOR_CONTROLS_DATA, SET_ATTITUDE_TARGET_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
+};
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// Quaternions must be unit within this, as the contract says.
+pub const QUATERNION_TOLERANCE: f64 = 1e-3;
+/// Largest accepted position setpoint component, m.
+pub const MAX_POSITION: f64 = 10_000.0;
+/// Largest accepted velocity setpoint component, m/s.
+pub const MAX_VELOCITY: f64 = 50.0;
+/// Largest accepted body-rate feed-forward component, rad/s.
+pub const MAX_BODY_RATE: f64 = 20.0;
+
+/// Why a setpoint was rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetpointError {
+    /// A used field is NaN or infinite.
+    #[error("non-finite {0}")]
+    NonFinite(&'static str),
+    /// A used field is outside its range.
+    #[error("{field} = {value} out of range [{min}, {max}]")]
+    OutOfRange {
+        /// Field name.
+        field: &'static str,
+        /// Value received.
+        value: f64,
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// The quaternion is not unit within 1e-3.
+    #[error("quaternion norm {0} is not 1 (within 1e-3)")]
+    NonUnitQuaternion(f64),
+    /// A `type_mask` or frame this vehicle does not fly.
+    #[error("unsupported: {0}")]
+    Unsupported(&'static str),
+}
+
+/// SET_ATTITUDE_TARGET, validated: attitude and/or body rates, and normalised thrust.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeSetpoint {
+    /// Commanded attitude, body FLU -> world ENU (`None`: rates only).
+    pub attitude: Option<UnitQuaternion<f64>>,
+    /// Body-rate feed-forward (or rate command when `attitude` is `None`), FLU, rad/s;
+    /// `None` per ignored axis.
+    pub body_rates: [Option<f64>; 3],
+    /// Collective thrust as a fraction of `T_max = 4 b w_max^2`, in `[0, 1]`.
+    pub thrust: f64,
+}
+
+/// HIL_ACTUATOR_CONTROLS, validated: `w_i / w_max` for rotors 1..4, each in `[0, 1]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorSetpoint {
+    /// Normalised rotor speeds.
+    pub normalized: [f64; 4],
+}
+
+/// SET_POSITION_TARGET_LOCAL_NED, validated, in ENU; `None` per ignored axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionSetpoint {
+    /// m, ENU.
+    pub position: [Option<f64>; 3],
+    /// m/s, ENU.
+    pub velocity: [Option<f64>; 3],
+    /// Acceleration feed-forward, m/s^2, ENU.
+    pub acceleration: [Option<f64>; 3],
+    /// rad, ENU.
+    pub yaw: Option<f64>,
+    /// rad/s, about world up.
+    pub yaw_rate: Option<f64>,
+}
+
+/// Any validated setpoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Setpoint {
+    /// Attitude and thrust (flown by the onboard attitude loop).
+    Attitude(AttitudeSetpoint),
+    /// Rotor speeds applied directly.
+    Rotors(RotorSetpoint),
+    /// Position / velocity (flown by the onboard position loop).
+    Position(PositionSetpoint),
+}
+
+fn finite(v: f64, name: &'static str) -> Result<f64, SetpointError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(SetpointError::NonFinite(name))
+    }
+}
+
+fn in_range(v: f64, name: &'static str, min: f64, max: f64) -> Result<f64, SetpointError> {
+    let v = finite(v, name)?;
+    if v < min || v > max {
+        return Err(SetpointError::OutOfRange {
+            field: name,
+            value: v,
+            min,
+            max,
+        });
+    }
+    Ok(v)
+}
+
+/// Decodes and validates SET_ATTITUDE_TARGET (NED/FRD on the wire).
+pub fn attitude_from_mavlink(
+    m: &SET_ATTITUDE_TARGET_DATA,
+) -> Result<AttitudeSetpoint, SetpointError> {
+    let mask = m.type_mask;
+    if mask.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET) {
+        return Err(SetpointError::Unsupported("thrust_body (type_mask bit 5)"));
+    }
+    if mask.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE) {
+        return Err(SetpointError::Unsupported(
+            "throttle ignored (type_mask bit 6)",
+        ));
+    }
+    let attitude =
+        if mask.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE) {
+            None
+        } else {
+            let q = m.q;
+            if q.iter().any(|x| !x.is_finite()) {
+                return Err(SetpointError::NonFinite("q"));
+            }
+            let q_ned = frames::quat_from_wire(q, QUATERNION_TOLERANCE).ok_or_else(|| {
+                let n = q.iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+                SetpointError::NonUnitQuaternion(n)
+            })?;
+            Some(frames::attitude_ned_frd_to_enu_flu(&q_ned))
+        };
+    let ignore = [
+        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
+        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
+        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+    ];
+    let raw = [m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate];
+    let names = ["body_roll_rate", "body_pitch_rate", "body_yaw_rate"];
+    let mut frd = [None; 3];
+    for i in 0..3 {
+        if !mask.contains(ignore[i]) {
+            frd[i] = Some(in_range(
+                raw[i] as f64,
+                names[i],
+                -MAX_BODY_RATE,
+                MAX_BODY_RATE,
+            )?);
+        }
+    }
+    if attitude.is_none() && frd.iter().all(Option::is_none) {
+        return Err(SetpointError::Unsupported("attitude and all rates ignored"));
+    }
+    // FRD -> FLU per axis: (x, -y, -z).
+    let body_rates = [frd[0], frd[1].map(|v| -v), frd[2].map(|v| -v)];
+    let thrust = in_range(m.thrust as f64, "thrust", 0.0, 1.0)?;
+    Ok(AttitudeSetpoint {
+        attitude,
+        body_rates,
+        thrust,
+    })
+}
+
+/// Encodes an attitude setpoint as SET_ATTITUDE_TARGET, validating it first.
+pub fn attitude_to_mavlink(
+    s: &AttitudeSetpoint,
+    target_system: u8,
+    target_component: u8,
+    time_boot_ms: u32,
+) -> Result<SET_ATTITUDE_TARGET_DATA, SetpointError> {
+    let mut mask = AttitudeTargetTypemask::empty();
+    let q = match &s.attitude {
+        Some(q) => {
+            if q.coords.iter().any(|x| !x.is_finite()) {
+                return Err(SetpointError::NonFinite("q"));
+            }
+            frames::quat_to_wire(&frames::attitude_enu_flu_to_ned_frd(q))
+        }
+        None => {
+            mask |= AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE;
+            [1.0, 0.0, 0.0, 0.0]
+        }
+    };
+    let frd = [
+        s.body_rates[0],
+        s.body_rates[1].map(|v| -v),
+        s.body_rates[2].map(|v| -v),
+    ];
+    let ignore = [
+        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
+        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
+        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+    ];
+    let mut rates = [0.0f32; 3];
+    for i in 0..3 {
+        match frd[i] {
+            Some(v) => rates[i] = in_range(v, "body rate", -MAX_BODY_RATE, MAX_BODY_RATE)? as f32,
+            None => mask |= ignore[i],
+        }
+    }
+    let thrust = in_range(s.thrust, "thrust", 0.0, 1.0)? as f32;
+    let msg = SET_ATTITUDE_TARGET_DATA {
+        time_boot_ms,
+        q,
+        body_roll_rate: rates[0],
+        body_pitch_rate: rates[1],
+        body_yaw_rate: rates[2],
+        thrust,
+        target_system,
+        target_component,
+        type_mask: mask,
+    };
+    // What we send must be what the vehicle accepts.
+    attitude_from_mavlink(&msg)?;
+    Ok(msg)
+}
+
+/// Decodes and validates HIL_ACTUATOR_CONTROLS: `controls[0..4] = w_i / w_max` in `[0, 1]`.
+pub fn rotors_from_mavlink(m: &HIL_ACTUATOR_CONTROLS_DATA) -> Result<RotorSetpoint, SetpointError> {
+    let names = ["controls[0]", "controls[1]", "controls[2]", "controls[3]"];
+    let mut normalized = [0.0; 4];
+    for i in 0..4 {
+        normalized[i] = in_range(m.controls[i] as f64, names[i], 0.0, 1.0)?;
+    }
+    Ok(RotorSetpoint { normalized })
+}
+
+/// Encodes rotor speeds (normalised) as HIL_ACTUATOR_CONTROLS, validating them first.
+pub fn rotors_to_mavlink(
+    s: &RotorSetpoint,
+    time_usec: u64,
+    lockstep: bool,
+) -> Result<HIL_ACTUATOR_CONTROLS_DATA, SetpointError> {
+    let mut controls = [0.0f32; 16];
+    let names = ["rotor 1", "rotor 2", "rotor 3", "rotor 4"];
+    for i in 0..4 {
+        controls[i] = in_range(s.normalized[i], names[i], 0.0, 1.0)? as f32;
+    }
+    Ok(HIL_ACTUATOR_CONTROLS_DATA {
+        time_usec,
+        flags: if lockstep {
+            HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+        } else {
+            HilActuatorControlsFlags::empty()
+        },
+        controls,
+        mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+            | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    })
+}
+
+/// Decodes and validates SET_POSITION_TARGET_LOCAL_NED (frame LOCAL_NED only).
+pub fn position_from_mavlink(
+    m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+) -> Result<PositionSetpoint, SetpointError> {
+    if m.coordinate_frame != MavFrame::MAV_FRAME_LOCAL_NED {
+        return Err(SetpointError::Unsupported(
+            "coordinate_frame other than LOCAL_NED",
+        ));
+    }
+    let mask = m.type_mask;
+    if mask.contains(PositionTargetTypemask::POSITION_TARGET_TYPEMASK_FORCE_SET) {
+        return Err(SetpointError::Unsupported(
+            "force setpoint (type_mask bit 9)",
+        ));
+    }
+    use PositionTargetTypemask as M;
+    let axis =
+        |ignore: M, v: f32, name: &'static str, lim: f64| -> Result<Option<f64>, SetpointError> {
+            if mask.contains(ignore) {
+                Ok(None)
+            } else {
+                in_range(v as f64, name, -lim, lim).map(Some)
+            }
+        };
+    let pos_ned = [
+        axis(M::POSITION_TARGET_TYPEMASK_X_IGNORE, m.x, "x", MAX_POSITION)?,
+        axis(M::POSITION_TARGET_TYPEMASK_Y_IGNORE, m.y, "y", MAX_POSITION)?,
+        axis(M::POSITION_TARGET_TYPEMASK_Z_IGNORE, m.z, "z", MAX_POSITION)?,
+    ];
+    let vel_ned = [
+        axis(
+            M::POSITION_TARGET_TYPEMASK_VX_IGNORE,
+            m.vx,
+            "vx",
+            MAX_VELOCITY,
+        )?,
+        axis(
+            M::POSITION_TARGET_TYPEMASK_VY_IGNORE,
+            m.vy,
+            "vy",
+            MAX_VELOCITY,
+        )?,
+        axis(
+            M::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+            m.vz,
+            "vz",
+            MAX_VELOCITY,
+        )?,
+    ];
+    let acc_ned = [
+        axis(M::POSITION_TARGET_TYPEMASK_AX_IGNORE, m.afx, "afx", 50.0)?,
+        axis(M::POSITION_TARGET_TYPEMASK_AY_IGNORE, m.afy, "afy", 50.0)?,
+        axis(M::POSITION_TARGET_TYPEMASK_AZ_IGNORE, m.afz, "afz", 50.0)?,
+    ];
+    if pos_ned.iter().chain(vel_ned.iter()).all(Option::is_none) {
+        return Err(SetpointError::Unsupported(
+            "position and velocity all ignored",
+        ));
+    }
+    let yaw = axis(
+        M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,
+        m.yaw,
+        "yaw",
+        2.0 * std::f64::consts::PI,
+    )?;
+    let yaw_rate = axis(
+        M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
+        m.yaw_rate,
+        "yaw_rate",
+        MAX_BODY_RATE,
+    )?;
+    Ok(PositionSetpoint {
+        position: frames::ned_to_enu_axes(pos_ned),
+        velocity: frames::ned_to_enu_axes(vel_ned),
+        acceleration: frames::ned_to_enu_axes(acc_ned),
+        yaw: yaw.map(frames::yaw_ned_to_enu),
+        // Yaw rate about up (ENU) is minus the rate about down (NED).
+        yaw_rate: yaw_rate.map(|r| -r),
+    })
+}
+
+/// Encodes a position setpoint as SET_POSITION_TARGET_LOCAL_NED, validating it first.
+pub fn position_to_mavlink(
+    s: &PositionSetpoint,
+    target_system: u8,
+    target_component: u8,
+    time_boot_ms: u32,
+) -> Result<SET_POSITION_TARGET_LOCAL_NED_DATA, SetpointError> {
+    use PositionTargetTypemask as M;
+    let mut mask = M::empty();
+    let p = frames::enu_to_ned_axes(s.position);
+    let v = frames::enu_to_ned_axes(s.velocity);
+    let a = frames::enu_to_ned_axes(s.acceleration);
+    let mut field = |x: Option<f64>, ignore: M| -> f32 {
+        match x {
+            Some(x) => x as f32,
+            None => {
+                mask |= ignore;
+                0.0
+            }
+        }
+    };
+    let (x, y, z) = (
+        field(p[0], M::POSITION_TARGET_TYPEMASK_X_IGNORE),
+        field(p[1], M::POSITION_TARGET_TYPEMASK_Y_IGNORE),
+        field(p[2], M::POSITION_TARGET_TYPEMASK_Z_IGNORE),
+    );
+    let (vx, vy, vz) = (
+        field(v[0], M::POSITION_TARGET_TYPEMASK_VX_IGNORE),
+        field(v[1], M::POSITION_TARGET_TYPEMASK_VY_IGNORE),
+        field(v[2], M::POSITION_TARGET_TYPEMASK_VZ_IGNORE),
+    );
+    let (afx, afy, afz) = (
+        field(a[0], M::POSITION_TARGET_TYPEMASK_AX_IGNORE),
+        field(a[1], M::POSITION_TARGET_TYPEMASK_AY_IGNORE),
+        field(a[2], M::POSITION_TARGET_TYPEMASK_AZ_IGNORE),
+    );
+    let yaw = field(
+        s.yaw.map(frames::yaw_enu_to_ned),
+        M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,
+    );
+    let yaw_rate = field(
+        s.yaw_rate.map(|r| -r),
+        M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
+    );
+    let msg = SET_POSITION_TARGET_LOCAL_NED_DATA {
+        time_boot_ms,
+        x,
+        y,
+        z,
+        vx,
+        vy,
+        vz,
+        afx,
+        afy,
+        afz,
+        yaw,
+        yaw_rate,
+        type_mask: mask,
+        target_system,
+        target_component,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+    };
+    position_from_mavlink(&msg)?;
+    Ok(msg)
+}
+
+impl PositionSetpoint {
+    /// Hold a point (ENU, m) facing `yaw` (ENU, rad).
+    pub fn hold(p: Vector3<f64>, yaw: f64) -> Self {
+        Self {
+            position: [Some(p.x), Some(p.y), Some(p.z)],
+            velocity: [None; 3],
+            acceleration: [None; 3],
+            yaw: Some(yaw),
+            yaw_rate: None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn level_hover_msg() -> SET_ATTITUDE_TARGET_DATA {
+        SET_ATTITUDE_TARGET_DATA {
+            time_boot_ms: 0,
+            q: [1.0, 0.0, 0.0, 0.0],
+            body_roll_rate: 0.0,
+            body_pitch_rate: 0.0,
+            body_yaw_rate: 0.0,
+            thrust: 0.4,
+            target_system: 1,
+            target_component: 1,
+            type_mask: AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+        }
+    }
+
+    #[test]
+    fn attitude_north_facing_level_is_enu_yaw_90() {
+        let s = attitude_from_mavlink(&level_hover_msg()).unwrap();
+        let e = frames::euler_zyx(&s.attitude.unwrap());
+        assert!(
+            (e.z - std::f64::consts::FRAC_PI_2).abs() < 1e-9,
+            "NED yaw 0 (north) is ENU yaw 90 deg"
+        );
+        assert_eq!(s.body_rates, [None; 3]);
+        assert!((s.thrust - 0.4).abs() < 1e-7);
+    }
+
+    #[test]
+    fn attitude_rejects_nan_zero_quaternion_and_thrust_5() {
+        let mut m = level_hover_msg();
+        m.q = [f32::NAN, 0.0, 0.0, 0.0];
+        assert!(matches!(
+            attitude_from_mavlink(&m),
+            Err(SetpointError::NonFinite("q"))
+        ));
+        m.q = [0.0; 4];
+        assert!(matches!(
+            attitude_from_mavlink(&m),
+            Err(SetpointError::NonUnitQuaternion(_))
+        ));
+        let mut m = level_hover_msg();
+        m.thrust = 5.0;
+        assert!(matches!(
+            attitude_from_mavlink(&m),
+            Err(SetpointError::OutOfRange {
+                field: "thrust",
+                ..
+            })
+        ));
+        let mut m = level_hover_msg();
+        m.thrust = f32::NAN;
+        assert!(attitude_from_mavlink(&m).is_err());
+        // An ignored rate may hold anything; a used one may not.
+        let mut m = level_hover_msg();
+        m.body_roll_rate = f32::NAN;
+        assert!(attitude_from_mavlink(&m).is_ok());
+        m.type_mask = AttitudeTargetTypemask::empty();
+        assert!(attitude_from_mavlink(&m).is_err());
+    }
+
+    #[test]
+    fn attitude_round_trip_with_rates() {
+        let s = AttitudeSetpoint {
+            attitude: Some(UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3)),
+            body_rates: [Some(0.5), Some(-0.25), None],
+            thrust: 0.55,
+        };
+        let m = attitude_to_mavlink(&s, 1, 1, 0).unwrap();
+        // FLU pitch rate -0.25 is FRD +0.25.
+        assert_eq!(m.body_pitch_rate, 0.25);
+        let back = attitude_from_mavlink(&m).unwrap();
+        assert!(back.attitude.unwrap().angle_to(&s.attitude.unwrap()) < 1e-6);
+        assert_eq!(back.body_rates[0], Some(0.5));
+        assert_eq!(back.body_rates[1], Some(-0.25));
+        assert_eq!(back.body_rates[2], None);
+        let bad = AttitudeSetpoint {
+            thrust: f64::NAN,
+            ..s
+        };
+        assert!(
+            attitude_to_mavlink(&bad, 1, 1, 0).is_err(),
+            "the offboard never sends NaN"
+        );
+    }
+
+    #[test]
+    fn rotors_validate_the_four_channels_only() {
+        let mut m = rotors_to_mavlink(
+            &RotorSetpoint {
+                normalized: [0.6; 4],
+            },
+            0,
+            false,
+        )
+        .unwrap();
+        m.controls[7] = f32::NAN;
+        assert_eq!(
+            rotors_from_mavlink(&m).unwrap().normalized[0],
+            0.6f32 as f64
+        );
+        m.controls[2] = 1.5;
+        assert!(rotors_from_mavlink(&m).is_err());
+        m.controls[2] = -0.1;
+        assert!(rotors_from_mavlink(&m).is_err());
+        assert!(rotors_to_mavlink(
+            &RotorSetpoint {
+                normalized: [0.5, 0.5, f64::NAN, 0.5]
+            },
+            0,
+            false
+        )
+        .is_err());
+    }
+
+    #[test]
+    fn position_ned_to_enu() {
+        // 1 m north, 2 m east, 3 m up, facing east.
+        let s = PositionSetpoint::hold(Vector3::new(2.0, 1.0, 3.0), 0.0);
+        let m = position_to_mavlink(&s, 1, 1, 0).unwrap();
+        assert_eq!((m.x, m.y, m.z), (1.0, 2.0, -3.0));
+        assert!((m.yaw - std::f32::consts::FRAC_PI_2).abs() < 1e-6);
+        let back = position_from_mavlink(&m).unwrap();
+        assert_eq!(back.position, [Some(2.0), Some(1.0), Some(3.0)]);
+        assert_eq!(back.velocity, [None; 3]);
+        let mut bad = m.clone();
+        bad.z = f32::INFINITY;
+        assert!(position_from_mavlink(&bad).is_err());
+        let mut bad = m.clone();
+        bad.coordinate_frame = MavFrame::MAV_FRAME_BODY_FRD;
+        assert!(position_from_mavlink(&bad).is_err());
+    }
+}
