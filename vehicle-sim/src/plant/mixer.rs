@@ -87,6 +87,50 @@ impl Mixer {
     }
 }
 
+impl Mixer {
+    /// Control allocation with priorities, as an autopilot does it: roll and pitch torque first,
+    /// then thrust, then yaw torque. Returns rotor speeds in `[0, w_max]` (rad/s) whose wrench
+    /// equals the request whenever it is achievable.
+    pub fn allocate(&self, wrench: &Wrench) -> Vector4<f64> {
+        let s_max = self.w_max * self.w_max;
+        let fits = |s: &Vector4<f64>| s.iter().all(|x| *x >= -1e-9 && *x <= s_max * (1.0 + 1e-12));
+        let thrust = wrench.thrust.clamp(0.0, 4.0 * self.b * s_max);
+        let full = self.inverse_squared(thrust, &wrench.torque);
+        if !fits(&full) {
+            let no_yaw_torque = Vector3::new(wrench.torque.x, wrench.torque.y, 0.0);
+            let mut base = self.inverse_squared(thrust, &no_yaw_torque);
+            // Roll/pitch spread alone too wide: scale it down to fit the rotor range.
+            let spread = base.max() - base.min();
+            if spread > s_max {
+                let k = s_max / spread;
+                base = self.inverse_squared(thrust, &(no_yaw_torque * k));
+            }
+            // Shift the collective (thrust) so the roll/pitch allocation fits.
+            let shift = if base.min() < 0.0 {
+                -base.min()
+            } else if base.max() > s_max {
+                s_max - base.max()
+            } else {
+                0.0
+            };
+            base.add_scalar_mut(shift);
+            // Largest share of the yaw torque that still fits.
+            let delta = self.inverse_squared(0.0, &Vector3::new(0.0, 0.0, wrench.torque.z));
+            let mut alpha: f64 = 1.0;
+            for i in 0..4 {
+                if delta[i] > 0.0 {
+                    alpha = alpha.min((s_max - base[i]) / delta[i]);
+                } else if delta[i] < 0.0 {
+                    alpha = alpha.min(-base[i] / delta[i]);
+                }
+            }
+            let s = base + delta * alpha.clamp(0.0, 1.0);
+            return clamp_rotor_speeds(&s.map(|x| x.max(0.0).sqrt()), self.w_max);
+        }
+        clamp_rotor_speeds(&full.map(|x| x.max(0.0).sqrt()), self.w_max)
+    }
+}
+
 /// Clamps rotor speeds to `[0, w_max]` rad/s; NaN becomes 0.
 #[inline]
 pub fn clamp_rotor_speeds(w: &Vector4<f64>, w_max: f64) -> Vector4<f64> {
@@ -160,6 +204,36 @@ mod tests {
             torque: Vector3::zeros(),
         });
         assert_eq!(w, Vector4::repeat(1000.0));
+    }
+
+    #[test]
+    fn allocation_keeps_roll_over_yaw_when_saturated() {
+        let m = mixer();
+        let a = Airframe::table1();
+        // Achievable: exact.
+        let w = Wrench {
+            thrust: a.weight(),
+            torque: Vector3::new(0.01, -0.01, 0.001),
+        };
+        let got = m.forward(&m.allocate(&w));
+        assert!((got.thrust - w.thrust).abs() < 1e-9 && (got.torque - w.torque).norm() < 1e-9);
+        // Huge yaw demand with a roll demand: roll kept exactly, yaw reduced, speeds in range.
+        let w = Wrench {
+            thrust: a.weight(),
+            torque: Vector3::new(0.05, 0.0, 1.0),
+        };
+        let speeds = m.allocate(&w);
+        assert!(speeds.iter().all(|x| (0.0..=1000.0).contains(x)));
+        let got = m.forward(&speeds);
+        assert!((got.torque.x - 0.05).abs() < 1e-9, "{}", got.torque);
+        assert!(got.torque.z > 0.0 && got.torque.z < 1.0);
+        // Zero thrust with a roll demand: the collective rises to make the roll possible.
+        let w = Wrench {
+            thrust: 0.0,
+            torque: Vector3::new(0.05, 0.0, 0.0),
+        };
+        let got = m.forward(&m.allocate(&w));
+        assert!((got.torque.x - 0.05).abs() < 1e-9);
     }
 
     proptest! {

@@ -1,0 +1,9 @@
+//! PX4-like onboard loops, standing in for a real autopilot's (DESIGN.md): attitude P on the
+//! quaternion error feeding a rate PID ([`attitude`]); position P feeding a velocity PID and a
+//! thrust vector ([`position`]). Pure: the caller passes the state and `dt`.
+
+pub mod attitude;
+pub mod position;
+
+pub use attitude::{AttitudeController, AttitudeGains, AttitudeTarget};
+pub use position::{PositionController, PositionGains, PositionTarget};
