@@ -57,6 +57,12 @@ impl Plant {
         self
     }
 
+    /// Replaces the airframe (after a parameter write), keeping the state.
+    pub fn set_airframe(&mut self, airframe: Airframe) {
+        self.mixer = Mixer::new(&airframe);
+        self.airframe = airframe;
+    }
+
     /// The mixer of this airframe (eqs. 5 and 7).
     pub fn mixer(&self) -> &Mixer {
         &self.mixer

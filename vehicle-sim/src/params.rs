@@ -1,0 +1,330 @@
+//! Everything tunable on the vehicle, and its PARAM-protocol table.
+//!
+//! Names follow PX4 where PX4 has the concept (COM_OF_LOSS_T, MIS_TAKEOFF_ALT, MPC_*, MC_*),
+//! but the units are this simulator's, all SI (gains of the rate loop are angular
+//! accelerations per rad/s of error, not PX4's normalised torque). Airframe and simulation
+//! settings are `SIM_*`. All values travel as REAL32.
+
+use crate::autopilot::{AttitudeGains, PositionGains};
+use protocol::Airframe;
+
+/// Mode-logic settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Navigation {
+    /// COM_OF_LOSS_T: setpoints older than this are lost, s.
+    pub offboard_loss_timeout: f64,
+    /// COM_DISARM_LAND: disarm this long after touchdown in LAND, s.
+    pub disarm_after_land: f64,
+    /// MIS_TAKEOFF_ALT: takeoff altitude above the ground, m.
+    pub takeoff_altitude: f64,
+    /// MPC_TKO_SPEED: climb rate in TAKEOFF, m/s.
+    pub takeoff_speed: f64,
+    /// MPC_LAND_SPEED: descent rate in LAND, m/s.
+    pub land_speed: f64,
+    /// SIM_IDLE_FRAC: rotor speed while armed on the ground, fraction of `w_max`.
+    pub idle_fraction: f64,
+}
+
+impl Default for Navigation {
+    fn default() -> Self {
+        Self {
+            offboard_loss_timeout: 1.0,
+            disarm_after_land: 2.0,
+            takeoff_altitude: 2.5,
+            takeoff_speed: 1.5,
+            land_speed: 0.7,
+            idle_fraction: 0.2,
+        }
+    }
+}
+
+/// Simulation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Simulation {
+    /// SIM_PHYS_HZ: plant integration rate, Hz (read-only at run time).
+    pub physics_hz: f64,
+    /// SIM_LOCKSTEP: 1 when simulated time advances only with setpoints (read-only).
+    pub lockstep: bool,
+    /// SIM_LOCKSTEP_DT: simulated time each lockstep setpoint advances, s.
+    pub lockstep_dt: f64,
+    /// SIM_IMPACT_SPD: touchdown at or above this vertical speed is a hard impact, m/s.
+    pub hard_impact_speed: f64,
+}
+
+impl Default for Simulation {
+    fn default() -> Self {
+        Self {
+            physics_hz: 1000.0,
+            lockstep: false,
+            lockstep_dt: 0.01,
+            hard_impact_speed: 3.0,
+        }
+    }
+}
+
+/// All of the vehicle's settings.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Settings {
+    /// The airframe (plant parameters).
+    pub airframe: Airframe,
+    /// Attitude and rate loop.
+    pub attitude: AttitudeGains,
+    /// Position and velocity loop.
+    pub position: PositionGains,
+    /// Mode logic.
+    pub navigation: Navigation,
+    /// Simulation.
+    pub simulation: Simulation,
+}
+
+/// One parameter: its name, range, and how to read and write it.
+pub struct ParamDef {
+    /// Up to 16 characters.
+    pub name: &'static str,
+    /// Smallest accepted value.
+    pub min: f64,
+    /// Largest accepted value.
+    pub max: f64,
+    /// Cannot be set while running.
+    pub read_only: bool,
+    /// Reads the value.
+    pub get: fn(&Settings) -> f64,
+    /// Writes the value (already range-checked).
+    pub set: fn(&mut Settings, f64),
+}
+
+macro_rules! param {
+    ($name:literal, $min:expr, $max:expr, |$s:ident| $field:expr) => {
+        ParamDef {
+            name: $name,
+            min: $min,
+            max: $max,
+            read_only: false,
+            get: |$s| $field,
+            set: |$s, v| $field = v,
+        }
+    };
+    ($name:literal, $min:expr, $max:expr, deg |$s:ident| $field:expr) => {
+        ParamDef {
+            name: $name,
+            min: $min,
+            max: $max,
+            read_only: false,
+            get: |$s| $field.to_degrees(),
+            set: |$s, v| $field = v.to_radians(),
+        }
+    };
+}
+
+/// The parameter table, in index order.
+pub static PARAMS: &[ParamDef] = &[
+    param!("SIM_MASS", 0.01, 100.0, |s| s.airframe.mass),
+    param!("SIM_GRAVITY", 0.1, 100.0, |s| s.airframe.gravity),
+    param!("SIM_ARM_LEN", 0.01, 10.0, |s| s.airframe.arm_length),
+    param!("SIM_ROTOR_INERT", 0.0, 1.0, |s| s.airframe.rotor_inertia),
+    param!("SIM_IXX", 1e-6, 100.0, |s| s.airframe.inertia[0]),
+    param!("SIM_IYY", 1e-6, 100.0, |s| s.airframe.inertia[1]),
+    param!("SIM_IZZ", 1e-6, 100.0, |s| s.airframe.inertia[2]),
+    param!("SIM_KF", 1e-12, 1.0, |s| s.airframe.thrust_coefficient),
+    param!("SIM_KM", 1e-14, 1.0, |s| s.airframe.drag_torque_coefficient),
+    param!("SIM_W_MAX", 1.0, 1e5, |s| s.airframe.rotor_speed_max),
+    param!("SIM_MOTOR_TAU", 0.0, 1.0, |s| s
+        .airframe
+        .motor_time_constant),
+    param!("SIM_DRAG", 0.0, 100.0, |s| s.airframe.linear_drag),
+    param!("SIM_WIND_E", -50.0, 50.0, |s| s.airframe.wind[0]),
+    param!("SIM_WIND_N", -50.0, 50.0, |s| s.airframe.wind[1]),
+    param!("SIM_WIND_U", -50.0, 50.0, |s| s.airframe.wind[2]),
+    ParamDef {
+        name: "SIM_PHYS_HZ",
+        min: 100.0,
+        max: 100_000.0,
+        read_only: true,
+        get: |s| s.simulation.physics_hz,
+        set: |s, v| s.simulation.physics_hz = v,
+    },
+    ParamDef {
+        name: "SIM_LOCKSTEP",
+        min: 0.0,
+        max: 1.0,
+        read_only: true,
+        get: |s| if s.simulation.lockstep { 1.0 } else { 0.0 },
+        set: |s, v| s.simulation.lockstep = v > 0.5,
+    },
+    param!("SIM_LOCKSTEP_DT", 1e-4, 1.0, |s| s.simulation.lockstep_dt),
+    param!("SIM_IMPACT_SPD", 0.1, 100.0, |s| s
+        .simulation
+        .hard_impact_speed),
+    param!("SIM_IDLE_FRAC", 0.0, 0.5, |s| s.navigation.idle_fraction),
+    param!("COM_OF_LOSS_T", 0.05, 60.0, |s| s
+        .navigation
+        .offboard_loss_timeout),
+    param!("COM_DISARM_LAND", 0.0, 60.0, |s| s
+        .navigation
+        .disarm_after_land),
+    param!("MIS_TAKEOFF_ALT", 0.5, 100.0, |s| s
+        .navigation
+        .takeoff_altitude),
+    param!("MPC_TKO_SPEED", 0.1, 10.0, |s| s.navigation.takeoff_speed),
+    param!("MPC_LAND_SPEED", 0.1, 5.0, |s| s.navigation.land_speed),
+    param!("MPC_XY_P", 0.0, 10.0, |s| s.position.position_p.x),
+    param!("MPC_Z_P", 0.0, 10.0, |s| s.position.position_p.z),
+    param!("MPC_XY_VEL_P_ACC", 0.0, 20.0, |s| s.position.velocity_p.x),
+    param!("MPC_XY_VEL_I_ACC", 0.0, 20.0, |s| s.position.velocity_i.x),
+    param!("MPC_XY_VEL_D_ACC", 0.0, 5.0, |s| s.position.velocity_d.x),
+    param!("MPC_Z_VEL_P_ACC", 0.0, 20.0, |s| s.position.velocity_p.z),
+    param!("MPC_Z_VEL_I_ACC", 0.0, 20.0, |s| s.position.velocity_i.z),
+    param!("MPC_Z_VEL_D_ACC", 0.0, 5.0, |s| s.position.velocity_d.z),
+    param!("MPC_XY_VEL_MAX", 0.1, 50.0, |s| s.position.xy_vel_max),
+    param!("MPC_Z_VEL_MAX_UP", 0.1, 20.0, |s| s.position.z_vel_max_up),
+    param!("MPC_Z_VEL_MAX_DN", 0.1, 20.0, |s| s.position.z_vel_max_down),
+    param!("MPC_TILTMAX_AIR", 1.0, 89.0, deg | s | s.position.tilt_max),
+    param!("MC_ROLL_P", 0.0, 50.0, |s| s.attitude.attitude_p.x),
+    param!("MC_PITCH_P", 0.0, 50.0, |s| s.attitude.attitude_p.y),
+    param!("MC_YAW_P", 0.0, 50.0, |s| s.attitude.attitude_p.z),
+    param!("MC_ROLLRATE_P", 0.0, 500.0, |s| s.attitude.rate_p.x),
+    param!("MC_ROLLRATE_I", 0.0, 500.0, |s| s.attitude.rate_i.x),
+    param!("MC_ROLLRATE_D", 0.0, 5.0, |s| s.attitude.rate_d.x),
+    param!("MC_PITCHRATE_P", 0.0, 500.0, |s| s.attitude.rate_p.y),
+    param!("MC_PITCHRATE_I", 0.0, 500.0, |s| s.attitude.rate_i.y),
+    param!("MC_PITCHRATE_D", 0.0, 5.0, |s| s.attitude.rate_d.y),
+    param!("MC_YAWRATE_P", 0.0, 500.0, |s| s.attitude.rate_p.z),
+    param!("MC_YAWRATE_I", 0.0, 500.0, |s| s.attitude.rate_i.z),
+    param!("MC_YAWRATE_D", 0.0, 5.0, |s| s.attitude.rate_d.z),
+    param!(
+        "MC_ROLLRATE_MAX",
+        1.0,
+        3000.0,
+        deg | s | s.attitude.rate_max.x
+    ),
+    param!(
+        "MC_PITCHRATE_MAX",
+        1.0,
+        3000.0,
+        deg | s | s.attitude.rate_max.y
+    ),
+    param!(
+        "MC_YAWRATE_MAX",
+        1.0,
+        3000.0,
+        deg | s | s.attitude.rate_max.z
+    ),
+];
+
+/// Why a parameter write was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// No such parameter.
+    #[error("unknown parameter {0}")]
+    Unknown(String),
+    /// Fixed at start-up.
+    #[error("{0} is read-only")]
+    ReadOnly(&'static str),
+    /// NaN or infinite.
+    #[error("{0}: value must be finite")]
+    NonFinite(&'static str),
+    /// Outside `[min, max]`.
+    #[error("{name}: {value} outside [{min}, {max}]")]
+    OutOfRange {
+        /// Parameter.
+        name: &'static str,
+        /// Value refused.
+        value: f64,
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// The result would be an unusable airframe.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Index of a parameter by name.
+pub fn index_of(name: &str) -> Option<usize> {
+    PARAMS.iter().position(|p| p.name == name)
+}
+
+impl Settings {
+    /// Value of parameter `i`.
+    pub fn get(&self, i: usize) -> Option<f64> {
+        PARAMS.get(i).map(|p| (p.get)(self))
+    }
+
+    /// Writes parameter `name`, validating it and the resulting airframe; on error nothing
+    /// changes. Returns the parameter's index.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<usize, ParamError> {
+        let i = index_of(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        let p = &PARAMS[i];
+        if p.read_only {
+            return Err(ParamError::ReadOnly(p.name));
+        }
+        if !value.is_finite() {
+            return Err(ParamError::NonFinite(p.name));
+        }
+        if value < p.min || value > p.max {
+            return Err(ParamError::OutOfRange {
+                name: p.name,
+                value,
+                min: p.min,
+                max: p.max,
+            });
+        }
+        let mut next = self.clone();
+        (p.set)(&mut next, value);
+        next.airframe
+            .validate()
+            .map_err(|e| ParamError::Invalid(e.to_string()))?;
+        *self = next;
+        Ok(i)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_unique_and_fit_16_chars() {
+        for (i, p) in PARAMS.iter().enumerate() {
+            assert!(p.name.len() <= 16, "{}", p.name);
+            assert_eq!(index_of(p.name), Some(i), "{} duplicated", p.name);
+            let v = Settings::default().get(i).unwrap();
+            assert!(
+                v.is_finite() && v >= p.min && v <= p.max,
+                "{} default {v} in range",
+                p.name
+            );
+        }
+    }
+
+    #[test]
+    fn set_validates_and_changes_nothing_on_error() {
+        let mut s = Settings::default();
+        let before = s.clone();
+        assert!(matches!(
+            s.set("COM_OF_LOSS_T", f64::NAN),
+            Err(ParamError::NonFinite(_))
+        ));
+        assert!(matches!(
+            s.set("COM_OF_LOSS_T", 1e9),
+            Err(ParamError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            s.set("SIM_PHYS_HZ", 500.0),
+            Err(ParamError::ReadOnly(_))
+        ));
+        assert!(matches!(s.set("NOPE", 1.0), Err(ParamError::Unknown(_))));
+        // A rotor limit too low to lift the vehicle is refused by the airframe check.
+        assert!(matches!(
+            s.set("SIM_W_MAX", 100.0),
+            Err(ParamError::Invalid(_))
+        ));
+        assert_eq!(s, before);
+        s.set("COM_OF_LOSS_T", 0.5).unwrap();
+        assert_eq!(s.navigation.offboard_loss_timeout, 0.5);
+        s.set("MPC_TILTMAX_AIR", 30.0).unwrap();
+        assert!((s.position.tilt_max - 30f64.to_radians()).abs() < 1e-12);
+        assert!((s.get(index_of("MPC_TILTMAX_AIR").unwrap()).unwrap() - 30.0).abs() < 1e-9);
+    }
+}
