@@ -137,19 +137,21 @@ impl Link {
     /// Waits for one datagram and decodes every valid frame in it (possibly none). Never fails:
     /// socket errors and bad input are counted. Cancel-safe (the only await is the receive).
     pub async fn recv(&mut self) -> Vec<Received> {
-        let mut rx = std::mem::take(&mut self.rx);
-        let result = self.socket.recv_from(&mut rx).await;
-        let out = match result {
-            Ok((n, from)) => self.decode(&rx[..n], from, Instant::now()),
+        match self.socket.recv_from(&mut self.rx).await {
+            Ok((n, from)) => {
+                // Past the only await: taking the buffer here keeps `recv` cancel-safe.
+                let rx = std::mem::take(&mut self.rx);
+                let out = self.decode(&rx[..n], from, Instant::now());
+                self.rx = rx;
+                out
+            }
             Err(e) => {
                 // ICMP port-unreachable from an earlier send surfaces here on some systems.
                 tracing::trace!("recv error: {e}");
                 self.stats.bad_datagrams += 1;
                 Vec::new()
             }
-        };
-        self.rx = rx;
-        out
+        }
     }
 
     /// Decodes a datagram and records its sender as a peer if it held a valid frame.
@@ -253,6 +255,11 @@ impl Link {
         Self::send_frame(&self.socket, &mut self.stats, &frame, addr);
     }
 
+    /// Sends raw bytes (a frame, or anything) to one address.
+    pub fn send_raw_to(&mut self, addr: SocketAddr, bytes: &[u8]) {
+        Self::send_frame(&self.socket, &mut self.stats, bytes, addr);
+    }
+
     /// Sends an already encoded frame to every peer and remote.
     pub fn send_raw(&mut self, frame: &[u8]) {
         for addr in &self.config.remotes {
@@ -353,6 +360,25 @@ mod tests {
         let mut two = other.encode(&heartbeat());
         two.extend(other.encode(&heartbeat()));
         assert_eq!(link.decode(&two, from, now).len(), 2);
+    }
+
+    #[tokio::test]
+    async fn recv_survives_cancellation() {
+        let mut server = Link::bind(cfg(1)).await.unwrap();
+        let mut a = Link::bind(cfg(2)).await.unwrap();
+        for _ in 0..3 {
+            // A receive cancelled by a timeout must not lose the buffer.
+            assert!(
+                tokio::time::timeout(Duration::from_millis(5), server.recv())
+                    .await
+                    .is_err()
+            );
+        }
+        a.send_to(server.local_addr(), &heartbeat());
+        let got = tokio::time::timeout(Duration::from_secs(2), server.recv())
+            .await
+            .unwrap();
+        assert_eq!(got.len(), 1);
     }
 
     #[tokio::test]

@@ -1,11 +1,99 @@
-//! `vehicle-sim`: a simulated quadrotor (Zuo, Section 2, eqs. 1-7).
+//! `vehicle-sim`: a simulated quadrotor (Zuo, Section 2, eqs. 1-7) that speaks MAVLink 2 over
+//! UDP like a PX4 SITL vehicle.
 //!
-//! - [`autopilot`]: PX4-like attitude/rate and position/velocity loops.
 //! - [`plant`]: the rigid-body and rotor model as pure functions, the mixer, RK4, the ground.
+//! - [`autopilot`]: PX4-like attitude/rate and position/velocity loops.
 //! - [`params`]: every tunable and the PARAM-protocol table.
 //! - [`vehicle`]: plant + loops + the mode state machine, without I/O.
+//! - [`server`]: the MAVLink endpoint (link, dispatch, commands, streams, real time / lockstep).
+//!
+//! The binary parses arguments and calls [`run`].
 
 pub mod autopilot;
 pub mod params;
 pub mod plant;
+pub mod server;
 pub mod vehicle;
+
+use params::Settings;
+use server::telemetry::Home;
+use std::future::Future;
+use std::net::SocketAddr;
+
+pub use server::{Server, Summary};
+
+/// Errors of the `vehicle-sim` library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A configuration value is unusable.
+    #[error("configuration: {0}")]
+    Config(String),
+    /// The shared protocol layer failed (bind, airframe file).
+    #[error(transparent)]
+    Protocol(#[from] protocol::Error),
+}
+
+/// How to run one vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// Instance `i`: system id `1 + i`, ports `14580 + i` / `14540 + i` by default.
+    pub instance: u8,
+    /// Local address (default `0.0.0.0:14580+i`).
+    pub bind: SocketAddr,
+    /// Always streamed to (default `127.0.0.1:14540+i` and `127.0.0.1:14550`).
+    pub remotes: Vec<SocketAddr>,
+    /// MAVLink system id (default `1 + i`).
+    pub system_id: u8,
+    /// MAVLink component id (1, autopilot).
+    pub component_id: u8,
+    /// Airframe, gains, mode logic, physics rate.
+    pub settings: Settings,
+    /// Simulated time advances only with setpoints.
+    pub lockstep: bool,
+    /// Home position (the local origin).
+    pub home: Home,
+}
+
+impl Config {
+    /// The PX4 SITL defaults for instance `i`.
+    pub fn for_instance(i: u8) -> Self {
+        let i16 = i as u16;
+        Self {
+            instance: i,
+            bind: SocketAddr::from(([0, 0, 0, 0], 14580 + i16)),
+            remotes: vec![
+                SocketAddr::from(([127, 0, 0, 1], 14540 + i16)),
+                SocketAddr::from(([127, 0, 0, 1], 14550)),
+            ],
+            system_id: i.saturating_add(1),
+            component_id: 1,
+            settings: Settings::default(),
+            lockstep: false,
+            home: Home::default(),
+        }
+    }
+
+    /// Checks the configuration is usable.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.system_id == 0 {
+            return Err(Error::Config("system id 0 is the broadcast id".into()));
+        }
+        let hz = self.settings.simulation.physics_hz;
+        if !(hz.is_finite() && (100.0..=100_000.0).contains(&hz)) {
+            return Err(Error::Config(format!(
+                "physics rate {hz} Hz outside [100, 100000]"
+            )));
+        }
+        let h = &self.home;
+        if !(h.latitude.abs() <= 89.0 && h.longitude.abs() <= 180.0 && h.altitude.is_finite()) {
+            return Err(Error::Config(format!("home {h:?} is not on the Earth")));
+        }
+        self.settings.airframe.validate()?;
+        Ok(())
+    }
+}
+
+/// Binds and runs one vehicle until `shutdown` completes.
+pub async fn run(config: Config, shutdown: impl Future) -> Result<Summary, Error> {
+    Server::bind(config).await?.run(shutdown).await
+}

@@ -1,0 +1,168 @@
+//! The telemetry scheduler: default rates from the contract, changeable with
+//! SET_MESSAGE_INTERVAL, paced by simulated time.
+
+use super::telemetry::PRODUCIBLE;
+
+/// Default rates (Hz) of the contract's streams.
+pub const DEFAULT_RATES: &[(u32, f64)] = &[
+    (0, 1.0),     // HEARTBEAT
+    (1, 5.0),     // SYS_STATUS
+    (245, 5.0),   // EXTENDED_SYS_STATE
+    (30, 100.0),  // ATTITUDE
+    (31, 50.0),   // ATTITUDE_QUATERNION
+    (32, 50.0),   // LOCAL_POSITION_NED
+    (331, 100.0), // ODOMETRY
+    (105, 50.0),  // HIGHRES_IMU
+    (290, 10.0),  // ESC_STATUS
+    (83, 10.0),   // ATTITUDE_TARGET
+    (33, 10.0),   // GLOBAL_POSITION_INT
+    (242, 0.5),   // HOME_POSITION
+];
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stream {
+    id: u32,
+    default_interval: Option<f64>,
+    interval: Option<f64>,
+    next_due: f64,
+}
+
+/// Why an interval request was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntervalError {
+    /// We never produce that message.
+    Unsupported,
+    /// Interval negative (other than -1) or absurd.
+    Invalid,
+}
+
+/// Per-message intervals and due times, s.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Streams {
+    streams: Vec<Stream>,
+}
+
+impl Default for Streams {
+    fn default() -> Self {
+        let streams = PRODUCIBLE
+            .iter()
+            .map(|&id| {
+                let default_interval = DEFAULT_RATES
+                    .iter()
+                    .find(|(i, _)| *i == id)
+                    .map(|(_, hz)| 1.0 / hz);
+                Stream {
+                    id,
+                    default_interval,
+                    interval: default_interval,
+                    next_due: 0.0,
+                }
+            })
+            .collect();
+        Self { streams }
+    }
+}
+
+impl Streams {
+    /// SET_MESSAGE_INTERVAL: `interval_us` > 0 sets it, 0 restores the default, -1 disables.
+    pub fn set_interval(
+        &mut self,
+        id: u32,
+        interval_us: f64,
+        now: f64,
+    ) -> Result<(), IntervalError> {
+        let s = self
+            .streams
+            .iter_mut()
+            .find(|s| s.id == id)
+            .ok_or(IntervalError::Unsupported)?;
+        if !interval_us.is_finite() {
+            return Err(IntervalError::Invalid);
+        }
+        s.interval = if interval_us == -1.0 {
+            None
+        } else if interval_us == 0.0 {
+            s.default_interval
+        } else if interval_us > 0.0 && interval_us <= 1e9 {
+            // Fastest: 1 kHz (one physics step).
+            Some((interval_us * 1e-6).max(1e-3))
+        } else {
+            return Err(IntervalError::Invalid);
+        };
+        s.next_due = now;
+        Ok(())
+    }
+
+    /// The interval in force, µs (-1 when disabled), for MESSAGE_INTERVAL.
+    pub fn interval_us(&self, id: u32) -> Option<i32> {
+        self.streams
+            .iter()
+            .find(|s| s.id == id)
+            .map(|s| match s.interval {
+                Some(i) => (i * 1e6).round() as i32,
+                None => -1,
+            })
+    }
+
+    /// The messages due at simulated time `now`; each is rescheduled one interval on (or from
+    /// now, if it fell more than an interval behind).
+    pub fn due(&mut self, now: f64, out: &mut Vec<u32>) {
+        for s in &mut self.streams {
+            let Some(interval) = s.interval else { continue };
+            // Half a physics step of slack against rounding of the due times.
+            if s.next_due <= now + 5e-4 {
+                out.push(s.id);
+                s.next_due += interval;
+                if s.next_due <= now {
+                    s.next_due = now + interval;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn count(streams: &mut Streams, id: u32, seconds: f64) -> usize {
+        let mut n = 0;
+        let mut out = Vec::new();
+        for k in 0..(seconds * 1000.0) as usize {
+            out.clear();
+            streams.due(k as f64 * 1e-3, &mut out);
+            n += out.iter().filter(|i| **i == id).count();
+        }
+        n
+    }
+
+    #[test]
+    fn default_rates_over_ten_seconds() {
+        let mut s = Streams::default();
+        assert_eq!(count(&mut s.clone(), 30, 10.0), 1000);
+        assert_eq!(count(&mut s.clone(), 32, 10.0), 500);
+        assert_eq!(count(&mut s.clone(), 0, 10.0), 10);
+        assert_eq!(count(&mut s, 242, 10.0), 5);
+    }
+
+    #[test]
+    fn set_interval_changes_disables_and_restores() {
+        let mut s = Streams::default();
+        s.set_interval(32, 100_000.0, 0.0).unwrap();
+        assert_eq!(count(&mut s.clone(), 32, 10.0), 100);
+        s.set_interval(32, -1.0, 0.0).unwrap();
+        assert_eq!(count(&mut s.clone(), 32, 10.0), 0);
+        assert_eq!(s.interval_us(32), Some(-1));
+        s.set_interval(32, 0.0, 0.0).unwrap();
+        assert_eq!(s.interval_us(32), Some(20_000));
+        assert_eq!(
+            s.set_interval(9999, 1000.0, 0.0),
+            Err(IntervalError::Unsupported)
+        );
+        assert_eq!(s.set_interval(32, -5.0, 0.0), Err(IntervalError::Invalid));
+        // AUTOPILOT_VERSION is not streamed by default but can be.
+        assert_eq!(s.interval_us(148), Some(-1));
+        s.set_interval(148, 1e6, 0.0).unwrap();
+        assert_eq!(count(&mut s, 148, 10.0), 10);
+    }
+}
