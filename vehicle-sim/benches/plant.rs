@@ -17,5 +17,18 @@ fn rk4_step(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, rk4_step);
+fn vehicle_step(c: &mut Criterion) {
+    // One physics step with the onboard loops: hovering in LOITER after a takeoff.
+    let mut v = vehicle_sim::vehicle::Vehicle::new(vehicle_sim::params::Settings::default());
+    v.arm().unwrap();
+    v.takeoff(Some(2.0)).unwrap();
+    for _ in 0..5000 {
+        v.step(1e-3);
+    }
+    c.bench_function("vehicle/step_1ms_loiter", |b| {
+        b.iter(|| v.step(black_box(1e-3)))
+    });
+}
+
+criterion_group!(benches, rk4_step, vehicle_step);
 criterion_main!(benches);

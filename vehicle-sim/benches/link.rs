@@ -1,0 +1,144 @@
+//! Benchmarks across the link and the clock:
+//! - one lockstep step round trip over loopback UDP (setpoint in, ODOMETRY out): criterion's
+//!   median, then p50/p99 over 5,000 round trips;
+//! - CPU share of a real-time vehicle at 1 kHz physics with the default streams, over 10 s.
+
+use criterion::Criterion;
+use mavlink::dialects::common::*;
+use protocol::link::{Link, LinkConfig};
+use std::time::{Duration, Instant};
+use vehicle_sim::{Config, Server};
+
+fn setpoint() -> MavMessage {
+    let mut controls = [0.0f32; 16];
+    controls[..4].fill(0.62);
+    MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+        time_usec: 0,
+        flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+        controls,
+        mode: MavModeFlag::empty(),
+    })
+}
+
+struct Rig {
+    gcs: Link,
+    to: std::net::SocketAddr,
+    msg: MavMessage,
+}
+
+impl Rig {
+    async fn new(lockstep: bool) -> (Self, tokio::sync::oneshot::Sender<()>) {
+        let mut config = Config::for_instance(0);
+        config.bind = "127.0.0.1:0".parse().unwrap();
+        config.remotes.clear();
+        config.lockstep = lockstep;
+        let server = Server::bind(config).await.unwrap();
+        let to = server.local_addr();
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        tokio::spawn(server.run(async move {
+            let _ = rx.await;
+        }));
+        let gcs = Link::bind(LinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            remotes: vec![],
+            system_id: 255,
+            component_id: 190,
+            max_peers: 2,
+        })
+        .await
+        .unwrap();
+        (
+            Self {
+                gcs,
+                to,
+                msg: setpoint(),
+            },
+            tx,
+        )
+    }
+
+    /// One lockstep step: send a setpoint, wait for the ODOMETRY it causes.
+    async fn round_trip(&mut self) {
+        self.gcs.send_to(self.to, &self.msg);
+        loop {
+            let frames = tokio::time::timeout(Duration::from_secs(2), self.gcs.recv())
+                .await
+                .expect("lockstep reply");
+            if frames
+                .iter()
+                .any(|r| matches!(r.message, MavMessage::ODOMETRY(_)))
+            {
+                return;
+            }
+        }
+    }
+}
+
+fn cpu_seconds() -> f64 {
+    // utime + stime of this process, in clock ticks (fields 14 and 15 of /proc/self/stat).
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0)
+        + f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
+    ticks / 100.0
+}
+
+fn main() {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (mut rig, stop) = rt.block_on(Rig::new(true));
+    rt.block_on(rig.round_trip());
+
+    let mut c = Criterion::default().configure_from_args();
+    c.bench_function("lockstep/round_trip", |b| {
+        b.iter_custom(|iters| {
+            rt.block_on(async {
+                let t0 = Instant::now();
+                for _ in 0..iters {
+                    rig.round_trip().await;
+                }
+                t0.elapsed()
+            })
+        })
+    });
+    c.final_summary();
+
+    // Percentiles.
+    let mut samples: Vec<f64> = rt.block_on(async {
+        let mut v = Vec::with_capacity(5000);
+        for _ in 0..5000 {
+            let t0 = Instant::now();
+            rig.round_trip().await;
+            v.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        v
+    });
+    samples.sort_by(f64::total_cmp);
+    let pct = |p: f64| samples[((samples.len() - 1) as f64 * p) as usize];
+    println!(
+        "lockstep/round_trip percentiles over {}: p50 {:.1} us, p99 {:.1} us, max {:.1} us",
+        samples.len(),
+        pct(0.5),
+        pct(0.99),
+        pct(1.0)
+    );
+    let _ = stop.send(());
+
+    // CPU share of a real-time vehicle (skipped when criterion is only listing or testing).
+    if std::env::args().any(|a| a == "--bench") {
+        let (_rig, stop) = rt.block_on(Rig::new(false));
+        std::thread::sleep(Duration::from_secs(1));
+        let (c0, t0) = (cpu_seconds(), Instant::now());
+        std::thread::sleep(Duration::from_secs(10));
+        let share = (cpu_seconds() - c0) / t0.elapsed().as_secs_f64();
+        println!(
+            "realtime/cpu_share (1 kHz physics, default streams, 10 s): {:.1} % of one core",
+            share * 100.0
+        );
+        let _ = stop.send(());
+    }
+}
