@@ -3,11 +3,15 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
-use offboard::controller::ControllerConfig;
+use offboard::controller::{ControllerConfig, ControllerKind};
+use offboard::fly::{FlightReport, FlyConfig, SetpointKind};
 use offboard::reproduce::{self, paper_cases, Options};
-use offboard::{plot, report};
+use offboard::{plot, report, FlyError};
+use protocol::connection::Address;
 use protocol::Airframe;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -22,8 +26,135 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The main job: vehicle-sim and the offboard side by side over loopback UDP, flying the
+    /// paper's rectangle with rotor-speed and attitude setpoints; prints the figures.
+    Demo(DemoArgs),
+    /// Fly a vehicle over MAVLink (vehicle-sim, or a real autopilot link).
+    Fly(FlyArgs),
     /// Reproduce Section 5 in one process: proposed (law 22), algorithm-a, algorithm-a-proposed-gains.
     Reproduce(ReproduceArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+struct Gains {
+    /// Controller: td (law 22 with the TD) or timescale (algorithm A, law 20).
+    #[arg(long, value_enum, default_value_t = ControllerKind::Td)]
+    controller: ControllerKind,
+    /// K1 diagonal: one value or three comma-separated (default 2).
+    #[arg(long, value_parser = parse_gain)]
+    k1: Option<[f64; 3]>,
+    /// K2 diagonal (default 1).
+    #[arg(long, value_parser = parse_gain)]
+    k2: Option<[f64; 3]>,
+    /// K3 diagonal (default 2 for td, 20 for timescale).
+    #[arg(long, value_parser = parse_gain)]
+    k3: Option<[f64; 3]>,
+    /// K4 diagonal (default 1 for td, 100 for timescale).
+    #[arg(long, value_parser = parse_gain)]
+    k4: Option<[f64; 3]>,
+    /// TD filtering factor f (default 10).
+    #[arg(long)]
+    f: Option<f64>,
+    /// Control rate, Hz (default 100: h = 0.01 s).
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+}
+
+impl Gains {
+    fn config(&self) -> Result<ControllerConfig> {
+        let mut c = ControllerConfig::for_kind(self.controller);
+        if let Some(k) = self.k1 {
+            c.k1 = k;
+        }
+        if let Some(k) = self.k2 {
+            c.k2 = k;
+        }
+        if let Some(k) = self.k3 {
+            c.k3 = k;
+        }
+        if let Some(k) = self.k4 {
+            c.k4 = k;
+        }
+        if let Some(f) = self.f {
+            c.f = f;
+        }
+        if !(self.rate.is_finite() && self.rate >= 10.0 && self.rate <= 1000.0) {
+            bail!("--rate must be in [10, 1000] Hz, got {}", self.rate);
+        }
+        c.h = 1.0 / self.rate;
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+fn parse_gain(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [k] => Ok([*k; 3]),
+        [a, b, c] => Ok([*a, *b, *c]),
+        _ => Err("give one value or three comma-separated values".into()),
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+struct FlightArgs {
+    /// Setpoints: rotor-speed (HIL_ACTUATOR_CONTROLS) or attitude (SET_ATTITUDE_TARGET).
+    #[arg(long, value_enum, default_value_t = SetpointKind::RotorSpeed)]
+    setpoint: SetpointKind,
+    #[command(flatten)]
+    gains: Gains,
+    /// Trajectory time, s (default 60; longer flies the final 20 m step).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Lockstep: each setpoint advances the vehicle one control period.
+    #[arg(long)]
+    lockstep: bool,
+    /// Flight altitude, m (the paper's z_c = 0 is flown at this height).
+    #[arg(long, default_value_t = 2.0)]
+    altitude: f64,
+    /// Airframe TOML, for a vehicle that does not publish its airframe parameters.
+    #[arg(long)]
+    airframe: Option<PathBuf>,
+    /// Print exactly one JSON object with the figures.
+    #[arg(long)]
+    json: bool,
+    /// Write CSV time series, Fig. 3 plots and the figures here.
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct FlyArgs {
+    /// The vehicle: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:DEV:BAUD.
+    #[arg(long, default_value = "udpout:127.0.0.1:14580")]
+    connect: String,
+    /// Seconds to wait for the vehicle's first HEARTBEAT.
+    #[arg(long, default_value_t = 10.0)]
+    heartbeat_timeout: f64,
+    #[command(flatten)]
+    flight: FlightArgs,
+}
+
+#[derive(Args, Debug)]
+struct DemoArgs {
+    /// Fly in real time (about 75 s per flight) instead of lockstep.
+    #[arg(long)]
+    realtime: bool,
+    /// Only this setpoint kind (default: rotor-speed, then attitude).
+    #[arg(long, value_enum)]
+    setpoint: Option<SetpointKind>,
+    /// Trajectory time, s (default 60).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Where to write the reports (CSV, plots, figures).
+    #[arg(long, default_value = "target/demo")]
+    report: PathBuf,
+    /// Print exactly one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -51,16 +182,209 @@ struct ReproduceArgs {
     no_plots: bool,
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .with_writer(std::io::stderr)
         .init();
-    match Cli::parse().command {
-        Command::Reproduce(args) => run_reproduce(args),
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Reproduce(args) => run_reproduce(args).map(|_| ExitCode::SUCCESS),
+        Command::Fly(args) => runtime().and_then(|rt| rt.block_on(run_fly(args))),
+        Command::Demo(args) => runtime().and_then(|rt| rt.block_on(run_demo(args))),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("offboard: {e:#}");
+            ExitCode::from(exit_code(&e))
+        }
     }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    Ok(tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?)
+}
+
+/// Exit codes: 2 no heartbeat, 3 refused, 4 telemetry lost or non-finite, 5 diverged,
+/// 130 interrupted, 1 anything else.
+fn exit_code(e: &anyhow::Error) -> u8 {
+    match e.downcast_ref::<FlyError>() {
+        Some(FlyError::NoHeartbeat { .. }) => 2,
+        Some(FlyError::Refused { .. }) => 3,
+        Some(FlyError::TelemetryLost { .. }) | Some(FlyError::NonFiniteTelemetry) => 4,
+        Some(FlyError::Interrupted { .. }) => 130,
+        _ => {
+            if e.to_string().contains("diverged") {
+                5
+            } else {
+                1
+            }
+        }
+    }
+}
+
+fn fly_config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
+    let mut c = FlyConfig::new(address);
+    c.setpoint = a.setpoint;
+    c.controller = a.gains.config()?;
+    c.duration = a.duration;
+    c.lockstep = a.lockstep;
+    if !(a.altitude.is_finite() && a.altitude > 0.5 && a.altitude <= 500.0) {
+        bail!("--altitude must be in (0.5, 500] m, got {}", a.altitude);
+    }
+    c.altitude = a.altitude;
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d > 0.0 && d <= 3600.0) {
+            bail!("--duration must be in (0, 3600] s, got {d}");
+        }
+    }
+    c.airframe = a.airframe.as_deref().map(Airframe::load).transpose()?;
+    Ok(c)
+}
+
+fn ctrl_c() -> impl std::future::Future<Output = ()> {
+    async {
+        let _ = tokio::signal::ctrl_c().await;
+        tracing::warn!("Ctrl-C: landing");
+    }
+}
+
+async fn run_fly(args: FlyArgs) -> Result<ExitCode> {
+    let address: Address = args.connect.parse()?;
+    let mut config = fly_config(address, &args.flight)?;
+    config.heartbeat_timeout = Duration::from_secs_f64(args.heartbeat_timeout.max(0.1));
+    let report = offboard::fly::fly(config.clone(), ctrl_c()).await?;
+    finish(
+        &[(config, report)],
+        args.flight.json,
+        args.flight.report.as_deref(),
+    )
+}
+
+async fn run_demo(args: DemoArgs) -> Result<ExitCode> {
+    let kinds = match args.setpoint {
+        Some(k) => vec![k],
+        None => vec![SetpointKind::RotorSpeed, SetpointKind::Attitude],
+    };
+    let mut flights = Vec::new();
+    for kind in kinds {
+        let mut config = FlyConfig::new(Address::UdpOut("127.0.0.1:9".parse()?));
+        config.setpoint = kind;
+        config.lockstep = !args.realtime;
+        config.duration = args.duration;
+        eprintln!(
+            "demo: vehicle-sim + offboard over loopback UDP, {:?} setpoints, {}",
+            kind,
+            if config.lockstep {
+                "lockstep"
+            } else {
+                "real time"
+            }
+        );
+        let report = offboard::demo::fly_against_sim(config.clone(), ctrl_c()).await?;
+        flights.push((config, report));
+    }
+    if !args.json {
+        // The in-process reference for comparison.
+        let run = reproduce::simulate(
+            &paper_cases()[0],
+            &Options {
+                duration: args.duration.unwrap_or(60.0),
+                ..Options::default()
+            },
+        )?;
+        let mut all = vec![run.figures];
+        all.extend(flights.iter().map(|(_, r)| r.figures.clone()));
+        println!("{}", report::table(&all));
+    }
+    finish(&flights, args.json, Some(&args.report))
+}
+
+fn finish(
+    flights: &[(FlyConfig, FlightReport)],
+    json: bool,
+    dir: Option<&Path>,
+) -> Result<ExitCode> {
+    let mut objects = Vec::new();
+    let mut diverged = false;
+    for (config, r) in flights {
+        let mut v = serde_json::to_value(&r.figures)?;
+        let o = v.as_object_mut().expect("figures serialise to an object");
+        o.insert("setpoint".into(), serde_json::to_value(config.setpoint)?);
+        o.insert(
+            "controller".into(),
+            serde_json::to_value(config.controller.kind)?,
+        );
+        o.insert("lockstep".into(), config.lockstep.into());
+        o.insert("landed".into(), r.landed.into());
+        o.insert("wall_s".into(), r.wall_s.into());
+        o.insert("jitter_p50_ms".into(), r.jitter_ms.map(|j| j.0).into());
+        o.insert("jitter_p99_ms".into(), r.jitter_ms.map(|j| j.1).into());
+        if let Some((t, why)) = r.divergence {
+            diverged = true;
+            eprintln!("offboard: {} diverged at t = {t:.2} s ({why}): stopped streaming, vehicle handed to LOITER", r.figures.name);
+        }
+        if let Some(dir) = dir {
+            let stem = format!(
+                "{}-{}",
+                r.figures.name,
+                if config.lockstep {
+                    "lockstep"
+                } else {
+                    "realtime"
+                }
+            );
+            std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+            report::write_csv(&dir.join(format!("{stem}.csv")), &r.samples)?;
+            let title = format!(
+                "{stem}: {:?} controller over MAVLink",
+                config.controller.kind
+            );
+            plot::fig3(dir, &stem, &title, &r.samples)?;
+            std::fs::write(
+                dir.join(format!("{stem}.json")),
+                serde_json::to_string_pretty(&v)?,
+            )?;
+            eprintln!("wrote {}/{stem}.{{csv,png,svg,json}}", dir.display());
+        }
+        if !json {
+            eprintln!(
+                "{}: pos RMS {:.4} m, max {:.4} m, overshoot {:.4} m, wall {:.1} s{}",
+                r.figures.name,
+                r.figures.pos_rms_m,
+                r.figures.pos_max_m,
+                r.figures.overshoot_m,
+                r.wall_s,
+                r.jitter_ms
+                    .map(|(a, b)| format!(", control period jitter p50 {a:.3} ms p99 {b:.3} ms"))
+                    .unwrap_or_default()
+            );
+        }
+        objects.push(v);
+    }
+    if json {
+        if objects.len() == 1 {
+            println!("{}", serde_json::to_string(&objects[0])?);
+        } else {
+            println!(
+                "{}",
+                serde_json::to_string(&serde_json::json!({ "flights": objects }))?
+            );
+        }
+    } else if flights.len() == 1 {
+        print!("{}", report::table(&[flights[0].1.figures.clone()]));
+    }
+    Ok(if diverged {
+        ExitCode::from(5)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn run_reproduce(args: ReproduceArgs) -> Result<()> {
@@ -114,12 +438,10 @@ fn run_reproduce(args: ReproduceArgs) -> Result<()> {
 
 fn describe(c: &ControllerConfig) -> String {
     match c.kind {
-        offboard::ControllerKind::Td => format!(
+        ControllerKind::Td => format!(
             "law (22) + TD, K3 = {}, K4 = {}, f = {}",
             c.k3[0], c.k4[0], c.f
         ),
-        offboard::ControllerKind::Timescale => {
-            format!("law (20), K3 = {}, K4 = {}", c.k3[0], c.k4[0])
-        }
+        ControllerKind::Timescale => format!("law (20), K3 = {}, K4 = {}", c.k3[0], c.k4[0]),
     }
 }

@@ -52,3 +52,116 @@ impl VehicleState {
         (self.attitude * Vector3::z()).z.clamp(-1.0, 1.0).acos()
     }
 }
+
+/// Why a telemetry message was not usable.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TelemetryError {
+    /// A field is NaN or infinite, or the quaternion is not unit.
+    #[error("non-finite or invalid {0}")]
+    Invalid(&'static str),
+    /// A frame we do not interpret.
+    #[error("unsupported frame {0}")]
+    Frame(&'static str),
+}
+
+impl VehicleState {
+    /// The state from an ODOMETRY message: pose in LOCAL_NED, twist in BODY_FRD (PX4) or
+    /// LOCAL_NED; converted to ENU/FLU here, through [`crate::frames`].
+    pub fn from_odometry(
+        o: &mavlink::dialects::common::ODOMETRY_DATA,
+    ) -> Result<Self, TelemetryError> {
+        use crate::frames;
+        use mavlink::dialects::common::MavFrame;
+        if o.frame_id != MavFrame::MAV_FRAME_LOCAL_NED
+            && o.frame_id != MavFrame::MAV_FRAME_LOCAL_FRD
+        {
+            return Err(TelemetryError::Frame("ODOMETRY frame_id"));
+        }
+        let f = |x: f32, name: &'static str| {
+            if x.is_finite() {
+                Ok(x as f64)
+            } else {
+                Err(TelemetryError::Invalid(name))
+            }
+        };
+        let p_ned = Vector3::new(f(o.x, "x")?, f(o.y, "y")?, f(o.z, "z")?);
+        let q_ned = frames::quat_from_wire(o.q, 1e-3).ok_or(TelemetryError::Invalid("q"))?;
+        let v = Vector3::new(f(o.vx, "vx")?, f(o.vy, "vy")?, f(o.vz, "vz")?);
+        let v_ned = match o.child_frame_id {
+            MavFrame::MAV_FRAME_BODY_FRD => q_ned * v,
+            MavFrame::MAV_FRAME_LOCAL_NED | MavFrame::MAV_FRAME_LOCAL_FRD => v,
+            _ => return Err(TelemetryError::Frame("ODOMETRY child_frame_id")),
+        };
+        let rates_frd = Vector3::new(
+            f(o.rollspeed, "rollspeed")?,
+            f(o.pitchspeed, "pitchspeed")?,
+            f(o.yawspeed, "yawspeed")?,
+        );
+        Ok(VehicleState {
+            time: o.time_usec as f64 * 1e-6,
+            position: frames::ned_to_enu(&p_ned),
+            velocity: frames::ned_to_enu(&v_ned),
+            attitude: frames::attitude_ned_frd_to_enu_flu(&q_ned),
+            body_rates: frames::frd_to_flu(&rates_frd),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::{MavFrame, ODOMETRY_DATA};
+
+    fn odometry() -> ODOMETRY_DATA {
+        // Facing north (NED yaw 0), 1 m north, 2 m east, 3 m up, flying forward at 1 m/s,
+        // rolling right at 0.1 rad/s.
+        ODOMETRY_DATA {
+            time_usec: 1_500_000,
+            x: 1.0,
+            y: 2.0,
+            z: -3.0,
+            q: [1.0, 0.0, 0.0, 0.0],
+            vx: 1.0,
+            vy: 0.0,
+            vz: 0.0,
+            rollspeed: 0.1,
+            pitchspeed: 0.0,
+            yawspeed: 0.0,
+            pose_covariance: [f32::NAN; 21],
+            velocity_covariance: [f32::NAN; 21],
+            frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+            child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+        }
+    }
+
+    #[test]
+    fn odometry_to_enu_flu() {
+        let s = VehicleState::from_odometry(&odometry()).unwrap();
+        assert_eq!(s.time, 1.5);
+        assert_eq!(s.position, Vector3::new(2.0, 1.0, 3.0));
+        // Forward in the body, facing north: +north = ENU +y.
+        assert!(
+            (s.velocity - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-6,
+            "{}",
+            s.velocity
+        );
+        assert!((s.euler().z - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+        assert!(
+            (s.body_rates - Vector3::new(0.1, 0.0, 0.0)).norm() < 1e-7,
+            "roll rate keeps its sign"
+        );
+    }
+
+    #[test]
+    fn odometry_rejects_garbage() {
+        let mut o = odometry();
+        o.z = f32::NAN;
+        assert!(VehicleState::from_odometry(&o).is_err());
+        let mut o = odometry();
+        o.q = [0.0; 4];
+        assert!(VehicleState::from_odometry(&o).is_err());
+        let mut o = odometry();
+        o.frame_id = MavFrame::MAV_FRAME_GLOBAL;
+        assert!(VehicleState::from_odometry(&o).is_err());
+    }
+}

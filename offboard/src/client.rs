@@ -1,0 +1,391 @@
+//! The MAVLink client side of a flight: handshake, parameters, commands with their ACKs and the
+//! vehicle's reasons, telemetry intake. Works against any vehicle the [`Connection`] reaches.
+
+use crate::FlyError;
+use mavlink::dialects::common::*;
+use protocol::connection::{Address, Connection};
+use protocol::link::Received;
+use protocol::{Airframe, VehicleState};
+use std::collections::VecDeque;
+use std::time::Duration;
+use tokio::time::{timeout, Instant};
+
+/// Our MAVLink identity: an onboard computer.
+pub const OFFBOARD_SYSTEM_ID: u8 = 255;
+/// MAV_COMP_ID_ONBOARD_COMPUTER.
+pub const OFFBOARD_COMPONENT_ID: u8 = 191;
+
+/// A connected vehicle.
+pub struct Client {
+    conn: Connection,
+    /// The vehicle's system id.
+    pub system_id: u8,
+    /// The vehicle's autopilot component id.
+    pub component_id: u8,
+    /// Last valid ODOMETRY, converted.
+    pub state: Option<VehicleState>,
+    /// When it arrived.
+    pub state_at: Option<Instant>,
+    /// Last HEARTBEAT.
+    pub heartbeat: Option<HEARTBEAT_DATA>,
+    /// When it arrived.
+    pub heartbeat_at: Option<Instant>,
+    /// Rotor speeds from the last ESC_STATUS, rad/s.
+    pub rotor_speeds: Option<nalgebra::Vector4<f64>>,
+    /// Telemetry that could not be used (non-finite, bad frames).
+    pub invalid_telemetry: u64,
+    texts: VecDeque<(Instant, String)>,
+    inbox: VecDeque<MavMessage>,
+    last_heartbeat_sent: Option<Instant>,
+}
+
+impl std::fmt::Debug for Client {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Client(system {})", self.system_id)
+    }
+}
+
+impl Client {
+    /// Opens `address` and waits up to `wait` for an autopilot's HEARTBEAT.
+    pub async fn connect(address: &Address, wait: Duration) -> Result<Self, FlyError> {
+        let conn = Connection::open(address, OFFBOARD_SYSTEM_ID, OFFBOARD_COMPONENT_ID)
+            .await
+            .map_err(|e| FlyError::Link(e.to_string()))?;
+        let mut c = Self {
+            conn,
+            system_id: 0,
+            component_id: 0,
+            state: None,
+            state_at: None,
+            heartbeat: None,
+            heartbeat_at: None,
+            rotor_speeds: None,
+            invalid_telemetry: 0,
+            texts: VecDeque::new(),
+            inbox: VecDeque::new(),
+            last_heartbeat_sent: None,
+        };
+        let deadline = Instant::now() + wait;
+        loop {
+            // Say hello too, so a vehicle we send to learns our address (udpout).
+            c.keepalive().await?;
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(FlyError::NoHeartbeat {
+                    address: address.to_string(),
+                    seconds: wait.as_secs_f64(),
+                });
+            }
+            match timeout(left.min(Duration::from_millis(500)), c.conn.recv()).await {
+                Ok(Ok(frames)) => {
+                    for r in frames {
+                        if let MavMessage::HEARTBEAT(h) = &r.message {
+                            if h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+                                && c.system_id == 0
+                            {
+                                c.system_id = (r.header.system_id & 0xff) as u8;
+                                c.component_id = r.header.component_id;
+                                tracing::info!(
+                                    "vehicle: system {} component {} ({:?}) at {}",
+                                    c.system_id,
+                                    c.component_id,
+                                    h.autopilot,
+                                    r.from
+                                );
+                            }
+                        }
+                        c.absorb(r);
+                    }
+                    if c.system_id != 0 {
+                        return Ok(c);
+                    }
+                }
+                Ok(Err(e)) => return Err(FlyError::Link(e.to_string())),
+                Err(_) => {}
+            }
+        }
+    }
+
+    /// Sends our HEARTBEAT at 1 Hz (call often).
+    pub async fn keepalive(&mut self) -> Result<(), FlyError> {
+        if self
+            .last_heartbeat_sent
+            .is_some_and(|t| t.elapsed() < Duration::from_secs(1))
+        {
+            return Ok(());
+        }
+        self.last_heartbeat_sent = Some(Instant::now());
+        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        }))
+        .await
+    }
+
+    /// Sends a message.
+    pub async fn send(&mut self, m: &MavMessage) -> Result<(), FlyError> {
+        self.conn
+            .send(m)
+            .await
+            .map_err(|e| FlyError::Link(e.to_string()))
+    }
+
+    fn absorb(&mut self, r: Received) {
+        let from_vehicle =
+            self.system_id == 0 || (r.header.system_id & 0xff) as u8 == self.system_id;
+        if !from_vehicle {
+            return;
+        }
+        match &r.message {
+            MavMessage::ODOMETRY(o) => match VehicleState::from_odometry(o) {
+                Ok(s) => {
+                    self.state = Some(s);
+                    self.state_at = Some(Instant::now());
+                }
+                Err(e) => {
+                    self.invalid_telemetry += 1;
+                    tracing::warn!("unusable ODOMETRY: {e}");
+                }
+            },
+            MavMessage::ESC_STATUS(e) if e.index == 0 => {
+                let w = e
+                    .rpm
+                    .map(|rpm| rpm as f64 * 2.0 * std::f64::consts::PI / 60.0);
+                self.rotor_speeds = Some(nalgebra::Vector4::from(w));
+            }
+            MavMessage::HEARTBEAT(h)
+                if r.header.component_id == self.component_id || self.component_id == 0 =>
+            {
+                self.heartbeat = Some(h.clone());
+                self.heartbeat_at = Some(Instant::now());
+            }
+            MavMessage::STATUSTEXT(t) => {
+                let text = t
+                    .text
+                    .to_str()
+                    .unwrap_or("")
+                    .trim_end_matches('\0')
+                    .to_string();
+                tracing::info!("vehicle says: {text}");
+                self.texts.push_back((Instant::now(), text));
+                while self.texts.len() > 32 {
+                    self.texts.pop_front();
+                }
+            }
+            MavMessage::COMMAND_ACK(_) | MavMessage::PARAM_VALUE(_) => {
+                self.inbox.push_back(r.message);
+                while self.inbox.len() > 256 {
+                    self.inbox.pop_front();
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Receives whatever arrives within `wait` (at least one batch if any comes).
+    pub async fn pump(&mut self, wait: Duration) -> Result<(), FlyError> {
+        match timeout(wait, self.conn.recv()).await {
+            Ok(Ok(frames)) => {
+                for r in frames {
+                    self.absorb(r);
+                }
+                Ok(())
+            }
+            Ok(Err(e)) => Err(FlyError::Link(e.to_string())),
+            Err(_) => Ok(()),
+        }
+    }
+
+    /// Receives one batch (no timeout: use in `select!`).
+    pub async fn recv_batch(&mut self) -> Result<(), FlyError> {
+        let frames = self
+            .conn
+            .recv()
+            .await
+            .map_err(|e| FlyError::Link(e.to_string()))?;
+        for r in frames {
+            self.absorb(r);
+        }
+        Ok(())
+    }
+
+    /// Waits up to `wait` for a queued message `f` maps to `Some`.
+    async fn wait_inbox<T>(
+        &mut self,
+        wait: Duration,
+        mut f: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let deadline = Instant::now() + wait;
+        loop {
+            if let Some(i) = self.inbox.iter().position(|m| f(m).is_some()) {
+                let m = self.inbox.remove(i)?;
+                return f(&m);
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return None;
+            }
+            if self.pump(left).await.is_err() {
+                return None;
+            }
+        }
+    }
+
+    /// Sends COMMAND_LONG and waits for its ACK (3 s, one retry). Returns the result and the
+    /// vehicle's most recent STATUSTEXT since sending (its reason, when it refuses).
+    pub async fn command(
+        &mut self,
+        command: MavCmd,
+        p: [f32; 7],
+    ) -> Result<(MavResult, Option<String>), FlyError> {
+        let sent_at = Instant::now();
+        for confirmation in 0..2u8 {
+            let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: p[0],
+                param2: p[1],
+                param3: p[2],
+                param4: p[3],
+                param5: p[4],
+                param6: p[5],
+                param7: p[6],
+                command,
+                target_system: self.system_id,
+                target_component: self.component_id,
+                confirmation,
+            });
+            self.send(&msg).await?;
+            if let Some(result) = self
+                .wait_inbox(Duration::from_millis(1500), |m| match m {
+                    MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+                    _ => None,
+                })
+                .await
+            {
+                // Give a refusal's STATUSTEXT a moment to arrive.
+                if result != MavResult::MAV_RESULT_ACCEPTED {
+                    self.pump(Duration::from_millis(50)).await?;
+                }
+                let reason = self
+                    .texts
+                    .iter()
+                    .rev()
+                    .find(|(t, _)| *t >= sent_at)
+                    .map(|(_, s)| s.clone());
+                return Ok((result, reason));
+            }
+        }
+        Err(FlyError::Refused {
+            what: format!("{command:?}"),
+            reason: "no COMMAND_ACK within 3 s".into(),
+        })
+    }
+
+    /// Sends a command and fails unless it is ACCEPTED, with the vehicle's words.
+    pub async fn require(
+        &mut self,
+        what: &str,
+        command: MavCmd,
+        p: [f32; 7],
+    ) -> Result<(), FlyError> {
+        let (result, reason) = self.command(command, p).await?;
+        if result == MavResult::MAV_RESULT_ACCEPTED {
+            return Ok(());
+        }
+        Err(FlyError::Refused {
+            what: what.into(),
+            reason: format!(
+                "{result:?}{}",
+                reason.map(|r| format!(": {r}")).unwrap_or_default()
+            ),
+        })
+    }
+
+    /// Reads one parameter by name (2 tries).
+    pub async fn read_param(&mut self, name: &str) -> Result<f32, FlyError> {
+        for _ in 0..2 {
+            self.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+                param_index: -1,
+                target_system: self.system_id,
+                target_component: self.component_id,
+                param_id: name.into(),
+            }))
+            .await?;
+            let got = self
+                .wait_inbox(Duration::from_secs(1), |m| match m {
+                    MavMessage::PARAM_VALUE(p)
+                        if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
+                    {
+                        Some(p.param_value)
+                    }
+                    _ => None,
+                })
+                .await;
+            if let Some(v) = got {
+                return Ok(v);
+            }
+        }
+        Err(FlyError::Airframe(format!(
+            "the vehicle did not answer PARAM_REQUEST_READ {name}; give --airframe FILE"
+        )))
+    }
+
+    /// The airframe as the vehicle publishes it (vehicle-sim's SIM_* parameters).
+    pub async fn read_airframe(&mut self) -> Result<Airframe, FlyError> {
+        let mut a = Airframe::table1();
+        a.name = "from-vehicle".into();
+        a.mass = self.read_param("SIM_MASS").await? as f64;
+        a.gravity = self.read_param("SIM_GRAVITY").await? as f64;
+        a.arm_length = self.read_param("SIM_ARM_LEN").await? as f64;
+        a.rotor_inertia = self.read_param("SIM_ROTOR_INERT").await? as f64;
+        a.inertia = [
+            self.read_param("SIM_IXX").await? as f64,
+            self.read_param("SIM_IYY").await? as f64,
+            self.read_param("SIM_IZZ").await? as f64,
+        ];
+        a.thrust_coefficient = self.read_param("SIM_KF").await? as f64;
+        a.drag_torque_coefficient = self.read_param("SIM_KM").await? as f64;
+        a.rotor_speed_max = self.read_param("SIM_W_MAX").await? as f64;
+        a.validate()
+            .map_err(|e| FlyError::Airframe(format!("the vehicle's airframe parameters: {e}")))?;
+        Ok(a)
+    }
+
+    /// Armed, per the last HEARTBEAT.
+    pub fn armed(&self) -> bool {
+        self.heartbeat.as_ref().is_some_and(|h| {
+            h.base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+        })
+    }
+
+    /// PX4 `custom_mode` of the last HEARTBEAT.
+    pub fn custom_mode(&self) -> u32 {
+        self.heartbeat.as_ref().map_or(0, |h| h.custom_mode)
+    }
+
+    /// Asks for message `id` every `interval` (best effort: a vehicle may refuse).
+    pub async fn request_interval(&mut self, id: u32, interval: Duration) -> Result<(), FlyError> {
+        let (r, _) = self
+            .command(
+                MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                [
+                    id as f32,
+                    interval.as_micros() as f32,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                ],
+            )
+            .await?;
+        if r != MavResult::MAV_RESULT_ACCEPTED {
+            tracing::warn!("interval request for message {id}: {r:?}");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,366 @@
+//! Connection addresses in the syntax users know from pymavlink and rust-mavlink, and one
+//! connection type over UDP (our [`Link`]), TCP or a serial port.
+//!
+//! - `udpin:HOST:PORT`: listen on HOST:PORT, answer every peer heard.
+//! - `udpout:HOST:PORT`: send to HOST:PORT from an ephemeral port (and answer peers).
+//! - `tcpout:HOST:PORT`: connect to a TCP server.
+//! - `serial:DEV:BAUD`: a serial device (set to raw mode at BAUD with `stty`).
+
+use crate::link::{Link, LinkConfig, LinkStats, Received};
+use crate::Error;
+use mavlink::dialects::common::MavMessage;
+use mavlink::{MavHeader, MavlinkVersion};
+use std::net::{SocketAddr, ToSocketAddrs};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+/// A parsed connection address.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Address {
+    /// Listen here.
+    UdpIn(SocketAddr),
+    /// Send there.
+    UdpOut(SocketAddr),
+    /// Connect there.
+    TcpOut(SocketAddr),
+    /// Device path and baud rate.
+    Serial(String, u32),
+}
+
+impl std::str::FromStr for Address {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self, Error> {
+        let bad = |why: &str| {
+            Error::Link(format!("address {s:?}: {why} (expected udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:DEV:BAUD)"))
+        };
+        let (scheme, rest) = s.split_once(':').ok_or_else(|| bad("no scheme"))?;
+        let resolve = |hp: &str| -> Result<SocketAddr, Error> {
+            hp.to_socket_addrs()
+                .map_err(|e| bad(&e.to_string()))?
+                .next()
+                .ok_or_else(|| bad("host did not resolve"))
+        };
+        match scheme {
+            "udpin" => Ok(Address::UdpIn(resolve(rest)?)),
+            "udpout" | "udp" => Ok(Address::UdpOut(resolve(rest)?)),
+            "tcpout" | "tcp" => Ok(Address::TcpOut(resolve(rest)?)),
+            "serial" => {
+                let (dev, baud) = rest
+                    .rsplit_once(':')
+                    .ok_or_else(|| bad("serial needs DEV:BAUD"))?;
+                let baud = baud.parse().map_err(|_| bad("baud rate is not a number"))?;
+                if dev.is_empty() {
+                    return Err(bad("empty device"));
+                }
+                Ok(Address::Serial(dev.to_string(), baud))
+            }
+            _ => Err(bad("unknown scheme")),
+        }
+    }
+}
+
+impl std::fmt::Display for Address {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Address::UdpIn(a) => write!(f, "udpin:{a}"),
+            Address::UdpOut(a) => write!(f, "udpout:{a}"),
+            Address::TcpOut(a) => write!(f, "tcpout:{a}"),
+            Address::Serial(d, b) => write!(f, "serial:{d}:{b}"),
+        }
+    }
+}
+
+enum Transport {
+    Udp(Link),
+    Stream {
+        reader: Box<dyn tokio::io::AsyncRead + Unpin + Send>,
+        writer: Box<dyn tokio::io::AsyncWrite + Unpin + Send>,
+        decoder: Box<mavlink::MavlinkReader<Feed>>,
+        peer: SocketAddr,
+    },
+}
+
+/// A MAVLink connection over any transport: send frames, receive decoded frames.
+pub struct Connection {
+    transport: Transport,
+    system_id: u8,
+    component_id: u8,
+    sequence: u8,
+    stats: LinkStats,
+}
+
+impl std::fmt::Debug for Connection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Connection(system {})", self.system_id)
+    }
+}
+
+impl Connection {
+    /// Opens a connection as `system_id`/`component_id`.
+    pub async fn open(address: &Address, system_id: u8, component_id: u8) -> Result<Self, Error> {
+        let transport = match address {
+            Address::UdpIn(a) => Transport::Udp(
+                Link::bind(LinkConfig {
+                    bind: *a,
+                    remotes: vec![],
+                    system_id,
+                    component_id,
+                    max_peers: 8,
+                })
+                .await?,
+            ),
+            Address::UdpOut(a) => {
+                let bind: SocketAddr = if a.is_ipv4() {
+                    "0.0.0.0:0".parse().unwrap()
+                } else {
+                    "[::]:0".parse().unwrap()
+                };
+                Transport::Udp(
+                    Link::bind(LinkConfig {
+                        bind,
+                        remotes: vec![*a],
+                        system_id,
+                        component_id,
+                        max_peers: 8,
+                    })
+                    .await?,
+                )
+            }
+            Address::TcpOut(a) => {
+                let s = tokio::net::TcpStream::connect(a)
+                    .await
+                    .map_err(|e| Error::Link(format!("tcpout:{a}: {e}")))?;
+                let _ = s.set_nodelay(true);
+                let (r, w) = s.into_split();
+                Transport::Stream {
+                    reader: Box::new(r),
+                    writer: Box::new(w),
+                    decoder: Box::new(mavlink::MavlinkReader::new(Feed::default())),
+                    peer: *a,
+                }
+            }
+            Address::Serial(dev, baud) => {
+                let ok = std::process::Command::new("stty")
+                    .args(["-F", dev, &baud.to_string(), "raw", "-echo"])
+                    .status()
+                    .map_err(|e| Error::Link(format!("serial:{dev}: stty: {e}")))?;
+                if !ok.success() {
+                    return Err(Error::Link(format!(
+                        "serial:{dev}: could not set {baud} baud raw mode"
+                    )));
+                }
+                let file = tokio::fs::OpenOptions::new()
+                    .read(true)
+                    .write(true)
+                    .open(dev)
+                    .await
+                    .map_err(|e| Error::Link(format!("serial:{dev}: {e}")))?;
+                let w = file
+                    .try_clone()
+                    .await
+                    .map_err(|e| Error::Link(format!("serial:{dev}: {e}")))?;
+                Transport::Stream {
+                    reader: Box::new(file),
+                    writer: Box::new(w),
+                    decoder: Box::new(mavlink::MavlinkReader::new(Feed::default())),
+                    peer: SocketAddr::from(([0, 0, 0, 0], 0)),
+                }
+            }
+        };
+        Ok(Self {
+            transport,
+            system_id,
+            component_id,
+            sequence: 0,
+            stats: LinkStats::default(),
+        })
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> LinkStats {
+        match &self.transport {
+            Transport::Udp(l) => l.stats(),
+            Transport::Stream { .. } => self.stats,
+        }
+    }
+
+    /// Our system id.
+    pub fn system_id(&self) -> u8 {
+        self.system_id
+    }
+
+    /// Receives the next batch of frames (possibly empty). Cancel-safe for UDP; for streams,
+    /// bytes already read stay buffered.
+    pub async fn recv(&mut self) -> Result<Vec<Received>, Error> {
+        match &mut self.transport {
+            Transport::Udp(l) => Ok(l.recv().await),
+            Transport::Stream {
+                reader,
+                decoder,
+                peer,
+                ..
+            } => {
+                let mut chunk = [0u8; 4096];
+                let n = reader
+                    .read(&mut chunk)
+                    .await
+                    .map_err(|e| Error::Link(format!("read: {e}")))?;
+                if n == 0 {
+                    return Err(Error::Link("connection closed by the other end".into()));
+                }
+                decoder.get_mut().0.extend(&chunk[..n]);
+                let mut out = Vec::new();
+                for _ in 0..1024 {
+                    match decoder.read_any_message::<MavMessage>() {
+                        Ok((header, message)) => {
+                            self.stats.frames_in += 1;
+                            out.push(Received {
+                                header,
+                                version: MavlinkVersion::V2,
+                                message,
+                                from: *peer,
+                            });
+                        }
+                        Err(mavlink::error::MessageReadError::Parse(_)) => {
+                            self.stats.bad_frames += 1
+                        }
+                        Err(_) => break, // all buffered bytes used; a partial frame waits
+                    }
+                }
+                Ok(out)
+            }
+        }
+    }
+
+    /// Sends a message (UDP: to the remote and every peer; stream: down the stream).
+    pub async fn send(&mut self, message: &MavMessage) -> Result<(), Error> {
+        match &mut self.transport {
+            Transport::Udp(l) => {
+                l.send(message);
+                Ok(())
+            }
+            Transport::Stream { writer, .. } => {
+                let header = MavHeader {
+                    system_id: self.system_id as u32,
+                    component_id: self.component_id,
+                    sequence: self.sequence,
+                };
+                self.sequence = self.sequence.wrapping_add(1);
+                let mut frame = Vec::with_capacity(300);
+                let _ = mavlink::write_v2_msg(&mut frame, header, message);
+                writer
+                    .write_all(&frame)
+                    .await
+                    .map_err(|e| Error::Link(format!("write: {e}")))?;
+                self.stats.frames_out += 1;
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Bytes received from a stream, read by a long-lived `MavlinkReader` (which keeps partial
+/// frames between reads). Reading an empty feed reports end of input for now.
+#[derive(Default)]
+struct Feed(std::collections::VecDeque<u8>);
+
+impl std::io::Read for Feed {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let n = out.len().min(self.0.len());
+        for (o, b) in out.iter_mut().zip(self.0.drain(..n)) {
+            *o = b;
+        }
+        Ok(n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::{MavAutopilot, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+
+    fn hb() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 7,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_STANDBY,
+            mavlink_version: 3,
+        })
+    }
+
+    #[test]
+    fn parses_the_address_syntax() {
+        assert_eq!(
+            "udpin:0.0.0.0:14540".parse::<Address>().unwrap(),
+            Address::UdpIn("0.0.0.0:14540".parse().unwrap())
+        );
+        assert_eq!(
+            "udpout:127.0.0.1:14580".parse::<Address>().unwrap(),
+            Address::UdpOut("127.0.0.1:14580".parse().unwrap())
+        );
+        assert_eq!(
+            "tcpout:127.0.0.1:5760".parse::<Address>().unwrap(),
+            Address::TcpOut("127.0.0.1:5760".parse().unwrap())
+        );
+        assert_eq!(
+            "serial:/dev/ttyACM0:57600".parse::<Address>().unwrap(),
+            Address::Serial("/dev/ttyACM0".into(), 57600)
+        );
+        for bad in [
+            "",
+            "udpin",
+            "ftp:1.2.3.4:5",
+            "udpin:nohost",
+            "serial:/dev/x:fast",
+            "serial::9600",
+        ] {
+            let e = bad.parse::<Address>().unwrap_err().to_string();
+            assert!(e.contains("expected udpin"), "{bad}: {e}");
+        }
+    }
+
+    #[tokio::test]
+    async fn tcpout_frames_across_reads() {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let server = tokio::spawn(async move {
+            let (mut s, _) = listener.accept().await.unwrap();
+            let mut frame = Vec::new();
+            let h = MavHeader {
+                system_id: 1,
+                component_id: 1,
+                sequence: 0,
+            };
+            mavlink::write_v2_msg(&mut frame, h, &hb()).unwrap();
+            let mut two = frame.clone();
+            two.extend_from_slice(&frame);
+            // One and a half frames, then the rest, then garbage and a frame.
+            let cut = frame.len() + 5;
+            s.write_all(&two[..cut]).await.unwrap();
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+            s.write_all(&two[cut..]).await.unwrap();
+            s.write_all(b"garbage").await.unwrap();
+            s.write_all(&frame).await.unwrap();
+            let mut back = [0u8; 64];
+            let n = s.read(&mut back).await.unwrap();
+            n
+        });
+        let mut c = Connection::open(&Address::TcpOut(addr), 255, 190)
+            .await
+            .unwrap();
+        let mut got = 0;
+        while got < 3 {
+            let frames = tokio::time::timeout(std::time::Duration::from_secs(2), c.recv())
+                .await
+                .unwrap()
+                .unwrap();
+            got += frames.len();
+        }
+        assert_eq!(got, 3);
+        c.send(&hb()).await.unwrap();
+        let n = server.await.unwrap();
+        assert!(n > 10, "the server got our frame");
+    }
+}
