@@ -5,5 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
+echo "== cargo build (binaries the tests run) =="
+cargo build --workspace --bins --locked
+
 echo "== cargo test (workspace) =="
 cargo test --workspace --all-targets --locked

@@ -238,7 +238,9 @@ impl Stepper {
         // Real time: take in telemetry until the next tick.
         loop {
             tokio::select! {
-                now = self.interval.tick() => {
+                _ = self.interval.tick() => {
+                    // The actual wake-up time (tick() returns the scheduled one).
+                    let now = Instant::now();
                     if let Some(prev) = self.last_tick.replace(now) {
                         if self.record_jitter {
                             self.periods_ms.push((now - prev).as_secs_f64() * 1e3);

@@ -248,11 +248,9 @@ fn fly_config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
     Ok(c)
 }
 
-fn ctrl_c() -> impl std::future::Future<Output = ()> {
-    async {
-        let _ = tokio::signal::ctrl_c().await;
-        tracing::warn!("Ctrl-C: landing");
-    }
+async fn ctrl_c() {
+    let _ = tokio::signal::ctrl_c().await;
+    tracing::warn!("Ctrl-C: landing");
 }
 
 async fn run_fly(args: FlyArgs) -> Result<ExitCode> {

@@ -1,0 +1,206 @@
+//! The real binaries, run the way a user runs them: `vehicle-sim` in one process, `offboard fly`
+//! in another, talking over loopback UDP; `offboard demo`; and the exit code of a failure.
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn offboard() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_offboard"))
+}
+
+/// `vehicle-sim` next to `offboard` in the same target directory (`cargo test --workspace`
+/// builds it for its own integration tests).
+fn vehicle_sim() -> PathBuf {
+    let p = offboard().with_file_name(format!("vehicle-sim{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        p.exists(),
+        "{} is missing: run `cargo build -p vehicle-sim` (./test.sh does)",
+        p.display()
+    );
+    p
+}
+
+/// A free loopback UDP port (bound and released; the vehicle binds it right after).
+fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn wait_exit(child: &mut std::process::Child, limit: Duration) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            panic!("process did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn two_processes_fly_the_rectangle_in_lockstep() {
+    let port = free_port();
+    let mut sim = Command::new(vehicle_sim())
+        .args([
+            "--lockstep",
+            "--bind",
+            &format!("127.0.0.1:{port}"),
+            "--no-default-remotes",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let out = Command::new(offboard())
+        .args([
+            "fly",
+            "--connect",
+            &format!("udpout:127.0.0.1:{port}"),
+            "--lockstep",
+            "--duration",
+            "25",
+            "--json",
+        ])
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    let _ = Command::new("kill")
+        .args(["-INT", &sim.id().to_string()])
+        .status();
+    let sim_status = wait_exit(&mut sim, Duration::from_secs(5));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "offboard fly failed: {:?}\n{}",
+        out.status,
+        stderr
+            .chars()
+            .rev()
+            .take(2000)
+            .collect::<String>()
+            .chars()
+            .rev()
+            .collect::<String>()
+    );
+    assert!(sim_status.success(), "vehicle-sim exit {sim_status:?}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(
+        lines.len(),
+        1,
+        "exactly one JSON object on stdout: {stdout}"
+    );
+    let v: serde_json::Value = serde_json::from_str(lines[0]).unwrap();
+    for key in [
+        "name",
+        "stable",
+        "diverged_at_s",
+        "pos_rms_m",
+        "pos_max_m",
+        "overshoot_m",
+        "tau_peak_nm",
+        "tau_energy",
+        "thrust_peak_n",
+        "tilt_max_deg",
+        "rotor_max_rad_s",
+    ] {
+        assert!(v.get(key).is_some(), "{key} in {v}");
+    }
+    assert_eq!(v["stable"], true);
+    assert_eq!(v["landed"], true);
+    assert!(v["pos_rms_m"].as_f64().unwrap() < 0.3, "{v}");
+}
+
+#[test]
+fn demo_runs_both_setpoint_kinds_and_prints_one_json_object() {
+    let dir = std::env::temp_dir().join(format!("offboard-demo-{}", std::process::id()));
+    let out = Command::new(offboard())
+        .args(["demo", "--duration", "20", "--json", "--report"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let flights = v["flights"].as_array().unwrap();
+    assert_eq!(flights.len(), 2);
+    assert_eq!(flights[0]["setpoint"], "rotor-speed");
+    assert_eq!(flights[1]["setpoint"], "attitude");
+    for f in flights {
+        assert_eq!(f["stable"], true, "{f}");
+        assert_eq!(f["landed"], true, "{f}");
+    }
+    for stem in ["fly-rotor-speed-lockstep", "fly-attitude-lockstep"] {
+        for ext in ["csv", "png", "svg", "json"] {
+            let p = dir.join(format!("{stem}.{ext}"));
+            assert!(
+                std::fs::metadata(&p)
+                    .map(|m| m.len() > 100)
+                    .unwrap_or(false),
+                "{}",
+                p.display()
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn no_vehicle_exits_2_with_clear_words() {
+    let port = free_port();
+    let t0 = Instant::now();
+    let out = Command::new(offboard())
+        .args([
+            "fly",
+            "--connect",
+            &format!("udpout:127.0.0.1:{port}"),
+            "--heartbeat-timeout",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(t0.elapsed() < Duration::from_secs(5));
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no HEARTBEAT"), "{err}");
+}
+
+#[test]
+fn bad_address_is_refused_before_anything_is_sent() {
+    let out = Command::new(offboard())
+        .args(["fly", "--connect", "ftp:1.2.3.4:5"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("expected udpin"), "{err}");
+}
+
+#[test]
+fn reproduce_json_is_one_object_with_three_cases() {
+    let out = Command::new(offboard())
+        .args(["reproduce", "--json", "--no-plots"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let cases = v["cases"].as_array().unwrap();
+    let names: Vec<&str> = cases.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["proposed", "algorithm-a", "algorithm-a-proposed-gains"]
+    );
+    assert_eq!(cases[2]["stable"], false);
+    assert!(cases[2]["diverged_at_s"].as_f64().is_some());
+    assert!(cases[0]["diverged_at_s"].is_null());
+}

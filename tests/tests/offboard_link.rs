@@ -1,0 +1,390 @@
+//! The offboard controller flying vehicle-sim through loopback UDP only, and the failures a
+//! user meets (no heartbeat, refusal, telemetry lost, Ctrl-C).
+
+use anyhow::Result;
+use mavlink::dialects::common::*;
+use offboard::controller::ControllerConfig;
+use offboard::fly::{fly, FlyConfig, SetpointKind};
+use offboard::reproduce::{paper_cases, simulate, Options};
+use offboard::FlyError;
+use protocol::connection::Address;
+use protocol::link::{Link, LinkConfig};
+use std::time::Duration;
+use tests::*;
+use tokio::time::{timeout, Instant};
+
+fn lockstep_config(v: &TestVehicle, kind: SetpointKind) -> FlyConfig {
+    let mut c = FlyConfig::new(Address::UdpOut(v.addr));
+    c.setpoint = kind;
+    c.lockstep = true;
+    c
+}
+
+async fn lockstep_vehicle() -> Result<TestVehicle> {
+    spawn_vehicle(|c| c.lockstep = true).await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn short_lockstep_flight_tracks_and_lands() -> Result<()> {
+    let v = lockstep_vehicle().await?;
+    let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
+    c.duration = Some(25.0);
+    let r = timeout(
+        Duration::from_secs(120),
+        fly(c, std::future::pending::<()>()),
+    )
+    .await??;
+    assert!(r.landed, "landed and disarmed");
+    assert!(r.figures.stable);
+    assert_eq!(r.samples.len(), 2500);
+    assert!(r.figures.pos_rms_m < 0.3, "{}", r.figures.pos_rms_m);
+    assert!(r.figures.pos_max_m < 0.7, "{}", r.figures.pos_max_m);
+    assert!(r.figures.tilt_max_deg < 25.0);
+    let s = v.stop().await?;
+    assert_eq!(
+        s.counters.setpoints_rejected, 0,
+        "every setpoint sent was valid"
+    );
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn over_the_link_matches_the_in_process_reproduction_within_2_percent() -> Result<()> {
+    let v = lockstep_vehicle().await?;
+    let r = timeout(
+        Duration::from_secs(300),
+        fly(
+            lockstep_config(&v, SetpointKind::RotorSpeed),
+            std::future::pending::<()>(),
+        ),
+    )
+    .await??;
+    v.stop().await?;
+    let p = simulate(&paper_cases()[0], &Options::default())?.figures;
+    let close = |a: f64, b: f64| ((a - b) / b).abs() < 0.02;
+    println!(
+        "link: rms {:.5} max {:.5} tau {:?}; in-process: rms {:.5} max {:.5} tau {:?}",
+        r.figures.pos_rms_m,
+        r.figures.pos_max_m,
+        r.figures.tau_peak_nm,
+        p.pos_rms_m,
+        p.pos_max_m,
+        p.tau_peak_nm
+    );
+    assert!(
+        close(r.figures.pos_rms_m, p.pos_rms_m),
+        "{} vs {}",
+        r.figures.pos_rms_m,
+        p.pos_rms_m
+    );
+    assert!(
+        close(r.figures.pos_max_m, p.pos_max_m),
+        "{} vs {}",
+        r.figures.pos_max_m,
+        p.pos_max_m
+    );
+    for i in 0..3 {
+        assert!(
+            close(r.figures.tau_peak_nm[i], p.tau_peak_nm[i]),
+            "tau[{i}] {:?} vs {:?}",
+            r.figures.tau_peak_nm,
+            p.tau_peak_nm
+        );
+    }
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn attitude_setpoint_flight_completes_the_rectangle() -> Result<()> {
+    let v = lockstep_vehicle().await?;
+    let r = timeout(
+        Duration::from_secs(300),
+        fly(
+            lockstep_config(&v, SetpointKind::Attitude),
+            std::future::pending::<()>(),
+        ),
+    )
+    .await??;
+    assert!(r.landed && r.figures.stable);
+    assert_eq!(r.samples.len(), 6000);
+    assert!(r.figures.pos_rms_m < 0.3, "{}", r.figures.pos_rms_m);
+    // The torques reported are the vehicle's own (from its rotor speeds), not zero.
+    assert!(r.figures.tau_peak_nm[0] > 1e-3);
+    let s = v.stop().await?;
+    assert_eq!(s.counters.setpoints_rejected, 0);
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn timescale_with_the_proposed_gains_diverges_and_hands_over_to_loiter() -> Result<()> {
+    let v = lockstep_vehicle().await?;
+    let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
+    c.controller = ControllerConfig::algorithm_a_proposed_gains();
+    // High enough that the divergence rule, not the ground, ends the flight (as in free space).
+    c.altitude = 20.0;
+    let r = timeout(
+        Duration::from_secs(300),
+        fly(c, std::future::pending::<()>()),
+    )
+    .await??;
+    let (t, why) = r.divergence.expect("diverges over the link too");
+    println!("diverged at {t:.2} s: {why}");
+    assert!(t > 5.0 && t < 60.0);
+    assert!(!r.figures.stable);
+    // The vehicle now flies on its own failsafe: LOITER.
+    let mut g = Gcs::connect(v.addr).await?;
+    let hb = g.heartbeat().await?;
+    assert_eq!(hb.custom_mode, (4 << 16) | (3 << 24), "LOITER");
+    let s = v.stop().await?;
+    assert_eq!(
+        s.counters.setpoints_rejected, 0,
+        "no non-finite or out-of-range setpoint crossed the wire"
+    );
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ctrl_c_in_flight_lands_and_reports_it() -> Result<()> {
+    let v = lockstep_vehicle().await?;
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    tokio::spawn(async move {
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let _ = tx.send(());
+    });
+    // A long flight, so that Ctrl-C comes in the middle of it.
+    let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
+    c.duration = Some(3000.0);
+    let r = timeout(
+        Duration::from_secs(120),
+        fly(c, async {
+            let _ = rx.await;
+        }),
+    )
+    .await?;
+    assert!(
+        matches!(r, Err(FlyError::Interrupted { landed: true })),
+        "{:?}",
+        r.as_ref().map(|r| r.samples.len())
+    );
+    let mut g = Gcs::connect(v.addr).await?;
+    let hb = g.heartbeat().await?;
+    assert!(
+        !hb.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        "disarmed after landing"
+    );
+    v.stop().await?;
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn no_heartbeat_is_a_clear_error_not_a_hang() -> Result<()> {
+    // A socket that never answers.
+    let silent = std::net::UdpSocket::bind("127.0.0.1:0")?;
+    let mut c = FlyConfig::new(Address::UdpOut(silent.local_addr()?));
+    c.heartbeat_timeout = Duration::from_millis(700);
+    let t0 = Instant::now();
+    let e = timeout(Duration::from_secs(5), fly(c, std::future::pending::<()>()))
+        .await?
+        .unwrap_err();
+    assert!(t0.elapsed() < Duration::from_secs(3));
+    assert!(matches!(e, FlyError::NoHeartbeat { .. }), "{e}");
+    assert!(e.to_string().contains("no HEARTBEAT"), "{e}");
+    Ok(())
+}
+
+/// A scripted autopilot: heartbeats, answers commands as `answer` says, streams ODOMETRY
+/// for `odometry_for` of wall time. Returns the commands it received.
+async fn fake_autopilot(
+    answer: fn(MavCmd) -> (MavResult, Option<&'static str>),
+    odometry_for: Duration,
+    nan_after: Option<Duration>,
+) -> Result<(
+    std::net::SocketAddr,
+    tokio::task::JoinHandle<Vec<COMMAND_LONG_DATA>>,
+)> {
+    let mut link = Link::bind(LinkConfig {
+        bind: "127.0.0.1:0".parse()?,
+        remotes: vec![],
+        system_id: 1,
+        component_id: 1,
+        max_peers: 4,
+    })
+    .await?;
+    let addr = link.local_addr();
+    let handle = tokio::spawn(async move {
+        let start = Instant::now();
+        let mut got = Vec::new();
+        let mut tick = tokio::time::interval(Duration::from_millis(10));
+        let mut last_hb = Instant::now() - Duration::from_secs(2);
+        while start.elapsed() < Duration::from_secs(8) {
+            tokio::select! {
+                frames = link.recv() => {
+                    for r in frames {
+                        if let MavMessage::COMMAND_LONG(c) = r.message {
+                            let (result, text) = answer(c.command);
+                            if let Some(t) = text {
+                                link.send(&MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: MavSeverity::MAV_SEVERITY_WARNING, text: t.into() }));
+                            }
+                            link.send(&MavMessage::COMMAND_ACK(COMMAND_ACK_DATA { command: c.command, result }));
+                            got.push(c);
+                        }
+                    }
+                }
+                _ = tick.tick() => {
+                    if last_hb.elapsed() > Duration::from_millis(500) {
+                        last_hb = Instant::now();
+                        link.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                            custom_mode: 6 << 16,
+                            mavtype: MavType::MAV_TYPE_QUADROTOR,
+                            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+                            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+                            system_status: MavState::MAV_STATE_ACTIVE,
+                            mavlink_version: 3,
+                        }));
+                    }
+                    if start.elapsed() < odometry_for {
+                        let nan = nan_after.is_some_and(|d| start.elapsed() > d);
+                        link.send(&MavMessage::ODOMETRY(ODOMETRY_DATA {
+                            time_usec: start.elapsed().as_micros() as u64,
+                            x: 0.0,
+                            y: 0.0,
+                            z: if nan { f32::NAN } else { 0.0 },
+                            q: [1.0, 0.0, 0.0, 0.0],
+                            vx: 0.0,
+                            vy: 0.0,
+                            vz: 0.0,
+                            rollspeed: 0.0,
+                            pitchspeed: 0.0,
+                            yawspeed: 0.0,
+                            pose_covariance: [f32::NAN; 21],
+                            velocity_covariance: [f32::NAN; 21],
+                            frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+                            child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+                        }));
+                    }
+                }
+            }
+        }
+        got
+    });
+    Ok((addr, handle))
+}
+
+fn real_time_config(addr: std::net::SocketAddr) -> FlyConfig {
+    let mut c = FlyConfig::new(Address::UdpOut(addr));
+    c.airframe = Some(protocol::Airframe::table1());
+    c
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn arming_refused_reports_the_vehicles_reason() -> Result<()> {
+    let (addr, fake) = fake_autopilot(
+        |cmd| match cmd {
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => (
+                MavResult::MAV_RESULT_DENIED,
+                Some("Arming denied: battery too low"),
+            ),
+            _ => (MavResult::MAV_RESULT_ACCEPTED, None),
+        },
+        Duration::from_secs(8),
+        None,
+    )
+    .await?;
+    let e = timeout(
+        Duration::from_secs(10),
+        fly(real_time_config(addr), std::future::pending::<()>()),
+    )
+    .await?
+    .unwrap_err();
+    assert!(matches!(e, FlyError::Refused { .. }), "{e}");
+    let text = e.to_string();
+    assert!(
+        text.contains("arming") && text.contains("battery too low") && text.contains("DENIED"),
+        "{text}"
+    );
+    fake.abort();
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn telemetry_lost_in_flight_stops_and_asks_for_loiter() -> Result<()> {
+    let (addr, fake) = fake_autopilot(
+        |_| (MavResult::MAV_RESULT_ACCEPTED, None),
+        Duration::from_secs(3),
+        None,
+    )
+    .await?;
+    let e = timeout(
+        Duration::from_secs(10),
+        fly(real_time_config(addr), std::future::pending::<()>()),
+    )
+    .await?
+    .unwrap_err();
+    assert!(matches!(e, FlyError::TelemetryLost { .. }), "{e}");
+    let got = fake.await?;
+    let last = got.last().expect("commands");
+    assert_eq!(last.command, MavCmd::MAV_CMD_DO_SET_MODE);
+    assert_eq!(
+        (last.param2, last.param3),
+        (4.0, 3.0),
+        "asked for AUTO.LOITER"
+    );
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn non_finite_telemetry_in_flight_is_never_acted_on() -> Result<()> {
+    let (addr, fake) = fake_autopilot(
+        |_| (MavResult::MAV_RESULT_ACCEPTED, None),
+        Duration::from_secs(8),
+        Some(Duration::from_secs(2)),
+    )
+    .await?;
+    let e = timeout(
+        Duration::from_secs(10),
+        fly(real_time_config(addr), std::future::pending::<()>()),
+    )
+    .await?
+    .unwrap_err();
+    assert!(
+        matches!(e, FlyError::TelemetryLost { .. }),
+        "NaN telemetry is unusable, then lost: {e}"
+    );
+    let got = fake.await?;
+    assert_eq!(got.last().map(|c| (c.param2, c.param3)), Some((4.0, 3.0)));
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_time_flight_at_100_hz_is_within_25_percent_of_lockstep() -> Result<()> {
+    let v = lockstep_vehicle().await?;
+    let lock = timeout(
+        Duration::from_secs(300),
+        fly(
+            lockstep_config(&v, SetpointKind::RotorSpeed),
+            std::future::pending::<()>(),
+        ),
+    )
+    .await??;
+    v.stop().await?;
+    let v = spawn_vehicle(|_| {}).await?;
+    let c = FlyConfig::new(Address::UdpOut(v.addr));
+    let rt = timeout(
+        Duration::from_secs(200),
+        fly(c, std::future::pending::<()>()),
+    )
+    .await??;
+    v.stop().await?;
+    let (p50, p99) = rt.jitter_ms.expect("jitter measured in real time");
+    println!(
+        "real time: rms {:.4} m (lockstep {:.4} m), control period jitter p50 {p50:.3} ms, p99 {p99:.3} ms, wall {:.1} s",
+        rt.figures.pos_rms_m, lock.figures.pos_rms_m, rt.wall_s
+    );
+    assert!(rt.landed && rt.figures.stable);
+    assert!(
+        ((rt.figures.pos_rms_m - lock.figures.pos_rms_m) / lock.figures.pos_rms_m).abs() < 0.25
+    );
+    assert!(p50 > 0.0 && p50 < 5.0, "p50 {p50} ms");
+    Ok(())
+}
