@@ -319,25 +319,33 @@ async fn hil_actuator_controls_at_hover_speed_hold_altitude() -> Result<()> {
     let hover = (0.468f64 * 9.81 / (4.0 * 2.98e-6)).sqrt() / 1000.0;
     g.send(&rotor_controls(hover as f32));
     assert_eq!(g.set_mode(6, 0).await?, MavResult::MAV_RESULT_ACCEPTED);
-    g.drain().await;
-    let p0 = g.local_position().await?;
+    // Keep streaming while watching position and mode.
+    let mut first = None;
+    let mut last = None;
+    let mut mode = 0;
     let start = Instant::now();
-    while start.elapsed() < 2 * S {
+    while start.elapsed() < 3 * S {
         g.send(&rotor_controls(hover as f32));
-        sleep(Duration::from_millis(20)).await;
+        let tick = Instant::now() + Duration::from_millis(20);
+        while let Ok(r) = g.next(tick.saturating_duration_since(Instant::now())).await {
+            match r.message {
+                MavMessage::LOCAL_POSITION_NED(p) if start.elapsed() > S => {
+                    first.get_or_insert(p.z);
+                    last = Some(p.z);
+                }
+                MavMessage::HEARTBEAT(h) => mode = h.custom_mode,
+                _ => {}
+            }
+        }
     }
-    g.drain().await;
-    let p1 = g.local_position().await?;
+    let (z0, z1) = (first.expect("positions"), last.expect("positions"));
     assert!(
-        (p1.z - p0.z).abs() < 0.15,
-        "altitude change {} m (NED z {} -> {})",
-        p1.z - p0.z,
-        p0.z,
-        p1.z
+        (z1 - z0).abs() < 0.15,
+        "altitude change {} m over 2 s (NED z {z0} -> {z1})",
+        z1 - z0
     );
-    assert!(p1.z < -1.5, "still up: {}", p1.z);
-    let hb = g.heartbeat().await?;
-    assert_eq!(hb.custom_mode, 6 << 16, "still OFFBOARD");
+    assert!(z1 < -1.5, "still up: {z1}");
+    assert_eq!(mode, 6 << 16, "still OFFBOARD");
     v.stop().await?;
     Ok(())
 }
