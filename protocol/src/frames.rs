@@ -126,10 +126,12 @@ pub fn from_euler_zyx(e: &Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::from_euler_angles(e.x, e.y, e.z)
 }
 
-/// A quaternion as MAVLink carries it: `[w, x, y, z]`, f32.
+/// A quaternion as MAVLink carries it: `[w, x, y, z]`, f32, with `w >= 0` (of the two
+/// quaternions of a rotation, the one tools display without surprise).
 #[inline]
 pub fn quat_to_wire(q: &UnitQuaternion<f64>) -> [f32; 4] {
-    [q.w as f32, q.i as f32, q.j as f32, q.k as f32]
+    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+    [(s * q.w) as f32, (s * q.i) as f32, (s * q.j) as f32, (s * q.k) as f32]
 }
 
 /// A MAVLink `[w, x, y, z]` quaternion, or `None` unless finite and unit within `tol`.
@@ -214,6 +216,14 @@ mod tests {
         let a = euler_enu_flu_to_ned_frd(&Vector3::new(0.0, 0.0, 0.1));
         let b = euler_enu_flu_to_ned_frd(&Vector3::new(0.0, 0.0, 0.2));
         assert!(b.z < a.z);
+    }
+
+    #[test]
+    fn wire_quaternion_has_non_negative_w_and_the_same_rotation() {
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(-0.7071067811865476, 0.0, 0.0, -0.7071067811865476));
+        let w = quat_to_wire(&q);
+        assert!(w[0] > 0.0 && w[3] > 0.0);
+        assert!(quat_from_wire(w, 1e-3).unwrap().angle_to(&q) < 1e-6);
     }
 
     #[test]

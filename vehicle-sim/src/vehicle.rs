@@ -369,6 +369,8 @@ impl Vehicle {
                         format!("Takeoff to {:.1} m complete", self.takeoff_altitude),
                     );
                     self.switch(FlightMode::Loiter);
+                    // Hold the takeoff point itself, not where the climb was when it got close.
+                    self.hold.z = self.takeoff_altitude;
                 }
                 self.position
                     .update(&s.position, &s.velocity, &t, m, g, t_max, dt)
