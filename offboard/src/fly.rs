@@ -300,7 +300,7 @@ pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightRepor
     }
     if config.setpoint == SetpointKind::Attitude {
         // The torques are the vehicle's then: read its rotor speeds every control period.
-        c.request_interval(290, Duration::from_secs_f64(h)).await?;
+        c.request_interval(291, Duration::from_secs_f64(h)).await?;
     }
     let mixer = vehicle_sim::plant::Mixer::new(&airframe);
     let mut controller =

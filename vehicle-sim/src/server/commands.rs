@@ -40,9 +40,6 @@ impl Server {
             Err(CommandError::Failed(t)) => (MavResult::MAV_RESULT_FAILED, Some(t)),
         };
         tracing::debug!("command {:?} from {from}: {:?}", c.command, result);
-        if let Some(t) = text {
-            self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &t);
-        }
         self.link.send_to(
             from,
             &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
@@ -53,6 +50,10 @@ impl Server {
         // A requested message follows its ACK, as PX4 sends it.
         if let Some(m) = reply {
             self.link.send_to(from, &m);
+        }
+        // The reason for a refusal follows the ACK, so a client waiting for the ACK sees both.
+        if let Some(t) = text {
+            self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &t);
         }
         self.flush_events();
     }

@@ -53,7 +53,7 @@ pub const PRODUCIBLE: &[u32] = &[
     148, // AUTOPILOT_VERSION
     242, // HOME_POSITION
     245, // EXTENDED_SYS_STATE
-    290, // ESC_STATUS
+    291, // ESC_STATUS
     331, // ODOMETRY
 ];
 
@@ -287,7 +287,7 @@ pub fn build(id: u32, c: &Context) -> Option<MavMessage> {
             vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
             landed_state: v.landed_state(),
         }),
-        290 => {
+        291 => {
             let w = v.plant.state.rotor_speeds;
             let rpm = |x: f64| (x * 60.0 / (2.0 * PI)).round() as i32;
             MavMessage::ESC_STATUS(ESC_STATUS_DATA {
@@ -338,4 +338,34 @@ pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
         severity,
         text: t.as_str().into(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Settings;
+    use mavlink::Message;
+
+    #[test]
+    fn every_producible_id_builds_that_message() {
+        let v = Vehicle::new(Settings::default());
+        let c = Context { vehicle: &v, home: Home::default(), system_id: 1, link: LinkStats::default() };
+        for &id in PRODUCIBLE {
+            let m = build(id, &c).unwrap_or_else(|| panic!("{id} not built"));
+            assert_eq!(m.message_id(), id, "{}", m.message_name());
+        }
+        for (id, _) in super::super::streams::DEFAULT_RATES {
+            assert!(PRODUCIBLE.contains(id), "{id} streamed but not producible");
+        }
+    }
+
+    #[test]
+    fn geodetic_offsets() {
+        let h = Home::default();
+        let (lat, lon) = h.geodetic(111.32, 0.0);
+        assert!((lat - h.latitude - 0.001).abs() < 2e-6, "{lat}");
+        assert_eq!(lon, h.longitude);
+        let (_, lon) = h.geodetic(0.0, 100.0);
+        assert!(lon > h.longitude);
+    }
 }

@@ -1,0 +1,97 @@
+"""Fixtures for the real-client suite: each test starts its own `vehicle-sim` binary on its own
+loopback ports and stops it; every wait has a timeout."""
+
+import os
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def free_udp_port() -> int:
+    """A loopback UDP port nobody holds right now (bound and released)."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def binary(name: str) -> Path:
+    env = os.environ.get(name.upper().replace("-", "_") + "_BIN")
+    if env:
+        return Path(env)
+    for profile in ("debug", "release"):
+        p = ROOT / "target" / profile / name
+        if p.exists():
+            return p
+    raise RuntimeError(f"{name} is not built: run `cargo build --workspace --bins` (./test.sh does)")
+
+
+class Vehicle:
+    """A running vehicle-sim: listens on `port`, streams to `client_port` (where MAVSDK or a
+    udpin pymavlink listens)."""
+
+    def __init__(self, tmp: Path, instance: int = 0, extra=()):
+        self.port = free_udp_port()
+        self.client_port = free_udp_port()
+        self.instance = instance
+        self.system_id = 1 + instance
+        self.log_path = tmp / f"vehicle-sim-{instance}-{self.port}.log"
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(
+            [
+                str(binary("vehicle-sim")),
+                "--instance", str(instance),
+                "--bind", f"127.0.0.1:{self.port}",
+                "--no-default-remotes",
+                "--remote", f"127.0.0.1:{self.client_port}",
+                *extra,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=self._log,
+        )
+        time.sleep(0.2)
+        assert self.proc.poll() is None, self.log()
+
+    def log(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text()
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        self._log.close()
+        return self.proc.returncode
+
+
+@pytest.fixture
+def vehicle(tmp_path):
+    v = Vehicle(tmp_path)
+    yield v
+    code = v.stop()
+    assert code == 0, f"vehicle-sim exited {code}:\n{v.log()[-3000:]}"
+
+
+@pytest.fixture
+def make_vehicle(tmp_path):
+    made = []
+
+    def make(**kw):
+        v = Vehicle(tmp_path, **kw)
+        made.append(v)
+        return v
+
+    yield make
+    for v in made:
+        v.stop()
