@@ -50,6 +50,8 @@ pub struct Vehicle {
     hold_yaw: f64,
     takeoff_altitude: f64,
     touchdown_time: Option<f64>,
+    /// Airborne at some time since arming (PX4 disarms on landing only after a flight).
+    flown_since_arming: bool,
     rotor_command: Vector4<f64>,
     attitude_target: Option<AttitudeTarget>,
     events: Vec<Event>,
@@ -77,6 +79,7 @@ impl Vehicle {
             hold_yaw: 0.0,
             takeoff_altitude: 0.0,
             touchdown_time: None,
+            flown_since_arming: false,
             rotor_command: Vector4::zeros(),
             attitude_target: None,
             events: Vec::new(),
@@ -205,6 +208,8 @@ impl Vehicle {
             ));
         }
         self.armed = true;
+        self.flown_since_arming = false;
+        self.touchdown_time = None;
         self.attitude.reset();
         self.position.reset();
         self.capture_hold();
@@ -416,6 +421,9 @@ impl Vehicle {
                     tracing::debug!("lift-off at t = {:.3} s", self.time());
                 }
                 self.landed = false;
+                if self.armed {
+                    self.flown_since_arming = true;
+                }
             }
             Contact::Resting => self.landed = true,
             Contact::Touchdown { speed } => {
@@ -433,7 +441,7 @@ impl Vehicle {
                 }
             }
         }
-        if self.landed && self.armed && self.mode == FlightMode::Land {
+        if self.landed && self.armed && self.flown_since_arming && self.mode == FlightMode::Land {
             let t = self.time();
             let since = *self.touchdown_time.get_or_insert(t);
             if t - since >= self.settings.navigation.disarm_after_land {
@@ -554,6 +562,24 @@ mod tests {
             "thrust = weight: no more acceleration"
         );
         assert!(v.plant.state.tilt() < 1e-3);
+    }
+
+    #[test]
+    fn arming_again_after_a_landing_does_not_disarm_at_once() {
+        let mut v = Vehicle::new(Settings::default());
+        v.arm().unwrap();
+        v.takeoff(Some(1.0)).unwrap();
+        run(&mut v, 4.0);
+        v.set_mode(FlightMode::Land).unwrap();
+        run(&mut v, 6.0);
+        assert!(!v.armed() && v.landed());
+        // Still in LAND, on the ground: arming holds until it has flown again.
+        v.arm().unwrap();
+        run(&mut v, 3.0);
+        assert!(v.armed());
+        v.takeoff(None).unwrap();
+        run(&mut v, 5.0);
+        assert!(!v.landed());
     }
 
     #[test]

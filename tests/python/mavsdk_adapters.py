@@ -1,0 +1,177 @@
+"""The two MAVSDK-Python forms users have, behind one small interface so the same test flies
+both: `mavsdk` 4.x (native in-process binding) and `mavsdk-grpc` (classic `System().connect()`
+with its bundled `mavsdk_server`)."""
+
+import asyncio
+import math
+import time
+
+from conftest import free_udp_port
+
+
+async def wait_until(probe, timeout, what):
+    """Polls `probe()` (async, returns a truthy value when done) until `timeout` s."""
+    deadline = time.time() + timeout
+    last = None
+    while time.time() < deadline:
+        last = await probe()
+        if last:
+            return last
+        await asyncio.sleep(0.1)
+    raise AssertionError(f"{what} within {timeout} s (last: {last})")
+
+
+class Native:
+    """`mavsdk` 4.x: Mavsdk(Configuration(...)), add_any_connection, first_autopilot."""
+
+    name = "mavsdk"
+
+    async def connect(self, client_port):
+        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+        from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.offboard import OffboardAsync
+        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+        self.m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        await self.m.add_any_connection(f"udpin://127.0.0.1:{client_port}")
+        self.system = await self.m.first_autopilot(timeout_s=10.0)
+        assert self.system is not None, "no autopilot discovered within 10 s"
+        self.tel = TelemetryAsync(self.system)
+        self.act = ActionAsync(self.system)
+        self.off = OffboardAsync(self.system)
+
+    async def system_id(self):
+        return await self.system.get_system_id()
+
+    async def armed(self):
+        return await self.tel.armed()
+
+    async def flight_mode(self):
+        from mavsdk.plugins.telemetry import FlightMode
+
+        return FlightMode(int(await self.tel.flight_mode())).name
+
+    async def landed_state(self):
+        from mavsdk.plugins.telemetry import LandedState
+
+        return LandedState(int(await self.tel.landed_state())).name
+
+    async def position_ned(self):
+        p = (await self.tel.position_velocity_ned()).position
+        return (p.north_m, p.east_m, p.down_m)
+
+    async def attitude_euler(self):
+        e = await self.tel.attitude_euler()
+        return (e.roll_deg, e.pitch_deg, e.yaw_deg)
+
+    async def health(self):
+        h = await self.tel.health()
+        return {k: getattr(h, k) for k in ("is_gyrometer_calibration_ok", "is_accelerometer_calibration_ok", "is_magnetometer_calibration_ok", "is_local_position_ok", "is_global_position_ok", "is_home_position_ok", "is_armable")}
+
+    async def arm(self):
+        await self.act.arm()
+
+    async def takeoff(self):
+        await self.act.takeoff()
+
+    async def land(self):
+        await self.act.land()
+
+    async def set_attitude(self, roll_deg, pitch_deg, yaw_deg, thrust):
+        from mavsdk.plugins.offboard import Attitude
+
+        await self.off.set_attitude(Attitude(roll_deg, pitch_deg, yaw_deg, thrust))
+
+    async def set_position_ned(self, n, e, d, yaw_deg):
+        from mavsdk.plugins.offboard import PositionNedYaw
+
+        await self.off.set_position_ned(PositionNedYaw(n, e, d, yaw_deg))
+
+    async def offboard_start(self):
+        await self.off.start()
+
+    async def offboard_stop(self):
+        await self.off.stop()
+
+    async def close(self):
+        self.m.destroy()
+
+
+class Grpc:
+    """`mavsdk-grpc`: System(port=...).connect(system_address=...), async generators."""
+
+    name = "mavsdk-grpc"
+
+    async def connect(self, client_port):
+        from mavsdk_grpc import System
+
+        self.drone = System(port=free_udp_port())
+        await self.drone.connect(system_address=f"udpin://127.0.0.1:{client_port}")
+
+        async def connected():
+            async for s in self.drone.core.connection_state():
+                return s.is_connected
+
+        await wait_until(connected, 15, "connected")
+
+    async def _first(self, gen):
+        async for x in gen:
+            return x
+
+    async def system_id(self):
+        info = await self.drone.info.get_identification()
+        return info  # not comparable across forms; kept for symmetry
+
+    async def armed(self):
+        return await self._first(self.drone.telemetry.armed())
+
+    async def flight_mode(self):
+        return (await self._first(self.drone.telemetry.flight_mode())).name
+
+    async def landed_state(self):
+        return (await self._first(self.drone.telemetry.landed_state())).name
+
+    async def position_ned(self):
+        p = (await self._first(self.drone.telemetry.position_velocity_ned())).position
+        return (p.north_m, p.east_m, p.down_m)
+
+    async def attitude_euler(self):
+        e = await self._first(self.drone.telemetry.attitude_euler())
+        return (e.roll_deg, e.pitch_deg, e.yaw_deg)
+
+    async def health(self):
+        h = await self._first(self.drone.telemetry.health())
+        return {k: getattr(h, k) for k in ("is_gyrometer_calibration_ok", "is_accelerometer_calibration_ok", "is_magnetometer_calibration_ok", "is_local_position_ok", "is_global_position_ok", "is_home_position_ok", "is_armable")}
+
+    async def arm(self):
+        await self.drone.action.arm()
+
+    async def takeoff(self):
+        await self.drone.action.takeoff()
+
+    async def land(self):
+        await self.drone.action.land()
+
+    async def set_attitude(self, roll_deg, pitch_deg, yaw_deg, thrust):
+        from mavsdk_grpc.offboard import Attitude
+
+        await self.drone.offboard.set_attitude(Attitude(roll_deg, pitch_deg, yaw_deg, thrust))
+
+    async def set_position_ned(self, n, e, d, yaw_deg):
+        from mavsdk_grpc.offboard import PositionNedYaw
+
+        await self.drone.offboard.set_position_ned(PositionNedYaw(n, e, d, yaw_deg))
+
+    async def offboard_start(self):
+        await self.drone.offboard.start()
+
+    async def offboard_stop(self):
+        await self.drone.offboard.stop()
+
+    async def close(self):
+        # Stops the bundled mavsdk_server.
+        self.drone.__del__()
+
+
+def distance(a, b):
+    return math.sqrt(sum((x - y) ** 2 for x, y in zip(a, b)))
