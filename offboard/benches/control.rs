@@ -38,15 +38,23 @@ fn proposed_case(c: &mut Criterion) {
 fn lockstep_flight_over_udp(c: &mut Criterion) {
     // The whole flight of `demo` (climb, 60 s rectangle, land) against vehicle-sim over loopback
     // UDP in lockstep, rotor-speed setpoints; a fresh vehicle each time.
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
     let mut g = c.benchmark_group("fly");
     g.sample_size(10);
     g.bench_function("lockstep_udp_rectangle_60s", |b| {
         b.iter(|| {
             rt.block_on(async {
-                let mut cfg = offboard::fly::FlyConfig::new(protocol::connection::Address::UdpOut("127.0.0.1:9".parse().unwrap()));
+                let mut cfg = offboard::fly::FlyConfig::new(protocol::connection::Address::UdpOut(
+                    "127.0.0.1:9".parse().unwrap(),
+                ));
                 cfg.lockstep = true;
-                let r = offboard::demo::fly_against_sim(cfg, std::future::pending::<()>()).await.unwrap();
+                let r = offboard::demo::fly_against_sim(cfg, std::future::pending::<()>())
+                    .await
+                    .unwrap();
                 assert!(r.landed);
                 r.figures.pos_rms_m
             })
@@ -55,5 +63,10 @@ fn lockstep_flight_over_udp(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, controller_update, proposed_case, lockstep_flight_over_udp);
+criterion_group!(
+    benches,
+    controller_update,
+    proposed_case,
+    lockstep_flight_over_udp
+);
 criterion_main!(benches);

@@ -131,7 +131,12 @@ pub fn from_euler_zyx(e: &Vector3<f64>) -> UnitQuaternion<f64> {
 #[inline]
 pub fn quat_to_wire(q: &UnitQuaternion<f64>) -> [f32; 4] {
     let s = if q.w < 0.0 { -1.0 } else { 1.0 };
-    [(s * q.w) as f32, (s * q.i) as f32, (s * q.j) as f32, (s * q.k) as f32]
+    [
+        (s * q.w) as f32,
+        (s * q.i) as f32,
+        (s * q.j) as f32,
+        (s * q.k) as f32,
+    ]
 }
 
 /// A MAVLink `[w, x, y, z]` quaternion, or `None` unless finite and unit within `tol`.
@@ -220,7 +225,12 @@ mod tests {
 
     #[test]
     fn wire_quaternion_has_non_negative_w_and_the_same_rotation() {
-        let q = UnitQuaternion::from_quaternion(Quaternion::new(-0.7071067811865476, 0.0, 0.0, -0.7071067811865476));
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(
+            -0.7071067811865476,
+            0.0,
+            0.0,
+            -0.7071067811865476,
+        ));
         let w = quat_to_wire(&q);
         assert!(w[0] > 0.0 && w[3] > 0.0);
         assert!(quat_from_wire(w, 1e-3).unwrap().angle_to(&q) < 1e-6);

@@ -13,7 +13,7 @@ pub const DEFAULT_RATES: &[(u32, f64)] = &[
     (32, 50.0),   // LOCAL_POSITION_NED
     (331, 100.0), // ODOMETRY
     (105, 50.0),  // HIGHRES_IMU
-    (291, 10.0), // ESC_STATUS
+    (291, 10.0),  // ESC_STATUS
     (83, 10.0),   // ATTITUDE_TARGET
     (33, 10.0),   // GLOBAL_POSITION_INT
     (242, 0.5),   // HOME_POSITION

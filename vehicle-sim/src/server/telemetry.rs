@@ -349,7 +349,12 @@ mod tests {
     #[test]
     fn every_producible_id_builds_that_message() {
         let v = Vehicle::new(Settings::default());
-        let c = Context { vehicle: &v, home: Home::default(), system_id: 1, link: LinkStats::default() };
+        let c = Context {
+            vehicle: &v,
+            home: Home::default(),
+            system_id: 1,
+            link: LinkStats::default(),
+        };
         for &id in PRODUCIBLE {
             let m = build(id, &c).unwrap_or_else(|| panic!("{id} not built"));
             assert_eq!(m.message_id(), id, "{}", m.message_name());
