@@ -226,10 +226,10 @@ mod tests {
     #[test]
     fn wire_quaternion_has_non_negative_w_and_the_same_rotation() {
         let q = UnitQuaternion::from_quaternion(Quaternion::new(
-            -0.7071067811865476,
+            -std::f64::consts::FRAC_1_SQRT_2,
             0.0,
             0.0,
-            -0.7071067811865476,
+            -std::f64::consts::FRAC_1_SQRT_2,
         ));
         let w = quat_to_wire(&q);
         assert!(w[0] > 0.0 && w[3] > 0.0);
