@@ -399,21 +399,12 @@ pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightRepor
         if in_traj {
             // Rotor-speed flights: the law's torques are what the vehicle gets. Attitude
             // flights: the vehicle's own loop makes the torques; measure them from its rotors.
-            let (torque, rotor_speeds) = match (config.setpoint, c.rotor_speeds) {
-                (SetpointKind::Attitude, Some(w)) => (mixer.forward(&w).torque, w),
-                _ => (cmd.torque, cmd.rotor_speeds),
-            };
-            samples.push(Sample {
-                t,
-                position: state.position,
-                position_command: r.position,
-                euler: state.euler(),
-                euler_command: cmd.euler_command,
-                thrust: cmd.thrust,
-                torque,
-                rotor_speeds,
-                tilt: state.tilt(),
-            });
+            let mut sample = Sample::of(t, &state, &r, &cmd);
+            if let (SetpointKind::Attitude, Some(w)) = (config.setpoint, c.rotor_speeds) {
+                sample.torque = mixer.forward(&w).torque;
+                sample.rotor_speeds = w;
+            }
+            samples.push(sample);
             stepper.record_jitter = true;
         }
         // The vehicle must still be ours: armed and in OFFBOARD (judged on heartbeats sent after

@@ -28,6 +28,28 @@ pub struct Sample {
     pub tilt: f64,
 }
 
+impl Sample {
+    /// A sample of the controller's command at `t` for `state` and reference `r`.
+    pub fn of(
+        t: f64,
+        state: &protocol::VehicleState,
+        r: &crate::trajectory::Reference,
+        cmd: &crate::controller::Command,
+    ) -> Self {
+        Sample {
+            t,
+            position: state.position,
+            position_command: r.position,
+            euler: state.euler(),
+            euler_command: cmd.euler_command,
+            thrust: cmd.thrust,
+            torque: cmd.torque,
+            rotor_speeds: cmd.rotor_speeds,
+            tilt: state.tilt(),
+        }
+    }
+}
+
 /// The figures of one run, as `--json` prints them.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Figures {

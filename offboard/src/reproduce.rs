@@ -125,17 +125,7 @@ pub fn simulate(case: &Case, opts: &Options) -> Result<Run, Error> {
                 break;
             }
         };
-        samples.push(Sample {
-            t,
-            position: state.position,
-            position_command: r.position,
-            euler: state.euler(),
-            euler_command: cmd.euler_command,
-            thrust: cmd.thrust,
-            torque: cmd.torque,
-            rotor_speeds: cmd.rotor_speeds,
-            tilt: state.tilt(),
-        });
+        samples.push(Sample::of(t, &state, &r, &cmd));
         for _ in 0..substeps {
             plant.step(&cmd.rotor_speeds, dt);
         }
