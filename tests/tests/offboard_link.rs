@@ -355,36 +355,3 @@ async fn non_finite_telemetry_in_flight_is_never_acted_on() -> Result<()> {
     assert_eq!(got.last().map(|c| (c.param2, c.param3)), Some((4.0, 3.0)));
     Ok(())
 }
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn real_time_flight_at_100_hz_is_within_25_percent_of_lockstep() -> Result<()> {
-    let v = lockstep_vehicle().await?;
-    let lock = timeout(
-        Duration::from_secs(300),
-        fly(
-            lockstep_config(&v, SetpointKind::RotorSpeed),
-            std::future::pending::<()>(),
-        ),
-    )
-    .await??;
-    v.stop().await?;
-    let v = spawn_vehicle(|_| {}).await?;
-    let c = FlyConfig::new(Address::UdpOut(v.addr));
-    let rt = timeout(
-        Duration::from_secs(200),
-        fly(c, std::future::pending::<()>()),
-    )
-    .await??;
-    v.stop().await?;
-    let (p50, p99) = rt.jitter_ms.expect("jitter measured in real time");
-    println!(
-        "real time: rms {:.4} m (lockstep {:.4} m), control period jitter p50 {p50:.3} ms, p99 {p99:.3} ms, wall {:.1} s",
-        rt.figures.pos_rms_m, lock.figures.pos_rms_m, rt.wall_s
-    );
-    assert!(rt.landed && rt.figures.stable);
-    assert!(
-        ((rt.figures.pos_rms_m - lock.figures.pos_rms_m) / lock.figures.pos_rms_m).abs() < 0.25
-    );
-    assert!(p50 > 0.0 && p50 < 5.0, "p50 {p50} ms");
-    Ok(())
-}

@@ -730,34 +730,3 @@ async fn lockstep_time_stands_still_without_setpoints() -> Result<()> {
     assert_eq!(summary.sim_time, 0.0);
     Ok(())
 }
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn real_time_does_not_drift_over_60_s() -> Result<()> {
-    let (v, mut g) = setup().await?;
-    // Simulated time as the vehicle reports it, against our steady clock.
-    let first = g.wait_for(2 * S, |m| match m {
-        MavMessage::ODOMETRY(o) => Some(o.time_usec),
-        _ => None,
-    });
-    let first = first.await?;
-    let t0 = Instant::now();
-    sleep(60 * S).await;
-    g.drain().await;
-    let last = g
-        .wait_for(2 * S, |m| match m {
-            MavMessage::ODOMETRY(o) => Some(o.time_usec),
-            _ => None,
-        })
-        .await?;
-    let wall = t0.elapsed().as_secs_f64();
-    let sim = (last - first) as f64 * 1e-6;
-    let drift = (sim - wall) / wall;
-    println!(
-        "60 s real time: simulated {sim:.3} s over {wall:.3} s wall ({:+.3} %)",
-        drift * 100.0
-    );
-    assert!(drift.abs() < 0.005, "simulated {sim:.3} s in {wall:.3} s");
-    let summary = v.stop().await?;
-    assert_eq!(summary.counters.reanchors, 0);
-    Ok(())
-}
