@@ -8,7 +8,7 @@
 
 use crate::Error;
 use mavlink::dialects::common::MavMessage;
-use mavlink::{MavHeader, MavlinkVersion, Message};
+use mavlink::{MavHeader, MavlinkVersion};
 use std::net::SocketAddr;
 use std::time::Instant;
 use tokio::net::UdpSocket;
@@ -125,13 +125,6 @@ impl Link {
     /// Our system id.
     pub fn system_id(&self) -> u8 {
         self.config.system_id
-    }
-
-    /// Adds a remote that is always sent to.
-    pub fn add_remote(&mut self, addr: SocketAddr) {
-        if !self.config.remotes.contains(&addr) {
-            self.config.remotes.push(addr);
-        }
     }
 
     /// Waits for one datagram and decodes every valid frame in it (possibly none). Never fails:
@@ -280,11 +273,6 @@ impl Link {
                 stats.send_errors += 1;
             }
         }
-    }
-
-    /// Name and id of a message, for logs.
-    pub fn describe(message: &MavMessage) -> (&'static str, u32) {
-        (message.message_name(), message.message_id())
     }
 }
 
