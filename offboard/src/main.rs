@@ -340,9 +340,13 @@ fn finish(
             );
             std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
             report::write_csv(&dir.join(format!("{stem}.csv")), &r.samples)?;
+            let kind = match config.controller.kind {
+                ControllerKind::Td => "law (22) + TD",
+                ControllerKind::Timescale => "law (20), algorithm A",
+            };
             let title = format!(
-                "{stem}: {:?} controller over MAVLink",
-                config.controller.kind
+                "{stem}: {kind}, {:?} setpoints over MAVLink",
+                config.setpoint
             );
             plot::fig3(dir, &stem, &title, &r.samples)?;
             std::fs::write(
