@@ -145,17 +145,15 @@ impl Vehicle {
     /// Specific force (what an accelerometer reads), body FLU, m/s^2.
     pub fn specific_force(&self) -> Vector3<f64> {
         let a = &self.plant.airframe;
-        if self.landed {
-            return self.plant.state.attitude.inverse() * Vector3::new(0.0, 0.0, a.gravity);
-        }
-        let wrench = self.plant.mixer().forward(&self.plant.state.rotor_speeds);
-        let mut f = Vector3::new(0.0, 0.0, wrench.thrust / a.mass);
-        if a.linear_drag > 0.0 {
-            let wind = Vector3::from(a.wind);
-            f -= self.plant.state.attitude.inverse()
-                * ((self.plant.state.velocity - wind) * (a.linear_drag / a.mass));
-        }
-        f
+        let s = &self.plant.state;
+        // On the ground the ground carries the weight; in the air, the acceleration of eqs.
+        // (3) (with drag) less gravity, seen in the body frame.
+        let accel = if self.landed {
+            Vector3::zeros()
+        } else {
+            crate::plant::derivative(s, &s.rotor_speeds, a).velocity
+        };
+        s.attitude.inverse() * (accel + Vector3::z() * a.gravity)
     }
 
     fn text(&mut self, severity: MavSeverity, text: impl Into<String>) {

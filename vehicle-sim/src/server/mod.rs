@@ -19,6 +19,8 @@ use std::time::{Duration, Instant};
 use streams::Streams;
 use telemetry::{Context, Home};
 
+/// ODOMETRY's message id: the lockstep answer.
+const ODOMETRY: u32 = 331;
 /// Rejected-setpoint reports are at most this frequent, s.
 const REJECT_REPORT_PERIOD: f64 = 1.0;
 /// Wall-clock backlog beyond which real time is re-anchored instead of caught up, s.
@@ -173,9 +175,9 @@ impl Server {
         let steps = (s.lockstep_dt / dt).round().max(1.0) as u64;
         for _ in 0..steps {
             self.step_physics(dt);
-            self.send_due_except_odometry();
+            self.send_due_except(Some(ODOMETRY));
         }
-        if let Some(m) = self.build(331) {
+        if let Some(m) = self.build(ODOMETRY) {
             self.link.send(&m);
         }
         self.flush_events();
@@ -195,22 +197,16 @@ impl Server {
     }
 
     fn send_due(&mut self) {
-        let mut due = std::mem::take(&mut self.due);
-        due.clear();
-        self.streams.due(self.vehicle.time(), &mut due);
-        for &id in &due {
-            if let Some(m) = self.build(id) {
-                self.link.send(&m);
-            }
-        }
-        self.due = due;
+        self.send_due_except(None);
     }
 
-    fn send_due_except_odometry(&mut self) {
+    /// Sends every stream message due at the current simulated time, but `skip` (lockstep
+    /// answers each step with its own ODOMETRY).
+    fn send_due_except(&mut self, skip: Option<u32>) {
         let mut due = std::mem::take(&mut self.due);
         due.clear();
         self.streams.due(self.vehicle.time(), &mut due);
-        for &id in due.iter().filter(|id| **id != 331) {
+        for &id in due.iter().filter(|id| Some(**id) != skip) {
             if let Some(m) = self.build(id) {
                 self.link.send(&m);
             }
