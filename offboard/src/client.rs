@@ -5,6 +5,8 @@ use crate::FlyError;
 use mavlink::dialects::common::*;
 use protocol::connection::{Address, Connection};
 use protocol::link::Received;
+use protocol::mode::FlightMode;
+use protocol::units::rpm_to_rad_s;
 use protocol::{Airframe, VehicleState};
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -48,9 +50,7 @@ impl std::fmt::Debug for Client {
 impl Client {
     /// Opens `address` and waits up to `wait` for an autopilot's HEARTBEAT.
     pub async fn connect(address: &Address, wait: Duration) -> Result<Self, FlyError> {
-        let conn = Connection::open(address, OFFBOARD_SYSTEM_ID, OFFBOARD_COMPONENT_ID)
-            .await
-            .map_err(|e| FlyError::Link(e.to_string()))?;
+        let conn = Connection::open(address, OFFBOARD_SYSTEM_ID, OFFBOARD_COMPONENT_ID).await?;
         let mut c = Self {
             conn,
             system_id: 0,
@@ -100,7 +100,7 @@ impl Client {
                         return Ok(c);
                     }
                 }
-                Ok(Err(e)) => return Err(FlyError::Link(e.to_string())),
+                Ok(Err(e)) => return Err(e.into()),
                 Err(_) => {}
             }
         }
@@ -128,10 +128,7 @@ impl Client {
 
     /// Sends a message.
     pub async fn send(&mut self, m: &MavMessage) -> Result<(), FlyError> {
-        self.conn
-            .send(m)
-            .await
-            .map_err(|e| FlyError::Link(e.to_string()))
+        Ok(self.conn.send(m).await?)
     }
 
     fn absorb(&mut self, r: Received) {
@@ -152,10 +149,7 @@ impl Client {
                 }
             },
             MavMessage::ESC_STATUS(e) if e.index == 0 => {
-                let w = e
-                    .rpm
-                    .map(|rpm| rpm as f64 * 2.0 * std::f64::consts::PI / 60.0);
-                self.rotor_speeds = Some(nalgebra::Vector4::from(w));
+                self.rotor_speeds = Some(nalgebra::Vector4::from(e.rpm.map(rpm_to_rad_s)));
             }
             MavMessage::HEARTBEAT(h)
                 if r.header.component_id == self.component_id || self.component_id == 0 =>
@@ -195,18 +189,14 @@ impl Client {
                 }
                 Ok(())
             }
-            Ok(Err(e)) => Err(FlyError::Link(e.to_string())),
+            Ok(Err(e)) => Err(e.into()),
             Err(_) => Ok(()),
         }
     }
 
     /// Receives one batch (no timeout: use in `select!`).
     pub async fn recv_batch(&mut self) -> Result<(), FlyError> {
-        let frames = self
-            .conn
-            .recv()
-            .await
-            .map_err(|e| FlyError::Link(e.to_string()))?;
+        let frames = self.conn.recv().await?;
         for r in frames {
             self.absorb(r);
         }
@@ -328,9 +318,9 @@ impl Client {
                 return Ok(v);
             }
         }
-        Err(FlyError::Airframe(format!(
-            "the vehicle did not answer PARAM_REQUEST_READ {name}; give --airframe FILE"
-        )))
+        Err(FlyError::NoAirframe {
+            param: name.to_string(),
+        })
     }
 
     /// The airframe as the vehicle publishes it (vehicle-sim's SIM_* parameters).
@@ -349,8 +339,7 @@ impl Client {
         a.thrust_coefficient = self.read_param("SIM_KF").await? as f64;
         a.drag_torque_coefficient = self.read_param("SIM_KM").await? as f64;
         a.rotor_speed_max = self.read_param("SIM_W_MAX").await? as f64;
-        a.validate()
-            .map_err(|e| FlyError::Airframe(format!("the vehicle's airframe parameters: {e}")))?;
+        a.validate().map_err(FlyError::BadAirframe)?;
         Ok(a)
     }
 
@@ -367,7 +356,37 @@ impl Client {
         self.heartbeat.as_ref().map_or(0, |h| h.custom_mode)
     }
 
-    /// Asks for message `id` every `interval` (best effort: a vehicle may refuse).
+    /// The flight mode of the last HEARTBEAT, if it is one `protocol::mode` names.
+    pub fn mode(&self) -> Option<FlightMode> {
+        self.heartbeat
+            .as_ref()
+            .and_then(|h| FlightMode::from_custom_mode(h.custom_mode))
+    }
+
+    /// Arms, failing unless the vehicle accepts.
+    pub async fn arm(&mut self) -> Result<(), FlyError> {
+        let (command, params) = arm_disarm(true);
+        self.require("arming", command, params).await
+    }
+
+    /// Switches to `mode` (DO_SET_MODE in PX4's encoding), failing unless the vehicle accepts.
+    pub async fn set_mode(&mut self, mode: FlightMode) -> Result<(), FlyError> {
+        let what = format!("switching to {mode}");
+        self.require(&what, MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(mode))
+            .await
+    }
+
+    /// Asks for `mode` and does not insist (a failsafe hand-over: the answer changes nothing).
+    pub async fn request_mode(&mut self, mode: FlightMode) {
+        if let Err(e) = self
+            .command(MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(mode))
+            .await
+        {
+            tracing::warn!("asking for {mode}: {e}");
+        }
+    }
+
+    /// Asks for message `id` (`*_DATA::ID`) every `interval` (best effort: a vehicle may refuse).
     pub async fn request_interval(&mut self, id: u32, interval: Duration) -> Result<(), FlyError> {
         let (r, _) = self
             .command(
@@ -387,5 +406,39 @@ impl Client {
             tracing::warn!("interval request for message {id}: {r:?}");
         }
         Ok(())
+    }
+}
+
+/// DO_SET_MODE's parameters for a PX4 mode: CUSTOM_MODE_ENABLED, main mode, sub mode.
+pub fn set_mode_params(mode: FlightMode) -> [f32; 7] {
+    let (main, sub) = mode.px4();
+    let custom = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as f32;
+    [custom, main as f32, sub as f32, 0.0, 0.0, 0.0, 0.0]
+}
+
+/// COMPONENT_ARM_DISARM and its parameters.
+pub fn arm_disarm(arm: bool) -> (MavCmd, [f32; 7]) {
+    let p1 = if arm { 1.0 } else { 0.0 };
+    (
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mode_parameters_are_px4_encoded() {
+        assert_eq!(
+            set_mode_params(FlightMode::Offboard),
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        );
+        assert_eq!(
+            set_mode_params(FlightMode::Loiter),
+            [1.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0]
+        );
+        assert_eq!(arm_disarm(true).1[0], 1.0);
     }
 }

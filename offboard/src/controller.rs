@@ -11,10 +11,9 @@ use crate::law::{AttitudeLaw, PositionLaw, TrackingDifferentiator};
 use crate::trajectory::Reference;
 use crate::Error;
 use nalgebra::{UnitQuaternion, Vector3, Vector4};
+use protocol::model::{euler_rate_matrix_inverse, Mixer, Wrench};
 use protocol::{Airframe, VehicleState};
 use serde::Serialize;
-use vehicle_sim::plant::dynamics::euler_rate_matrix_inverse;
-use vehicle_sim::plant::{Mixer, Wrench};
 
 /// Which attitude law closes the inner loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -24,6 +23,16 @@ pub enum ControllerKind {
     Td,
     /// "Algorithm A": law (20), timescale separation, no TD.
     Timescale,
+}
+
+impl ControllerKind {
+    /// The law's name as the paper numbers it, for titles and tables.
+    pub fn law(self) -> &'static str {
+        match self {
+            ControllerKind::Td => "law (22) + TD",
+            ControllerKind::Timescale => "law (20), algorithm A",
+        }
+    }
 }
 
 /// Gains and sampling of the controller. Diagonal gains are given as their diagonals.
@@ -85,6 +94,15 @@ impl ControllerConfig {
         }
     }
 
+    /// The law and its attitude gains in words (the TD's `f` where it is used).
+    pub fn describe(&self) -> String {
+        let gains = format!("K3 = {}, K4 = {}", self.k3[0], self.k4[0]);
+        match self.kind {
+            ControllerKind::Td => format!("{}, {gains}, f = {}", self.kind.law(), self.f),
+            ControllerKind::Timescale => format!("{}, {gains}", self.kind.law()),
+        }
+    }
+
     /// Checks every gain is finite and positive, `f >= 1` and `h > 0`.
     pub fn validate(&self) -> Result<(), Error> {
         for (name, g) in [
@@ -117,7 +135,7 @@ impl ControllerConfig {
 
 /// Everything the controller decided at one sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Command {
+pub struct Output {
     /// `U`, commanded acceleration (9), m/s^2, ENU.
     pub acceleration: Vector3<f64>,
     /// `(phi_c, theta_c, psi_c)`, (14)/(17), rad.
@@ -134,7 +152,7 @@ pub struct Command {
     pub rotor_speeds: Vector4<f64>,
 }
 
-impl Command {
+impl Output {
     /// The commanded attitude as a quaternion (FLU -> ENU), for an attitude setpoint.
     pub fn attitude(&self) -> UnitQuaternion<f64> {
         protocol::frames::from_euler_zyx(&self.euler_command)
@@ -212,7 +230,7 @@ impl Controller {
 
     /// One sample of the whole law. Fails, changing nothing, on a non-finite state or reference,
     /// and never returns a non-finite command.
-    pub fn update(&mut self, state: &VehicleState, r: &Reference) -> Result<Command, Error> {
+    pub fn update(&mut self, state: &VehicleState, r: &Reference) -> Result<Output, Error> {
         let reference_ok = r
             .position
             .iter()
@@ -252,7 +270,7 @@ impl Controller {
         });
         // (5)/(7) inverted, with sqrt(max(w^2, 0)) and the rotor limit.
         let rotor_speeds = self.mixer.rotor_speeds(&Wrench { thrust, torque });
-        let cmd = Command {
+        let cmd = Output {
             acceleration: u,
             euler_command,
             command_rate: x2,

@@ -21,9 +21,7 @@ pub async fn fly_against_sim(
     if let Some(a) = &config.airframe {
         vehicle.settings.airframe = a.clone();
     }
-    let server = Server::bind(vehicle)
-        .await
-        .map_err(|e| FlyError::Link(e.to_string()))?;
+    let server = Server::bind(vehicle).await?;
     config.address = Address::UdpOut(server.local_addr());
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
     let sim = tokio::spawn(server.run(async move {

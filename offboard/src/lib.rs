@@ -7,17 +7,21 @@
 //! - [`controller`]: the laws composed as Fig. 2 with the mixer inverse; the divergence rule.
 //! - [`client`]: handshake, parameters, commands with ACKs and reasons, telemetry intake.
 //! - [`fly`]: the flight over MAVLink (rotor-speed or attitude setpoints, lockstep or real time).
-//! - [`demo`]: vehicle-sim and the offboard side by side over loopback UDP (the main job).
-//! - [`reproduce`]: the closed loop of Section 5 in one process on `vehicle-sim`'s plant.
+//! - `demo` (feature `sim`): vehicle-sim and the offboard side by side over loopback UDP (the
+//!   main job).
+//! - `reproduce` (feature `sim`): the closed loop of Section 5 in one process on
+//!   `vehicle-sim`'s plant.
 //! - [`report`], [`plot`]: figures, CSV, and Fig. 3 as PNG/SVG.
 
 pub mod client;
 pub mod controller;
+#[cfg(feature = "sim")]
 pub mod demo;
 pub mod fly;
 pub mod law;
 pub mod plot;
 pub mod report;
+#[cfg(feature = "sim")]
 pub mod reproduce;
 pub mod trajectory;
 
@@ -37,7 +41,11 @@ pub enum Error {
     Report(String),
 }
 
-/// Why a flight ended early. Each has clear words; the binary maps them to exit codes.
+/// Exit code of a flight handed to the vehicle's failsafe after divergence (the flight itself
+/// returns `Ok` with [`fly::FlightReport::divergence`] set, so its figures are still reported).
+pub const EXIT_DIVERGED: u8 = 5;
+
+/// Why a flight ended early. Each has clear words and its own exit code ([`FlyError::exit_code`]).
 #[derive(Debug, thiserror::Error)]
 pub enum FlyError {
     /// No autopilot HEARTBEAT arrived.
@@ -74,12 +82,84 @@ pub enum FlyError {
         landed: bool,
     },
     /// The link failed.
-    #[error("link: {0}")]
-    Link(String),
-    /// No usable airframe.
-    #[error("airframe: {0}")]
-    Airframe(String),
+    #[error("link")]
+    Link(#[from] protocol::Error),
+    /// The vehicle does not publish an airframe parameter.
+    #[error("the vehicle did not answer PARAM_REQUEST_READ {param}; give --airframe FILE")]
+    NoAirframe {
+        /// The parameter asked for.
+        param: String,
+    },
+    /// The vehicle's airframe parameters are unusable.
+    #[error("the vehicle's airframe parameters")]
+    BadAirframe(#[source] protocol::Error),
+    /// A setpoint failed validation; it was not sent.
+    #[error("refusing to send a bad setpoint")]
+    BadSetpoint(#[from] protocol::setpoint::SetpointError),
     /// Controller configuration or output.
     #[error(transparent)]
     Controller(#[from] Error),
+    /// The in-process vehicle of `demo` could not start.
+    #[cfg(feature = "sim")]
+    #[error("vehicle-sim")]
+    Simulator(#[from] vehicle_sim::Error),
+}
+
+impl FlyError {
+    /// The documented exit code: 2 no heartbeat, 3 refused, 4 telemetry lost or non-finite,
+    /// 130 interrupted, 1 anything else (and [`EXIT_DIVERGED`] for a diverged flight).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            FlyError::NoHeartbeat { .. } => 2,
+            FlyError::Refused { .. } => 3,
+            FlyError::TelemetryLost { .. } | FlyError::NonFiniteTelemetry => 4,
+            FlyError::Interrupted { .. } => 130,
+            FlyError::Link(_)
+            | FlyError::NoAirframe { .. }
+            | FlyError::BadAirframe(_)
+            | FlyError::BadSetpoint(_)
+            | FlyError::Controller(_) => 1,
+            #[cfg(feature = "sim")]
+            FlyError::Simulator(_) => 1,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::error::Error as _;
+
+    #[test]
+    fn exit_codes_come_from_the_variant() {
+        assert_eq!(
+            FlyError::NoHeartbeat {
+                address: "udpout:127.0.0.1:1".into(),
+                seconds: 1.0
+            }
+            .exit_code(),
+            2
+        );
+        let refused = FlyError::Refused {
+            what: "arming".into(),
+            reason: "diverged".into(),
+        };
+        assert_eq!(refused.exit_code(), 3, "the text plays no part");
+        assert_eq!(FlyError::TelemetryLost { seconds: 0.5 }.exit_code(), 4);
+        assert_eq!(FlyError::NonFiniteTelemetry.exit_code(), 4);
+        assert_eq!(FlyError::Interrupted { landed: true }.exit_code(), 130);
+        assert_eq!(FlyError::Controller(Error::NonFinite("x")).exit_code(), 1);
+    }
+
+    #[test]
+    fn errors_keep_their_source() {
+        let e = FlyError::from(protocol::Error::Closed);
+        assert_eq!(
+            e.source().map(|s| s.to_string()).as_deref(),
+            Some("connection closed by the other end")
+        );
+        let bad = protocol::setpoint::SetpointError::NonFinite("thrust");
+        let e = FlyError::from(bad);
+        assert!(e.source().is_some_and(|s| s.to_string().contains("thrust")));
+    }
 }

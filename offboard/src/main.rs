@@ -4,9 +4,8 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use offboard::controller::{ControllerConfig, ControllerKind};
-use offboard::fly::{FlightReport, FlyConfig, SetpointKind};
-use offboard::reproduce::{self, paper_cases, Options};
-use offboard::{plot, report, FlyError};
+use offboard::fly::{FlightReport, FlightSummary, Flights, FlyConfig, SetpointKind};
+use offboard::{plot, report, FlyError, EXIT_DIVERGED};
 use protocol::connection::Address;
 use protocol::Airframe;
 use std::path::{Path, PathBuf};
@@ -21,17 +20,19 @@ use std::time::Duration;
 )]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    job: Job,
 }
 
 #[derive(Subcommand, Debug)]
-enum Command {
+enum Job {
     /// The main job: vehicle-sim and the offboard side by side over loopback UDP, flying the
     /// paper's rectangle with rotor-speed and attitude setpoints; prints the figures.
+    #[cfg(feature = "sim")]
     Demo(DemoArgs),
     /// Fly a vehicle over MAVLink (vehicle-sim, or a real autopilot link).
     Fly(FlyArgs),
     /// Reproduce Section 5 in one process: proposed (law 22), algorithm-a, algorithm-a-proposed-gains.
+    #[cfg(feature = "sim")]
     Reproduce(ReproduceArgs),
 }
 
@@ -138,6 +139,7 @@ struct FlyArgs {
     flight: FlightArgs,
 }
 
+#[cfg(feature = "sim")]
 #[derive(Args, Debug)]
 struct DemoArgs {
     /// Fly in real time (about 75 s per flight) instead of lockstep.
@@ -157,6 +159,7 @@ struct DemoArgs {
     json: bool,
 }
 
+#[cfg(feature = "sim")]
 #[derive(Args, Debug)]
 struct ReproduceArgs {
     /// Cases to run (default: all three).
@@ -190,10 +193,12 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Reproduce(args) => run_reproduce(args).map(|_| ExitCode::SUCCESS),
-        Command::Fly(args) => runtime().and_then(|rt| rt.block_on(run_fly(args))),
-        Command::Demo(args) => runtime().and_then(|rt| rt.block_on(run_demo(args))),
+    let result = match cli.job {
+        #[cfg(feature = "sim")]
+        Job::Reproduce(args) => run_reproduce(args).map(|_| ExitCode::SUCCESS),
+        Job::Fly(args) => runtime().and_then(|rt| rt.block_on(run_fly(args))),
+        #[cfg(feature = "sim")]
+        Job::Demo(args) => runtime().and_then(|rt| rt.block_on(run_demo(args))),
     };
     match result {
         Ok(code) => code,
@@ -211,22 +216,11 @@ fn runtime() -> Result<tokio::runtime::Runtime> {
         .build()?)
 }
 
-/// Exit codes: 2 no heartbeat, 3 refused, 4 telemetry lost or non-finite, 5 diverged,
-/// 130 interrupted, 1 anything else.
+/// Exit codes: a flight error's own ([`FlyError::exit_code`]: 2 no heartbeat, 3 refused,
+/// 4 telemetry lost or non-finite, 130 interrupted), 5 for a diverged flight (from `finish`),
+/// 1 anything else.
 fn exit_code(e: &anyhow::Error) -> u8 {
-    match e.downcast_ref::<FlyError>() {
-        Some(FlyError::NoHeartbeat { .. }) => 2,
-        Some(FlyError::Refused { .. }) => 3,
-        Some(FlyError::TelemetryLost { .. }) | Some(FlyError::NonFiniteTelemetry) => 4,
-        Some(FlyError::Interrupted { .. }) => 130,
-        _ => {
-            if e.to_string().contains("diverged") {
-                5
-            } else {
-                1
-            }
-        }
-    }
+    e.downcast_ref::<FlyError>().map_or(1, FlyError::exit_code)
 }
 
 fn fly_config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
@@ -265,7 +259,9 @@ async fn run_fly(args: FlyArgs) -> Result<ExitCode> {
     )
 }
 
+#[cfg(feature = "sim")]
 async fn run_demo(args: DemoArgs) -> Result<ExitCode> {
+    use offboard::reproduce::{self, paper_cases, Options};
     let kinds = match args.setpoint {
         Some(k) => vec![k],
         None => vec![SetpointKind::RotorSpeed, SetpointKind::Attitude],
@@ -304,92 +300,89 @@ async fn run_demo(args: DemoArgs) -> Result<ExitCode> {
     finish(&flights, args.json, Some(&args.report))
 }
 
+/// Reports finished flights (stderr lines, files under `dir`, the table or JSON on stdout) and
+/// picks the exit code: [`EXIT_DIVERGED`] if any diverged.
 fn finish(
     flights: &[(FlyConfig, FlightReport)],
     json: bool,
     dir: Option<&Path>,
 ) -> Result<ExitCode> {
-    let mut objects = Vec::new();
+    let mut summaries = Vec::new();
     let mut diverged = false;
     for (config, r) in flights {
-        let mut v = serde_json::to_value(&r.figures)?;
-        let o = v.as_object_mut().expect("figures serialise to an object");
-        o.insert("setpoint".into(), serde_json::to_value(config.setpoint)?);
-        o.insert(
-            "controller".into(),
-            serde_json::to_value(config.controller.kind)?,
-        );
-        o.insert("lockstep".into(), config.lockstep.into());
-        o.insert("landed".into(), r.landed.into());
-        o.insert("wall_s".into(), r.wall_s.into());
-        o.insert("jitter_p50_ms".into(), r.jitter_ms.map(|j| j.0).into());
-        o.insert("jitter_p99_ms".into(), r.jitter_ms.map(|j| j.1).into());
+        let summary = FlightSummary::new(config, r);
         if let Some((t, why)) = r.divergence {
             diverged = true;
             eprintln!("offboard: {} diverged at t = {t:.2} s ({why}): stopped streaming, vehicle handed to LOITER", r.figures.name);
         }
         if let Some(dir) = dir {
-            let stem = format!(
-                "{}-{}",
-                r.figures.name,
-                if config.lockstep {
-                    "lockstep"
-                } else {
-                    "realtime"
-                }
-            );
-            std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
-            report::write_csv(&dir.join(format!("{stem}.csv")), &r.samples)?;
-            let kind = match config.controller.kind {
-                ControllerKind::Td => "law (22) + TD",
-                ControllerKind::Timescale => "law (20), algorithm A",
-            };
-            let title = format!(
-                "{stem}: {kind}, {:?} setpoints over MAVLink",
-                config.setpoint
-            );
-            plot::fig3(dir, &stem, &title, &r.samples)?;
-            std::fs::write(
-                dir.join(format!("{stem}.json")),
-                serde_json::to_string_pretty(&v)?,
-            )?;
-            eprintln!("wrote {}/{stem}.{{csv,png,svg,json}}", dir.display());
+            write_flight(dir, config, r, &summary)?;
         }
         if !json {
-            eprintln!(
-                "{}: pos RMS {:.4} m, max {:.4} m, overshoot {:.4} m, wall {:.1} s{}",
-                r.figures.name,
-                r.figures.pos_rms_m,
-                r.figures.pos_max_m,
-                r.figures.overshoot_m,
-                r.wall_s,
-                r.jitter_ms
-                    .map(|(a, b)| format!(", control period jitter p50 {a:.3} ms p99 {b:.3} ms"))
-                    .unwrap_or_default()
-            );
+            eprintln!("{}", flight_line(r));
         }
-        objects.push(v);
+        summaries.push(summary);
     }
     if json {
-        if objects.len() == 1 {
-            println!("{}", serde_json::to_string(&objects[0])?);
-        } else {
-            println!(
-                "{}",
-                serde_json::to_string(&serde_json::json!({ "flights": objects }))?
-            );
+        match summaries.as_slice() {
+            [one] => println!("{}", report::to_json(one)?),
+            all => println!("{}", report::to_json(&Flights { flights: all })?),
         }
     } else if flights.len() == 1 {
         print!("{}", report::table(&[flights[0].1.figures.clone()]));
     }
     Ok(if diverged {
-        ExitCode::from(5)
+        ExitCode::from(EXIT_DIVERGED)
     } else {
         ExitCode::SUCCESS
     })
 }
 
+/// One flight's CSV, Fig. 3 (PNG, SVG) and JSON under `dir`.
+fn write_flight(
+    dir: &Path,
+    config: &FlyConfig,
+    r: &FlightReport,
+    summary: &FlightSummary,
+) -> Result<()> {
+    let clock = if config.lockstep {
+        "lockstep"
+    } else {
+        "realtime"
+    };
+    let stem = format!("{}-{clock}", r.figures.name);
+    std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+    report::write_csv(&dir.join(format!("{stem}.csv")), &r.samples)?;
+    let title = format!(
+        "{stem}: {}, {:?} setpoints over MAVLink",
+        config.controller.kind.law(),
+        config.setpoint
+    );
+    plot::fig3(dir, &stem, &title, &r.samples)?;
+    let pretty = serde_json::to_string_pretty(&serde_json::to_value(summary)?)?;
+    std::fs::write(dir.join(format!("{stem}.json")), pretty)?;
+    eprintln!("wrote {}/{stem}.{{csv,png,svg,json}}", dir.display());
+    Ok(())
+}
+
+/// A flight's figures in one line for people.
+fn flight_line(r: &FlightReport) -> String {
+    format!(
+        "{}: pos RMS {:.4} m, max {:.4} m, overshoot {:.4} m, wall {:.1} s{}",
+        r.figures.name,
+        r.figures.pos_rms_m,
+        r.figures.pos_max_m,
+        r.figures.overshoot_m,
+        r.wall_s,
+        r.jitter_ms
+            .map(|(a, b)| format!(", control period jitter p50 {a:.3} ms p99 {b:.3} ms"))
+            .unwrap_or_default()
+    )
+}
+
+#[cfg(feature = "sim")]
 fn run_reproduce(args: ReproduceArgs) -> Result<()> {
+    use offboard::reproduce::{self, paper_cases, Options};
     let airframe = match &args.airframe {
         Some(p) => Airframe::load(p)?,
         None => Airframe::table1(),
@@ -413,7 +406,7 @@ fn run_reproduce(args: ReproduceArgs) -> Result<()> {
             eprintln!("{}: diverged at t = {t:.2} s ({why})", case.name);
         }
         if !args.no_plots {
-            let title = format!("{} — {}", case.name, describe(&case.config));
+            let title = format!("{} — {}", case.name, case.config.describe());
             let (png, svg) = plot::fig3(&args.plots, case.name, &title, &run.samples)?;
             let csv = args.plots.join(format!("{}.csv", case.name));
             report::write_csv(&csv, &run.samples).with_context(|| csv.display().to_string())?;
@@ -428,22 +421,9 @@ fn run_reproduce(args: ReproduceArgs) -> Result<()> {
         figures.push(run.figures);
     }
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string(&serde_json::json!({ "cases": figures }))?
-        );
+        println!("{}", report::to_json(&report::Cases { cases: &figures })?);
     } else {
         print!("{}", report::table(&figures));
     }
     Ok(())
-}
-
-fn describe(c: &ControllerConfig) -> String {
-    match c.kind {
-        ControllerKind::Td => format!(
-            "law (22) + TD, K3 = {}, K4 = {}, f = {}",
-            c.k3[0], c.k4[0], c.f
-        ),
-        ControllerKind::Timescale => format!("law (20), K3 = {}, K4 = {}", c.k3[0], c.k4[0]),
-    }
 }

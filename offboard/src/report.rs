@@ -34,7 +34,7 @@ impl Sample {
         t: f64,
         state: &protocol::VehicleState,
         r: &crate::trajectory::Reference,
-        cmd: &crate::controller::Command,
+        cmd: &crate::controller::Output,
     ) -> Self {
         Sample {
             t,
@@ -129,6 +129,19 @@ impl Figures {
             rotor_max_rad_s: rotor_max,
         }
     }
+}
+
+/// `reproduce --json`: `{"cases": [figures, ...]}`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cases<'a> {
+    /// One per case, in the order run.
+    pub cases: &'a [Figures],
+}
+
+/// Exactly one JSON object on one line, keys sorted (the order `--json` has always printed).
+pub fn to_json(value: &impl Serialize) -> serde_json::Result<String> {
+    // Through `Value`: its map is ordered by key, so nested and flattened structs print alike.
+    serde_json::to_string(&serde_json::to_value(value)?)
 }
 
 /// Prints figures as an aligned table for people.
@@ -248,6 +261,14 @@ mod tests {
         assert_eq!(f.tau_peak_nm, [0.1, 0.2, 0.0]);
         assert!((f.tau_energy - 3.0 * 0.05 * 0.5).abs() < 1e-12);
         assert!(f.stable);
+        let line = to_json(&Cases {
+            cases: std::slice::from_ref(&f),
+        })
+        .unwrap();
+        assert!(
+            line.starts_with(r#"{"cases":[{"diverged_at_s":null,"name":"x","#),
+            "{line}"
+        );
         let json = serde_json::to_value(&f).unwrap();
         for key in [
             "name",

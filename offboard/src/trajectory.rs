@@ -110,9 +110,93 @@ impl Trajectory for Hover {
     }
 }
 
+/// The climb before a flight: straight up from `from` at `rate` until `altitude` above it, then
+/// hold there until `settle` seconds have passed at the top.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Climb {
+    /// Where the climb starts, m, ENU.
+    pub from: Vector3<f64>,
+    /// Height gained, m.
+    pub altitude: f64,
+    /// Climb rate, m/s.
+    pub rate: f64,
+    /// Hover at the top, s.
+    pub settle: f64,
+}
+
+impl Trajectory for Climb {
+    fn sample(&self, t: f64) -> Reference {
+        let dz = (self.rate * t).min(self.altitude);
+        let climbing = self.rate * t < self.altitude;
+        Reference {
+            position: self.from + Vector3::new(0.0, 0.0, dz),
+            velocity: Vector3::new(0.0, 0.0, if climbing { self.rate } else { 0.0 }),
+            acceleration: Vector3::zeros(),
+            yaw: 0.0,
+        }
+    }
+    fn duration(&self) -> f64 {
+        self.altitude / self.rate + self.settle
+    }
+    fn name(&self) -> &str {
+        "climb"
+    }
+}
+
+/// A trajectory moved by a fixed offset (e.g. the paper's rectangle flown from the point the
+/// climb ended at).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shifted<T> {
+    /// The trajectory.
+    pub inner: T,
+    /// Added to its positions, m, ENU.
+    pub offset: Vector3<f64>,
+}
+
+impl<T: Trajectory> Trajectory for Shifted<T> {
+    fn sample(&self, t: f64) -> Reference {
+        let mut r = self.inner.sample(t);
+        r.position += self.offset;
+        r
+    }
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn climb_rises_at_its_rate_then_holds() {
+        let c = Climb {
+            from: Vector3::new(1.0, 2.0, 0.0),
+            altitude: 2.0,
+            rate: 1.0,
+            settle: 6.0,
+        };
+        assert_eq!(c.duration(), 8.0);
+        assert_eq!(c.sample(0.5).position, Vector3::new(1.0, 2.0, 0.5));
+        assert_eq!(c.sample(0.5).velocity, Vector3::new(0.0, 0.0, 1.0));
+        assert_eq!(c.sample(5.0).position, Vector3::new(1.0, 2.0, 2.0));
+        assert_eq!(c.sample(5.0).velocity, Vector3::zeros());
+    }
+
+    #[test]
+    fn shifted_moves_positions_only() {
+        let r = Rectangle { altitude: 0.0 };
+        let s = Shifted {
+            inner: r,
+            offset: Vector3::new(0.0, 0.0, 2.0),
+        };
+        assert_eq!(s.sample(10.0).position, Vector3::new(10.0, 0.0, 2.0));
+        assert_eq!(s.sample(10.0).velocity, r.sample(10.0).velocity);
+        assert_eq!(s.duration(), 60.0);
+    }
 
     #[test]
     fn fsg_is_an_interval_indicator() {

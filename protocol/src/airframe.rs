@@ -66,16 +66,19 @@ impl Airframe {
 
     /// Parses and validates an airframe from TOML text.
     pub fn from_toml(text: &str) -> Result<Self, Error> {
-        let a: Airframe = toml::from_str(text).map_err(|e| Error::Airframe(e.to_string()))?;
+        let a: Airframe = toml::from_str(text)?;
         a.validate()?;
         Ok(a)
     }
 
     /// Reads, parses and validates an airframe TOML file.
     pub fn load(path: &Path) -> Result<Self, Error> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| Error::Airframe(format!("{}: {e}", path.display())))?;
-        Self::from_toml(&text).map_err(|e| Error::Airframe(format!("{}: {e}", path.display())))
+        let in_file = |source: Error| Error::AirframeFile {
+            path: path.to_path_buf(),
+            source: Box::new(source),
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| in_file(Error::io("read", e)))?;
+        Self::from_toml(&text).map_err(in_file)
     }
 
     /// Checks every parameter is finite and physically meaningful.

@@ -30,8 +30,9 @@ impl std::str::FromStr for Address {
     type Err = Error;
 
     fn from_str(s: &str) -> Result<Self, Error> {
-        let bad = |why: &str| {
-            Error::Link(format!("address {s:?}: {why} (expected udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:DEV:BAUD)"))
+        let bad = |why: &str| Error::Address {
+            address: s.to_string(),
+            why: why.to_string(),
         };
         let (scheme, rest) = s.split_once(':').ok_or_else(|| bad("no scheme"))?;
         let resolve = |hp: &str| -> Result<SocketAddr, Error> {
@@ -129,7 +130,7 @@ impl Connection {
             Address::TcpOut(a) => {
                 let s = tokio::net::TcpStream::connect(a)
                     .await
-                    .map_err(|e| Error::Link(format!("tcpout:{a}: {e}")))?;
+                    .map_err(|e| Error::io(format!("tcpout:{a}"), e))?;
                 let _ = s.set_nodelay(true);
                 let (r, w) = s.into_split();
                 Transport::Stream {
@@ -143,22 +144,23 @@ impl Connection {
                 let ok = std::process::Command::new("stty")
                     .args(["-F", dev, &baud.to_string(), "raw", "-echo"])
                     .status()
-                    .map_err(|e| Error::Link(format!("serial:{dev}: stty: {e}")))?;
+                    .map_err(|e| Error::io(format!("serial:{dev}: stty"), e))?;
                 if !ok.success() {
-                    return Err(Error::Link(format!(
-                        "serial:{dev}: could not set {baud} baud raw mode"
-                    )));
+                    return Err(Error::SerialSetup {
+                        device: dev.clone(),
+                        baud: *baud,
+                    });
                 }
                 let file = tokio::fs::OpenOptions::new()
                     .read(true)
                     .write(true)
                     .open(dev)
                     .await
-                    .map_err(|e| Error::Link(format!("serial:{dev}: {e}")))?;
+                    .map_err(|e| Error::io(format!("serial:{dev}"), e))?;
                 let w = file
                     .try_clone()
                     .await
-                    .map_err(|e| Error::Link(format!("serial:{dev}: {e}")))?;
+                    .map_err(|e| Error::io(format!("serial:{dev}"), e))?;
                 Transport::Stream {
                     reader: Box::new(file),
                     writer: Box::new(w),
@@ -204,9 +206,9 @@ impl Connection {
                 let n = reader
                     .read(&mut chunk)
                     .await
-                    .map_err(|e| Error::Link(format!("read: {e}")))?;
+                    .map_err(|e| Error::io("read", e))?;
                 if n == 0 {
-                    return Err(Error::Link("connection closed by the other end".into()));
+                    return Err(Error::Closed);
                 }
                 decoder.get_mut().0.extend(&chunk[..n]);
                 let mut out = Vec::new();
@@ -251,7 +253,7 @@ impl Connection {
                 writer
                     .write_all(&frame)
                     .await
-                    .map_err(|e| Error::Link(format!("write: {e}")))?;
+                    .map_err(|e| Error::io("write", e))?;
                 self.stats.frames_out += 1;
                 Ok(())
             }

@@ -44,6 +44,18 @@ pub fn enu_to_ned_axes(v: [Option<f64>; 3]) -> [Option<f64>; 3] {
     [v[1], v[0], v[2].map(|z| -z)]
 }
 
+/// Yaw rate, rad/s: about world down (NED) -> about world up (ENU).
+#[inline]
+pub fn yaw_rate_ned_to_enu(rate: f64) -> f64 {
+    -rate
+}
+
+/// Yaw rate, rad/s: about world up (ENU) -> about world down (NED).
+#[inline]
+pub fn yaw_rate_enu_to_ned(rate: f64) -> f64 {
+    -rate
+}
+
 /// Yaw angle, rad: NED (0 = north, clockwise) -> ENU (0 = east, counter-clockwise).
 #[inline]
 pub fn yaw_ned_to_enu(yaw: f64) -> f64 {
@@ -66,6 +78,18 @@ pub fn flu_to_frd(v: &Vector3<f64>) -> Vector3<f64> {
 #[inline]
 pub fn frd_to_flu(v: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(v.x, -v.y, -v.z)
+}
+
+/// Per-axis optional body vector FLU -> FRD (for setpoints whose axes may be ignored).
+#[inline]
+pub fn flu_to_frd_axes(v: [Option<f64>; 3]) -> [Option<f64>; 3] {
+    [v[0], v[1].map(|y| -y), v[2].map(|z| -z)]
+}
+
+/// Per-axis optional body vector FRD -> FLU.
+#[inline]
+pub fn frd_to_flu_axes(v: [Option<f64>; 3]) -> [Option<f64>; 3] {
+    [v[0], v[1].map(|y| -y), v[2].map(|z| -z)]
 }
 
 fn t_enu_ned() -> UnitQuaternion<f64> {
@@ -138,6 +162,10 @@ pub fn quat_to_wire(q: &UnitQuaternion<f64>) -> [f32; 4] {
         (s * q.k) as f32,
     ]
 }
+
+/// How far from unit norm a quaternion on the wire may be (DESIGN.md: "unit within 1e-3"); f32
+/// rounding of a unit quaternion is about 1e-7.
+pub const QUATERNION_TOLERANCE: f64 = 1e-3;
 
 /// A MAVLink `[w, x, y, z]` quaternion, or `None` unless finite and unit within `tol`.
 pub fn quat_from_wire(q: [f32; 4], tol: f64) -> Option<UnitQuaternion<f64>> {
@@ -233,7 +261,12 @@ mod tests {
         ));
         let w = quat_to_wire(&q);
         assert!(w[0] > 0.0 && w[3] > 0.0);
-        assert!(quat_from_wire(w, 1e-3).unwrap().angle_to(&q) < 1e-6);
+        assert!(
+            quat_from_wire(w, QUATERNION_TOLERANCE)
+                .unwrap()
+                .angle_to(&q)
+                < 1e-6
+        );
     }
 
     #[test]
@@ -256,6 +289,36 @@ mod tests {
         assert!((yaw_enu_to_ned(0.0) - FRAC_PI_2).abs() < EPS);
         // Facing west: NED -90 deg, ENU 180 deg.
         assert!((yaw_ned_to_enu(-FRAC_PI_2).abs() - PI).abs() < EPS);
+    }
+
+    #[test]
+    fn per_axis_body_rates_keep_roll_and_flip_pitch_and_yaw() {
+        // Rolling right is positive in both; nose-up is -y in FLU, +y in FRD; yawing left is +z
+        // in FLU (up), -z in FRD (down). An ignored axis stays ignored.
+        let frd = flu_to_frd_axes([Some(0.5), Some(-0.25), None]);
+        assert_eq!(frd, [Some(0.5), Some(0.25), None]);
+        assert_eq!(frd_to_flu_axes(frd), [Some(0.5), Some(-0.25), None]);
+        let full = Vector3::new(0.1, 0.2, 0.3);
+        let axes = flu_to_frd_axes([Some(full.x), Some(full.y), Some(full.z)]);
+        let vec = flu_to_frd(&full);
+        assert_eq!(
+            axes,
+            [Some(vec.x), Some(vec.y), Some(vec.z)],
+            "same map as vectors"
+        );
+    }
+
+    #[test]
+    fn yaw_rate_to_the_left_is_positive_enu_negative_ned() {
+        // Turning counter-clockwise seen from above (left) makes ENU yaw grow and NED yaw shrink.
+        let enu_rate = 0.4;
+        let ned_rate = yaw_rate_enu_to_ned(enu_rate);
+        assert!(ned_rate < 0.0);
+        let dt = 0.1;
+        let before = yaw_enu_to_ned(0.3);
+        let after = yaw_enu_to_ned(0.3 + enu_rate * dt);
+        assert!((wrap_pi(after - before) - ned_rate * dt).abs() < EPS);
+        assert_eq!(yaw_rate_ned_to_enu(ned_rate), enu_rate);
     }
 
     #[test]

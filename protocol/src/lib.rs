@@ -6,29 +6,83 @@
 //! - [`connection`]: `udpin:`/`udpout:`/`tcpout:`/`serial:` addresses and one connection type.
 //! - [`link`]: the UDP socket, MAVLink 2 codec, peer table and bad-input counters.
 //! - [`mode`]: PX4 flight modes and their `custom_mode` encoding.
+//! - [`model`]: the quadrotor model both sides share: `W` of eq. (2), its inverse and
+//!   derivative, the gyroscopic torque (6), the mixer (5)/(7) and its inverse.
 //! - [`setpoint`]: validated setpoints and their MAVLink messages.
-//! - [`telemetry`]: the vehicle state a controller sees, in the paper's frames.
+//! - [`state`]: the vehicle state a controller reads (from ODOMETRY), in the paper's frames.
+//! - [`units`]: unit conversions of the wire (rotor speeds in rpm).
 
 pub mod airframe;
 pub mod connection;
 pub mod frames;
 pub mod link;
 pub mod mode;
+pub mod model;
 pub mod setpoint;
-pub mod telemetry;
+pub mod state;
+pub mod units;
 
 pub use mavlink;
 
 pub use airframe::Airframe;
-pub use telemetry::VehicleState;
+pub use state::VehicleState;
 
-/// Errors of the `protocol` crate.
+use std::path::PathBuf;
+
+/// Errors of the `protocol` crate. Each keeps its cause as its `source`.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// An airframe file or value is unusable.
+    /// An airframe value is unusable (the message names the field).
     #[error("airframe: {0}")]
     Airframe(String),
-    /// The link could not be set up.
-    #[error("link: {0}")]
-    Link(String),
+    /// An airframe's TOML does not parse (unknown key, wrong type, syntax).
+    #[error("airframe: {0}")]
+    AirframeToml(#[from] toml::de::Error),
+    /// An airframe file could not be read or is unusable.
+    #[error("{}: {source}", path.display())]
+    AirframeFile {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<Error>,
+    },
+    /// A connection address does not parse.
+    #[error("address {address:?}: {why} (expected udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:DEV:BAUD)")]
+    Address {
+        /// What was given.
+        address: String,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// A socket, stream or device operation failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being done (`bind 0.0.0.0:14580`, `tcpout:…`, `read`).
+        what: String,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A serial device could not be set up.
+    #[error("serial:{device}: could not set {baud} baud raw mode")]
+    SerialSetup {
+        /// The device path.
+        device: String,
+        /// The baud rate asked for.
+        baud: u32,
+    },
+    /// The other end closed a stream connection.
+    #[error("connection closed by the other end")]
+    Closed,
+}
+
+impl Error {
+    /// An I/O error with what was being done.
+    pub fn io(what: impl Into<String>, source: std::io::Error) -> Self {
+        Error::Io {
+            what: what.into(),
+            source,
+        }
+    }
 }

@@ -90,13 +90,13 @@ impl Link {
     pub async fn bind(config: LinkConfig) -> Result<Self, Error> {
         let socket = UdpSocket::bind(config.bind)
             .await
-            .map_err(|e| Error::Link(format!("bind {}: {e}", config.bind)))?;
+            .map_err(|e| Error::io(format!("bind {}", config.bind), e))?;
         // tokio tracks readiness; a fresh socket is not known writable until polled once, and
         // `try_send_to` would report WouldBlock.
         socket
             .writable()
             .await
-            .map_err(|e| Error::Link(format!("socket: {e}")))?;
+            .map_err(|e| Error::io("socket", e))?;
         Ok(Self {
             socket,
             config,

@@ -12,14 +12,18 @@ use mavlink::dialects::common::{
 };
 use nalgebra::{UnitQuaternion, Vector3};
 
-/// Quaternions must be unit within this, as the contract says.
-pub const QUATERNION_TOLERANCE: f64 = 1e-3;
+pub use crate::frames::QUATERNION_TOLERANCE;
+
 /// Largest accepted position setpoint component, m.
 pub const MAX_POSITION: f64 = 10_000.0;
 /// Largest accepted velocity setpoint component, m/s.
 pub const MAX_VELOCITY: f64 = 50.0;
-/// Largest accepted body-rate feed-forward component, rad/s.
+/// Largest accepted acceleration feed-forward component, m/s^2 (about 5 g).
+pub const MAX_ACCELERATION: f64 = 50.0;
+/// Largest accepted body-rate feed-forward component (and yaw rate), rad/s.
 pub const MAX_BODY_RATE: f64 = 20.0;
+/// Largest accepted yaw setpoint magnitude, rad (one turn either way).
+pub const MAX_YAW: f64 = 2.0 * std::f64::consts::PI;
 
 /// Why a setpoint was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -39,8 +43,8 @@ pub enum SetpointError {
         /// Upper bound.
         max: f64,
     },
-    /// The quaternion is not unit within 1e-3.
-    #[error("quaternion norm {0} is not 1 (within 1e-3)")]
+    /// The quaternion is not unit within [`QUATERNION_TOLERANCE`].
+    #[error("quaternion norm {0} is not 1 (within {QUATERNION_TOLERANCE})")]
     NonUnitQuaternion(f64),
     /// A `type_mask` or frame this vehicle does not fly.
     #[error("unsupported: {0}")]
@@ -161,8 +165,7 @@ pub fn attitude_from_mavlink(
     if attitude.is_none() && frd.iter().all(Option::is_none) {
         return Err(SetpointError::Unsupported("attitude and all rates ignored"));
     }
-    // FRD -> FLU per axis: (x, -y, -z).
-    let body_rates = [frd[0], frd[1].map(|v| -v), frd[2].map(|v| -v)];
+    let body_rates = frames::frd_to_flu_axes(frd);
     let thrust = in_range(m.thrust as f64, "thrust", 0.0, 1.0)?;
     Ok(AttitudeSetpoint {
         attitude,
@@ -191,11 +194,7 @@ pub fn attitude_to_mavlink(
             [1.0, 0.0, 0.0, 0.0]
         }
     };
-    let frd = [
-        s.body_rates[0],
-        s.body_rates[1].map(|v| -v),
-        s.body_rates[2].map(|v| -v),
-    ];
+    let frd = frames::flu_to_frd_axes(s.body_rates);
     let ignore = [
         AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
         AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
@@ -309,9 +308,24 @@ pub fn position_from_mavlink(
         )?,
     ];
     let acc_ned = [
-        axis(M::POSITION_TARGET_TYPEMASK_AX_IGNORE, m.afx, "afx", 50.0)?,
-        axis(M::POSITION_TARGET_TYPEMASK_AY_IGNORE, m.afy, "afy", 50.0)?,
-        axis(M::POSITION_TARGET_TYPEMASK_AZ_IGNORE, m.afz, "afz", 50.0)?,
+        axis(
+            M::POSITION_TARGET_TYPEMASK_AX_IGNORE,
+            m.afx,
+            "afx",
+            MAX_ACCELERATION,
+        )?,
+        axis(
+            M::POSITION_TARGET_TYPEMASK_AY_IGNORE,
+            m.afy,
+            "afy",
+            MAX_ACCELERATION,
+        )?,
+        axis(
+            M::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
+            m.afz,
+            "afz",
+            MAX_ACCELERATION,
+        )?,
     ];
     if pos_ned.iter().chain(vel_ned.iter()).all(Option::is_none) {
         return Err(SetpointError::Unsupported(
@@ -322,7 +336,7 @@ pub fn position_from_mavlink(
         M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,
         m.yaw,
         "yaw",
-        2.0 * std::f64::consts::PI,
+        MAX_YAW,
     )?;
     let yaw_rate = axis(
         M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
@@ -335,8 +349,7 @@ pub fn position_from_mavlink(
         velocity: frames::ned_to_enu_axes(vel_ned),
         acceleration: frames::ned_to_enu_axes(acc_ned),
         yaw: yaw.map(frames::yaw_ned_to_enu),
-        // Yaw rate about up (ENU) is minus the rate about down (NED).
-        yaw_rate: yaw_rate.map(|r| -r),
+        yaw_rate: yaw_rate.map(frames::yaw_rate_ned_to_enu),
     })
 }
 
@@ -381,7 +394,7 @@ pub fn position_to_mavlink(
         M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,
     );
     let yaw_rate = field(
-        s.yaw_rate.map(|r| -r),
+        s.yaw_rate.map(frames::yaw_rate_enu_to_ned),
         M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
     );
     let msg = SET_POSITION_TARGET_LOCAL_NED_DATA {

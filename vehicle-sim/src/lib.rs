@@ -16,7 +16,7 @@ pub mod server;
 pub mod vehicle;
 
 use params::Settings;
-use server::telemetry::Home;
+use server::Home;
 use std::future::Future;
 use std::net::SocketAddr;
 

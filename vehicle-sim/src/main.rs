@@ -5,7 +5,7 @@ use clap::Parser;
 use protocol::Airframe;
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use vehicle_sim::server::telemetry::Home;
+use vehicle_sim::server::Home;
 use vehicle_sim::Config;
 
 #[derive(Parser, Debug)]

@@ -4,12 +4,15 @@
 //! The server feeds it setpoints and commands and steps it; it never reads a clock (time is
 //! the plant's simulated time), so the same inputs give bit-identical results.
 
-use crate::autopilot::{AttitudeController, AttitudeTarget, PositionController, PositionTarget};
+use crate::autopilot::{
+    allocate, AttitudeController, AttitudeTarget, PositionController, PositionTarget,
+};
 use crate::params::Settings;
-use crate::plant::{Contact, Ground, Plant, Wrench};
+use crate::plant::{Contact, Ground, Plant};
 use mavlink::dialects::common::{MavLandedState, MavSeverity};
 use nalgebra::{Vector3, Vector4};
 use protocol::mode::FlightMode;
+use protocol::model::Wrench;
 use protocol::setpoint::{PositionSetpoint, Setpoint};
 
 /// Something the server should tell the world about.
@@ -399,10 +402,13 @@ impl Vehicle {
             self.attitude.reset();
             self.position.reset();
         }
-        self.plant.mixer().allocate(&Wrench {
-            thrust: target.thrust,
-            torque,
-        })
+        allocate(
+            self.plant.mixer(),
+            &Wrench {
+                thrust: target.thrust,
+                torque,
+            },
+        )
     }
 
     fn ground_idle(&mut self) -> Vector4<f64> {

@@ -13,7 +13,7 @@
 
 use nalgebra::{Matrix3, Vector3, Vector4};
 use protocol::frames::wrap_pi;
-use vehicle_sim::plant::dynamics::{
+use protocol::model::{
     euler_rate_matrix, euler_rate_matrix_dot, euler_rate_matrix_inverse, gyroscopic_torque,
 };
 
@@ -159,7 +159,7 @@ mod tests {
         };
         // Rotor speeds producing exactly tau (at some thrust) through the mixer inverse; the gyro
         // term of the law depends on them, so iterate to the fixed point.
-        let mixer = vehicle_sim::plant::Mixer::new(&a);
+        let mixer = protocol::model::Mixer::new(&a);
         let mut w = w_rotors;
         for _ in 0..20 {
             let tau = l.torque(&AttitudeInput {

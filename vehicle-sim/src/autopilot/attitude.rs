@@ -132,7 +132,9 @@ impl AttitudeController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::{Plant, Wrench};
+    use crate::autopilot::allocate;
+    use crate::plant::Plant;
+    use protocol::model::Wrench;
     use protocol::Airframe;
 
     fn fly(target: AttitudeTarget, seconds: f64) -> Plant {
@@ -149,10 +151,13 @@ mod tests {
                 &target,
                 dt,
             );
-            let w = plant.mixer().allocate(&Wrench {
-                thrust: target.thrust,
-                torque: tau,
-            });
+            let w = allocate(
+                plant.mixer(),
+                &Wrench {
+                    thrust: target.thrust,
+                    torque: tau,
+                },
+            );
             plant.step(&w, dt);
         }
         plant

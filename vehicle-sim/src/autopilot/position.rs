@@ -181,7 +181,9 @@ pub fn attitude_from_thrust(f: &Vector3<f64>, yaw: f64) -> UnitQuaternion<f64> {
 mod tests {
     use super::super::attitude::{AttitudeController, AttitudeGains};
     use super::*;
-    use crate::plant::{Plant, Wrench};
+    use crate::autopilot::allocate;
+    use crate::plant::Plant;
+    use protocol::model::Wrench;
     use protocol::Airframe;
 
     #[test]
@@ -224,10 +226,13 @@ mod tests {
                 dt,
             );
             let tau = att.update(&s.attitude, &s.body_rates, &inertia, &at, dt);
-            let w = plant.mixer().allocate(&Wrench {
-                thrust: at.thrust,
-                torque: tau,
-            });
+            let w = allocate(
+                plant.mixer(),
+                &Wrench {
+                    thrust: at.thrust,
+                    torque: tau,
+                },
+            );
             plant.step(&w, dt);
             tilt_max = tilt_max.max(plant.state.tilt());
         }

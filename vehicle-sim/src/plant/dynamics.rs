@@ -11,79 +11,14 @@
 //!             k (w2^2 + w4^2 - w1^2 - w3^2))               (7)
 //! ```
 //! World frame ENU, body frame FLU, "+" layout (reading note 3). The attitude is integrated as a
-//! unit quaternion so the model has no singularity at theta = +-90 deg; `W` is exposed for the
-//! control laws, which work in Euler angles.
+//! unit quaternion so the model has no singularity at theta = +-90 deg. The pieces the control
+//! laws share — `W` of (2), the gyroscopic torque (6), the mixer (5)/(7) — live in
+//! [`protocol::model`].
 
-use super::mixer::Mixer;
 use super::state::{Derivative, State};
-use nalgebra::{Matrix3, Quaternion, Vector3, Vector4};
+use nalgebra::{Quaternion, Vector3, Vector4};
+use protocol::model::{gyroscopic_torque, Mixer};
 use protocol::Airframe;
-
-/// Eq. (6): gyroscopic torque of the spinning rotors on the body, N m (FLU).
-///
-/// `G_a = I_r (Omega x e_z) (w1 - w2 + w3 - w4)`: rotors 1 and 3 spin counter-clockwise seen
-/// from above (angular momentum along +z), 2 and 4 clockwise.
-#[inline]
-pub fn gyroscopic_torque(
-    body_rates: &Vector3<f64>,
-    rotor_speeds: &Vector4<f64>,
-    rotor_inertia: f64,
-) -> Vector3<f64> {
-    let imbalance = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3];
-    body_rates.cross(&Vector3::z()) * (rotor_inertia * imbalance)
-}
-
-/// Eq. (2): `W(phi, theta)`, mapping body rates to Z-Y-X Euler-angle rates.
-///
-/// ```text
-///     [1  sin(phi) tan(theta)  cos(phi) tan(theta)]
-/// W = [0  cos(phi)            -sin(phi)           ]
-///     [0  sin(phi) sec(theta)  cos(phi) sec(theta)]
-/// ```
-/// Singular at `theta = +-90 deg`.
-#[inline]
-pub fn euler_rate_matrix(phi: f64, theta: f64) -> Matrix3<f64> {
-    let (sp, cp) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let tt = st / ct;
-    Matrix3::new(1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct)
-}
-
-/// The inverse of `W`: Euler-angle rates to body rates.
-///
-/// ```text
-///          [1   0        -sin(theta)         ]
-/// W^-1  =  [0   cos(phi)  sin(phi) cos(theta)]
-///          [0  -sin(phi)  cos(phi) cos(theta)]
-/// ```
-/// Defined everywhere (it is singular at `theta = +-90 deg`, where `W` does not exist).
-#[inline]
-pub fn euler_rate_matrix_inverse(phi: f64, theta: f64) -> Matrix3<f64> {
-    let (sp, cp) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    Matrix3::new(1.0, 0.0, -st, 0.0, cp, sp * ct, 0.0, -sp, cp * ct)
-}
-
-/// The time derivative `W'` of eq. (2)'s matrix for Euler rates `(phi', theta')`, 1/s.
-#[inline]
-pub fn euler_rate_matrix_dot(phi: f64, theta: f64, phi_dot: f64, theta_dot: f64) -> Matrix3<f64> {
-    let (sp, cp) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let tt = st / ct;
-    let sec = 1.0 / ct;
-    let sec2 = sec * sec;
-    Matrix3::new(
-        0.0,
-        cp * phi_dot * tt + sp * sec2 * theta_dot,
-        -sp * phi_dot * tt + cp * sec2 * theta_dot,
-        0.0,
-        -sp * phi_dot,
-        -cp * phi_dot,
-        0.0,
-        cp * phi_dot * sec + sp * sec * tt * theta_dot,
-        -sp * phi_dot * sec + cp * sec * tt * theta_dot,
-    )
-}
 
 /// Eqs. (1)-(7): the state derivative under rotor-speed commands `w_cmd` (rad/s, already
 /// clamped to `[0, w_max]`). Pure: no I/O, no clock.
@@ -131,7 +66,7 @@ pub fn derivative(state: &State, w_cmd: &Vector4<f64>, a: &Airframe) -> Derivati
 
 #[cfg(test)]
 mod tests {
-    use super::super::{integrator::rk4, Plant};
+    use super::super::Plant;
     use super::*;
     use nalgebra::UnitQuaternion;
 
@@ -213,28 +148,6 @@ mod tests {
     }
 
     #[test]
-    fn gyroscopic_torque_changes_sign_with_rotor_imbalance() {
-        let omega = Vector3::new(0.5, -0.2, 0.1);
-        let ccw_fast = Vector4::new(700.0, 600.0, 700.0, 600.0);
-        let cw_fast = Vector4::new(600.0, 700.0, 600.0, 700.0);
-        let g1 = gyroscopic_torque(&omega, &ccw_fast, 3.36e-5);
-        let g2 = gyroscopic_torque(&omega, &cw_fast, 3.36e-5);
-        assert!(g1.norm() > 0.0);
-        assert!((g1 + g2).norm() < 1e-15, "{g1} vs {g2}");
-        // (Omega x e_z) = (q, -p, 0): no yaw component, and zero for a pure yaw rate.
-        assert_eq!(g1.z, 0.0);
-        let balanced = Vector4::repeat(650.0);
-        assert_eq!(
-            gyroscopic_torque(&omega, &balanced, 3.36e-5),
-            Vector3::zeros()
-        );
-        assert_eq!(
-            gyroscopic_torque(&Vector3::z(), &ccw_fast, 3.36e-5),
-            Vector3::zeros()
-        );
-    }
-
-    #[test]
     fn gyroscopic_coupling_appears_in_the_rate_dynamics() {
         let a = table1();
         let w = Vector4::new(700.0, 600.0, 700.0, 600.0);
@@ -251,52 +164,6 @@ mod tests {
             (d.body_rates.y - expect_q_dot).abs() < 1e-9,
             "{}",
             d.body_rates.y
-        );
-    }
-
-    #[test]
-    fn w_matrix_maps_body_rates_to_euler_rates() {
-        // Integrate a constant body rate; compare finite differences of the Euler angles.
-        let e0 = Vector3::new(0.3, -0.4, 1.0);
-        let q0 = protocol::frames::from_euler_zyx(&e0);
-        let omega = Vector3::new(0.2, -0.1, 0.3);
-        let s = State {
-            attitude: q0,
-            body_rates: omega,
-            ..State::default()
-        };
-        let h = 1e-6;
-        let f = |s: &State| Derivative {
-            position: Vector3::zeros(),
-            velocity: Vector3::zeros(),
-            attitude: s.attitude.into_inner() * Quaternion::from_parts(0.0, s.body_rates) * 0.5,
-            body_rates: Vector3::zeros(),
-            rotor_speeds: Vector4::zeros(),
-        };
-        let s1 = rk4(&s, h, f);
-        let sm = rk4(&s, -h, f);
-        let numeric = (s1.euler() - sm.euler()) / (2.0 * h);
-        let analytic = euler_rate_matrix(e0.x, e0.y) * omega;
-        assert!(
-            (numeric - analytic).norm() < 1e-8,
-            "{numeric} vs {analytic}"
-        );
-        let inv = euler_rate_matrix_inverse(e0.x, e0.y);
-        assert!((inv * euler_rate_matrix(e0.x, e0.y) - Matrix3::identity()).norm() < 1e-12);
-    }
-
-    #[test]
-    fn w_dot_matches_numerical_differentiation() {
-        let (phi, theta) = (0.4, -0.7);
-        let (pd, td) = (0.9, -1.3);
-        let h = 1e-6;
-        let numeric = (euler_rate_matrix(phi + pd * h, theta + td * h)
-            - euler_rate_matrix(phi - pd * h, theta - td * h))
-            / (2.0 * h);
-        let analytic = euler_rate_matrix_dot(phi, theta, pd, td);
-        assert!(
-            (numeric - analytic).norm() < 1e-7,
-            "{numeric} vs {analytic}"
         );
     }
 

@@ -5,9 +5,9 @@
 //! weight. Touching down faster than `hard_impact_speed` is reported as an impact, and the
 //! vehicle stops there all the same.
 
-use super::mixer::Mixer;
 use super::state::State;
 use nalgebra::{UnitQuaternion, Vector3};
+use protocol::model::Mixer;
 use protocol::Airframe;
 
 /// What happened at the ground during one step.

@@ -2,24 +2,23 @@
 //!
 //! - [`state`]: the state (position, velocity, attitude, body rates, rotor speeds) and its
 //!   derivative.
-//! - [`dynamics`]: eqs. (1)-(7), `derivative(state, rotor commands, airframe)`; the Euler-rate
-//!   matrix `W` of eq. (2) and its time derivative; the gyroscopic torque (6).
-//! - [`mixer`]: eqs. (5) and (7), rotor speeds <-> total thrust and body torques.
+//! - [`dynamics`]: eqs. (1)-(7), `derivative(state, rotor commands, airframe)`, built on the
+//!   shared model in [`protocol::model`] (`W` of eq. (2), the gyroscopic torque (6), the mixer
+//!   (5)/(7)).
 //! - [`integrator`]: fixed-step RK4 with quaternion renormalisation.
 //! - [`Plant`]: state + airframe + ground contact, stepped by a caller-owned clock.
 
 pub mod dynamics;
 pub mod ground;
 pub mod integrator;
-pub mod mixer;
 pub mod state;
 
-pub use dynamics::{derivative, euler_rate_matrix, euler_rate_matrix_dot, gyroscopic_torque};
+pub use dynamics::derivative;
 pub use ground::{Contact, Ground};
-pub use mixer::{Mixer, Wrench};
 pub use state::{Derivative, State};
 
 use nalgebra::Vector4;
+use protocol::model::{clamp_rotor_speeds, Mixer};
 use protocol::Airframe;
 
 /// A simulated quadrotor: the state, its airframe, and the ground it may stand on.
@@ -71,7 +70,7 @@ impl Plant {
     /// Advances by `dt` seconds (one RK4 step) with rotor-speed commands `w_cmd` in rad/s, held
     /// over the step and clamped to `[0, w_max]`. Returns the ground contact event of the step.
     pub fn step(&mut self, w_cmd: &Vector4<f64>, dt: f64) -> Contact {
-        let w_cmd = mixer::clamp_rotor_speeds(w_cmd, self.airframe.rotor_speed_max);
+        let w_cmd = clamp_rotor_speeds(w_cmd, self.airframe.rotor_speed_max);
         if self.airframe.motor_time_constant == 0.0 {
             // No motor dynamics (paper, Section 5): the rotors run at their command.
             self.state.rotor_speeds = w_cmd;

@@ -1,22 +1,24 @@
 //! The telemetry scheduler: default rates from the contract, changeable with
 //! SET_MESSAGE_INTERVAL, paced by simulated time.
 
-use super::telemetry::PRODUCIBLE;
+use super::messages::producible;
+use mavlink::dialects::common::*;
+use mavlink::MessageData;
 
-/// Default rates (Hz) of the contract's streams.
+/// Default rates (Hz) of the contract's streams (DESIGN.md, "Messages").
 pub const DEFAULT_RATES: &[(u32, f64)] = &[
-    (0, 1.0),     // HEARTBEAT
-    (1, 5.0),     // SYS_STATUS
-    (245, 5.0),   // EXTENDED_SYS_STATE
-    (30, 100.0),  // ATTITUDE
-    (31, 50.0),   // ATTITUDE_QUATERNION
-    (32, 50.0),   // LOCAL_POSITION_NED
-    (331, 100.0), // ODOMETRY
-    (105, 50.0),  // HIGHRES_IMU
-    (291, 10.0),  // ESC_STATUS
-    (83, 10.0),   // ATTITUDE_TARGET
-    (33, 10.0),   // GLOBAL_POSITION_INT
-    (242, 0.5),   // HOME_POSITION
+    (HEARTBEAT_DATA::ID, 1.0),
+    (SYS_STATUS_DATA::ID, 5.0),
+    (EXTENDED_SYS_STATE_DATA::ID, 5.0),
+    (ATTITUDE_DATA::ID, 100.0),
+    (ATTITUDE_QUATERNION_DATA::ID, 50.0),
+    (LOCAL_POSITION_NED_DATA::ID, 50.0),
+    (ODOMETRY_DATA::ID, 100.0),
+    (HIGHRES_IMU_DATA::ID, 50.0),
+    (ESC_STATUS_DATA::ID, 10.0),
+    (ATTITUDE_TARGET_DATA::ID, 10.0),
+    (GLOBAL_POSITION_INT_DATA::ID, 10.0),
+    (HOME_POSITION_DATA::ID, 0.5),
 ];
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,9 +46,8 @@ pub struct Streams {
 
 impl Default for Streams {
     fn default() -> Self {
-        let streams = PRODUCIBLE
-            .iter()
-            .map(|&id| {
+        let streams = producible()
+            .map(|id| {
                 let default_interval = DEFAULT_RATES
                     .iter()
                     .find(|(i, _)| *i == id)
@@ -139,30 +140,35 @@ mod tests {
     #[test]
     fn default_rates_over_ten_seconds() {
         let mut s = Streams::default();
-        assert_eq!(count(&mut s.clone(), 30, 10.0), 1000);
-        assert_eq!(count(&mut s.clone(), 32, 10.0), 500);
-        assert_eq!(count(&mut s.clone(), 0, 10.0), 10);
-        assert_eq!(count(&mut s, 242, 10.0), 5);
+        assert_eq!(count(&mut s.clone(), ATTITUDE_DATA::ID, 10.0), 1000);
+        assert_eq!(
+            count(&mut s.clone(), LOCAL_POSITION_NED_DATA::ID, 10.0),
+            500
+        );
+        assert_eq!(count(&mut s.clone(), HEARTBEAT_DATA::ID, 10.0), 10);
+        assert_eq!(count(&mut s, HOME_POSITION_DATA::ID, 10.0), 5);
     }
 
     #[test]
     fn set_interval_changes_disables_and_restores() {
         let mut s = Streams::default();
-        s.set_interval(32, 100_000.0, 0.0).unwrap();
-        assert_eq!(count(&mut s.clone(), 32, 10.0), 100);
-        s.set_interval(32, -1.0, 0.0).unwrap();
-        assert_eq!(count(&mut s.clone(), 32, 10.0), 0);
-        assert_eq!(s.interval_us(32), Some(-1));
-        s.set_interval(32, 0.0, 0.0).unwrap();
-        assert_eq!(s.interval_us(32), Some(20_000));
+        let lpn = LOCAL_POSITION_NED_DATA::ID;
+        s.set_interval(lpn, 100_000.0, 0.0).unwrap();
+        assert_eq!(count(&mut s.clone(), lpn, 10.0), 100);
+        s.set_interval(lpn, -1.0, 0.0).unwrap();
+        assert_eq!(count(&mut s.clone(), lpn, 10.0), 0);
+        assert_eq!(s.interval_us(lpn), Some(-1));
+        s.set_interval(lpn, 0.0, 0.0).unwrap();
+        assert_eq!(s.interval_us(lpn), Some(20_000));
         assert_eq!(
             s.set_interval(9999, 1000.0, 0.0),
             Err(IntervalError::Unsupported)
         );
-        assert_eq!(s.set_interval(32, -5.0, 0.0), Err(IntervalError::Invalid));
+        assert_eq!(s.set_interval(lpn, -5.0, 0.0), Err(IntervalError::Invalid));
         // AUTOPILOT_VERSION is not streamed by default but can be.
-        assert_eq!(s.interval_us(148), Some(-1));
-        s.set_interval(148, 1e6, 0.0).unwrap();
-        assert_eq!(count(&mut s, 148, 10.0), 10);
+        let av = AUTOPILOT_VERSION_DATA::ID;
+        assert_eq!(s.interval_us(av), Some(-1));
+        s.set_interval(av, 1e6, 0.0).unwrap();
+        assert_eq!(count(&mut s, av, 10.0), 10);
     }
 }

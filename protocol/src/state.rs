@@ -1,7 +1,8 @@
-//! The vehicle's state as a controller sees it, in the paper's frames (ENU world, FLU body).
+//! The vehicle's state as a controller reads it, in the paper's frames (ENU world, FLU body).
 //!
-//! The link fills it from ODOMETRY / LOCAL_POSITION_NED / ATTITUDE (converted by [`crate::frames`]);
-//! an in-process simulation fills it from the plant.
+//! The offboard fills it from the ODOMETRY a vehicle sends (converted by [`crate::frames`]); an
+//! in-process simulation fills it from the plant. (What the vehicle sends is built in
+//! `vehicle-sim`'s `server::messages`.)
 
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -53,9 +54,9 @@ impl VehicleState {
     }
 }
 
-/// Why a telemetry message was not usable.
+/// Why an ODOMETRY message gave no usable state.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum TelemetryError {
+pub enum StateError {
     /// A field is NaN or infinite, or the quaternion is not unit.
     #[error("non-finite or invalid {0}")]
     Invalid(&'static str),
@@ -67,30 +68,29 @@ pub enum TelemetryError {
 impl VehicleState {
     /// The state from an ODOMETRY message: pose in LOCAL_NED, twist in BODY_FRD (PX4) or
     /// LOCAL_NED; converted to ENU/FLU here, through [`crate::frames`].
-    pub fn from_odometry(
-        o: &mavlink::dialects::common::ODOMETRY_DATA,
-    ) -> Result<Self, TelemetryError> {
+    pub fn from_odometry(o: &mavlink::dialects::common::ODOMETRY_DATA) -> Result<Self, StateError> {
         use crate::frames;
         use mavlink::dialects::common::MavFrame;
         if o.frame_id != MavFrame::MAV_FRAME_LOCAL_NED
             && o.frame_id != MavFrame::MAV_FRAME_LOCAL_FRD
         {
-            return Err(TelemetryError::Frame("ODOMETRY frame_id"));
+            return Err(StateError::Frame("ODOMETRY frame_id"));
         }
         let f = |x: f32, name: &'static str| {
             if x.is_finite() {
                 Ok(x as f64)
             } else {
-                Err(TelemetryError::Invalid(name))
+                Err(StateError::Invalid(name))
             }
         };
         let p_ned = Vector3::new(f(o.x, "x")?, f(o.y, "y")?, f(o.z, "z")?);
-        let q_ned = frames::quat_from_wire(o.q, 1e-3).ok_or(TelemetryError::Invalid("q"))?;
+        let q_ned = frames::quat_from_wire(o.q, frames::QUATERNION_TOLERANCE)
+            .ok_or(StateError::Invalid("q"))?;
         let v = Vector3::new(f(o.vx, "vx")?, f(o.vy, "vy")?, f(o.vz, "vz")?);
         let v_ned = match o.child_frame_id {
             MavFrame::MAV_FRAME_BODY_FRD => q_ned * v,
             MavFrame::MAV_FRAME_LOCAL_NED | MavFrame::MAV_FRAME_LOCAL_FRD => v,
-            _ => return Err(TelemetryError::Frame("ODOMETRY child_frame_id")),
+            _ => return Err(StateError::Frame("ODOMETRY child_frame_id")),
         };
         let rates_frd = Vector3::new(
             f(o.rollspeed, "rollspeed")?,

@@ -1,0 +1,191 @@
+//! `offboard fly`: the paper's controller flying a vehicle it reaches only through MAVLink.
+//!
+//! Stream setpoints, arm, enter OFFBOARD, climb to the flight altitude, fly the trajectory
+//! (recorded and scored), land through the vehicle's LAND mode and wait for it to disarm. In
+//! lockstep every setpoint is answered with the state one control period later; in real time the
+//! loop runs on a timer and uses the newest ODOMETRY.
+//!
+//! - [`session`]: the flight session, one method per phase.
+//! - [`stepper`]: the loop's clock (lockstep or real time) and its jitter.
+//! - [`setpoints`]: controller output -> validated setpoint message.
+
+pub mod session;
+pub mod setpoints;
+mod stepper;
+
+use crate::controller::{ControllerConfig, Divergence};
+use crate::report::{Figures, Sample};
+use crate::trajectory::Trajectory;
+use crate::FlyError;
+use protocol::connection::Address;
+use protocol::Airframe;
+use session::{Outcome, Scoring, Session};
+use std::future::Future;
+use std::time::Duration;
+
+/// How the offboard commands the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SetpointKind {
+    /// The whole paper in the offboard; HIL_ACTUATOR_CONTROLS rotor speeds.
+    RotorSpeed,
+    /// Position law, attitude commands and thrust here; SET_ATTITUDE_TARGET to the vehicle's
+    /// attitude loop (what a real autopilot accepts).
+    Attitude,
+}
+
+/// Everything `fly` needs.
+#[derive(Debug, Clone)]
+pub struct FlyConfig {
+    /// The vehicle.
+    pub address: Address,
+    /// Setpoint kind.
+    pub setpoint: SetpointKind,
+    /// Controller and gains (`h` is the control period).
+    pub controller: ControllerConfig,
+    /// Trajectory time, s (default: the trajectory's own, 60 s).
+    pub duration: Option<f64>,
+    /// Step the vehicle in lockstep.
+    pub lockstep: bool,
+    /// Flight altitude above the start point, m (the paper's z_c = 0 is flown here).
+    pub altitude: f64,
+    /// Airframe for a vehicle that does not publish one.
+    pub airframe: Option<Airframe>,
+    /// Wait this long for the first HEARTBEAT.
+    pub heartbeat_timeout: Duration,
+    /// Telemetry older than this in flight is lost.
+    pub telemetry_timeout: Duration,
+    /// Climb rate to the flight altitude, m/s.
+    pub climb_rate: f64,
+    /// Hover after the climb before the trajectory starts, s.
+    pub settle: f64,
+}
+
+impl FlyConfig {
+    /// The paper's flight at `address` with default options.
+    pub fn new(address: Address) -> Self {
+        Self {
+            address,
+            setpoint: SetpointKind::RotorSpeed,
+            controller: ControllerConfig::proposed(),
+            duration: None,
+            lockstep: false,
+            altitude: 2.0,
+            airframe: None,
+            heartbeat_timeout: Duration::from_secs(10),
+            telemetry_timeout: Duration::from_millis(500),
+            climb_rate: 1.0,
+            settle: 6.0,
+        }
+    }
+}
+
+/// How a flight went.
+#[derive(Debug, Clone)]
+pub struct FlightReport {
+    /// Figures over the trajectory alone.
+    pub figures: Figures,
+    /// The trajectory's samples (t from its start at hover).
+    pub samples: Vec<Sample>,
+    /// Divergence (the flight was handed to the vehicle's failsafe).
+    pub divergence: Option<(f64, Divergence)>,
+    /// Control-period deviation from `h` in real time, p50 and p99, ms.
+    pub jitter_ms: Option<(f64, f64)>,
+    /// Wall time of the whole flight, s.
+    pub wall_s: f64,
+    /// Landed and disarmed at the end.
+    pub landed: bool,
+}
+
+/// One flight as `fly --json` prints it: the `reproduce` keys over the trajectory, plus how it
+/// was flown and how it ended.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FlightSummary {
+    /// The figures (flattened: their keys at the top level).
+    #[serde(flatten)]
+    pub figures: Figures,
+    /// `rotor-speed` or `attitude`.
+    pub setpoint: SetpointKind,
+    /// `td` or `timescale`.
+    pub controller: crate::controller::ControllerKind,
+    /// Flown in lockstep.
+    pub lockstep: bool,
+    /// Landed and disarmed at the end.
+    pub landed: bool,
+    /// Wall time of the whole flight, s.
+    pub wall_s: f64,
+    /// Control-period deviation from `h`, median, ms (real time only).
+    pub jitter_p50_ms: Option<f64>,
+    /// ... and 99th percentile, ms.
+    pub jitter_p99_ms: Option<f64>,
+}
+
+impl FlightSummary {
+    /// The summary of `report`, flown as `config` says.
+    pub fn new(config: &FlyConfig, report: &FlightReport) -> Self {
+        Self {
+            figures: report.figures.clone(),
+            setpoint: config.setpoint,
+            controller: config.controller.kind,
+            lockstep: config.lockstep,
+            landed: report.landed,
+            wall_s: report.wall_s,
+            jitter_p50_ms: report.jitter_ms.map(|j| j.0),
+            jitter_p99_ms: report.jitter_ms.map(|j| j.1),
+        }
+    }
+}
+
+/// `demo --json` with several flights: `{"flights": [summary, ...]}`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Flights<'a> {
+    /// One per flight, in the order flown.
+    pub flights: &'a [FlightSummary],
+}
+
+/// Flies the paper's rectangle (or `duration` of it) and lands. On Ctrl-C (`shutdown`) in
+/// flight it commands LAND, waits for touchdown or a timeout, and returns `Interrupted`; on
+/// divergence it hands the vehicle to LOITER and returns the report with `divergence` set.
+pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightReport, FlyError> {
+    tokio::pin!(shutdown);
+    let mut session = Session::open(&config).await?;
+    session.prime_stream().await?;
+    session.arm_and_enter_offboard().await?;
+    let climb = session.climb();
+    let rectangle = session.rectangle(&climb);
+    let mut outcome = session
+        .follow(
+            &climb,
+            climb.duration(),
+            Scoring::Unscored,
+            shutdown.as_mut(),
+        )
+        .await?;
+    if outcome == Outcome::Completed {
+        let duration = config.duration.unwrap_or(rectangle.duration());
+        outcome = session
+            .follow(&rectangle, duration, Scoring::Scored, shutdown.as_mut())
+            .await?;
+    }
+    let diverged = match outcome {
+        Outcome::Diverged(t, why) => Some((t, why)),
+        Outcome::Completed | Outcome::Interrupted => None,
+    };
+    let mut report = session.score(diverged, rectangle.offset);
+    if let Some((t, why)) = diverged {
+        session.hand_over_to_loiter(t, why).await;
+    } else {
+        report.landed = session.land_and_wait_for_disarm().await?;
+    }
+    report.wall_s = session.wall_s();
+    match outcome {
+        Outcome::Interrupted => Err(FlyError::Interrupted {
+            landed: report.landed,
+        }),
+        Outcome::Completed if !report.landed => Err(FlyError::Refused {
+            what: "landing".into(),
+            reason: "not disarmed within 60 s of LAND".into(),
+        }),
+        _ => Ok(report),
+    }
+}

@@ -1,0 +1,339 @@
+//! A flight session: the client, the clock, the controller, the target and the last state, with
+//! one method per phase of a flight. Each returns a typed outcome; [`super::fly`] lists them.
+
+use super::setpoints::{self, Target};
+use super::stepper::Stepper;
+use super::{FlightReport, FlyConfig, SetpointKind};
+use crate::client::Client;
+use crate::controller::{divergence, Controller, Divergence};
+use crate::report::{Figures, Sample};
+use crate::trajectory::{Climb, Rectangle, Reference, Shifted, Trajectory};
+use crate::FlyError;
+use mavlink::dialects::common::{MavCmd, MavMessage, ESC_STATUS_DATA, ODOMETRY_DATA};
+use mavlink::MessageData;
+use nalgebra::Vector3;
+use protocol::mode::FlightMode;
+use protocol::model::Mixer;
+use protocol::{Airframe, VehicleState};
+use std::future::Future;
+use std::pin::Pin;
+use std::time::Duration;
+use tokio::time::Instant;
+
+/// Idle setpoints streamed before arming, so the stream is live when OFFBOARD is asked for.
+const PRIMING_PERIODS: usize = 10;
+/// After LAND, the vehicle must disarm within this much simulated time, s.
+const LAND_TIMEOUT_SIM: f64 = 60.0;
+/// ... and this much wall time.
+const LAND_TIMEOUT_WALL: Duration = Duration::from_secs(120);
+
+/// Whether a segment of the flight is scored (recorded, checked for divergence) or only flown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scoring {
+    /// Flown only (the climb).
+    Unscored,
+    /// Recorded and checked against the divergence rule (the trajectory).
+    Scored,
+}
+
+/// How a segment of the flight ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Outcome {
+    /// Flown to its end.
+    Completed,
+    /// Ctrl-C (`shutdown`) arrived.
+    Interrupted,
+    /// The divergence rule tripped (or the controller refused the state) at `t` s.
+    Diverged(f64, Divergence),
+}
+
+/// What one control period decided.
+// Lives on the stack for one period; boxing the message would allocate every period.
+#[allow(clippy::large_enum_variant)]
+enum Step {
+    /// Send this setpoint.
+    Send(MavMessage),
+    /// Stop the flight here.
+    Stop(Divergence),
+}
+
+/// A vehicle being flown.
+pub struct Session {
+    config: FlyConfig,
+    client: Client,
+    stepper: Stepper,
+    controller: Controller,
+    airframe: Airframe,
+    mixer: Mixer,
+    target: Target,
+    state: Option<VehicleState>,
+    last_setpoint: MavMessage,
+    offboard_since: Option<Instant>,
+    phase_start: f64,
+    samples: Vec<Sample>,
+    wall0: Instant,
+}
+
+impl Session {
+    /// Connects, reads the airframe (or takes the configured one) and asks for the streams the
+    /// flight needs.
+    pub async fn open(config: &FlyConfig) -> Result<Self, FlyError> {
+        let wall0 = Instant::now();
+        config.controller.validate()?;
+        let mut client = Client::connect(&config.address, config.heartbeat_timeout).await?;
+        let target = (client.system_id, client.component_id);
+        let airframe = match &config.airframe {
+            Some(a) => a.clone(),
+            None => client.read_airframe().await?,
+        };
+        tracing::info!(
+            "airframe: m {} kg, b {:e}, k {:e}, w_max {} rad/s",
+            airframe.mass,
+            airframe.thrust_coefficient,
+            airframe.drag_torque_coefficient,
+            airframe.rotor_speed_max
+        );
+        let h = Duration::from_secs_f64(config.controller.h);
+        if !config.lockstep {
+            client.request_interval(ODOMETRY_DATA::ID, h).await?;
+        }
+        if config.setpoint == SetpointKind::Attitude {
+            // The torques are the vehicle's then: read its rotor speeds every control period.
+            client.request_interval(ESC_STATUS_DATA::ID, h).await?;
+        }
+        Ok(Self {
+            config: config.clone(),
+            stepper: Stepper::new(
+                config.lockstep,
+                config.controller.h,
+                config.telemetry_timeout,
+            ),
+            controller: Controller::new(config.controller, &airframe)?,
+            mixer: Mixer::new(&airframe),
+            airframe,
+            last_setpoint: setpoints::idle(config.setpoint, target, 0.0, config.lockstep),
+            client,
+            target,
+            state: None,
+            offboard_since: None,
+            phase_start: 0.0,
+            samples: Vec::new(),
+            wall0,
+        })
+    }
+
+    /// Streams idle setpoints so that the vehicle sees a live stream, and takes its state.
+    pub async fn prime_stream(&mut self) -> Result<(), FlyError> {
+        let h = self.config.controller.h;
+        for k in 0..PRIMING_PERIODS {
+            let idle = self.idle(k as f64 * h);
+            if let Ok(s) = self.stepper.step(&mut self.client, &idle).await {
+                self.state = Some(s);
+            }
+        }
+        let state = self
+            .state
+            .or(self.client.state)
+            .ok_or(FlyError::TelemetryLost {
+                seconds: PRIMING_PERIODS as f64 * h,
+            })?;
+        if !state.is_finite() {
+            return Err(FlyError::NonFiniteTelemetry);
+        }
+        self.state = Some(state);
+        Ok(())
+    }
+
+    /// Arms, keeps the stream alive across the command round trip, and enters OFFBOARD.
+    pub async fn arm_and_enter_offboard(&mut self) -> Result<(), FlyError> {
+        self.client.arm().await?;
+        let idle = self.idle(0.0);
+        self.state = Some(self.stepper.step(&mut self.client, &idle).await?);
+        self.client.set_mode(FlightMode::Offboard).await?;
+        self.offboard_since = Some(Instant::now());
+        self.phase_start = self.state().time;
+        Ok(())
+    }
+
+    /// The climb from where the vehicle stands to the flight altitude, then the settle.
+    pub fn climb(&self) -> Climb {
+        Climb {
+            from: self.state().position,
+            altitude: self.config.altitude,
+            rate: self.config.climb_rate,
+            settle: self.config.settle,
+        }
+    }
+
+    /// The paper's rectangle, its origin at the top of the climb.
+    pub fn rectangle(&self, climb: &Climb) -> Shifted<Rectangle> {
+        Shifted {
+            inner: Rectangle { altitude: 0.0 },
+            offset: climb.from + Vector3::new(0.0, 0.0, climb.altitude),
+        }
+    }
+
+    /// Flies `trajectory` for `duration` s, one control period a step, until it ends, Ctrl-C,
+    /// or (when scored) divergence. Telemetry loss hands the vehicle to LOITER and fails.
+    pub async fn follow(
+        &mut self,
+        trajectory: &dyn Trajectory,
+        duration: f64,
+        scoring: Scoring,
+        mut shutdown: Pin<&mut impl Future>,
+    ) -> Result<Outcome, FlyError> {
+        let h = self.config.controller.h;
+        for k in 0..(duration / h).round() as usize {
+            let t = k as f64 * h;
+            let msg = match self.control(t, trajectory.sample(t), scoring)? {
+                Step::Send(msg) => msg,
+                Step::Stop(why) => return Ok(Outcome::Diverged(t, why)),
+            };
+            tokio::select! {
+                biased;
+                _ = &mut shutdown => return Ok(Outcome::Interrupted),
+                s = self.stepper.step(&mut self.client, &msg) => match s {
+                    Ok(s) => self.state = Some(s),
+                    Err(e) => {
+                        // Telemetry lost: stop sending and hand the vehicle to its failsafe.
+                        self.client.request_mode(FlightMode::Loiter).await;
+                        return Err(e);
+                    }
+                },
+            }
+            self.last_setpoint = msg;
+        }
+        Ok(Outcome::Completed)
+    }
+
+    /// One control period up to the setpoint: checks, the law, the sample; a stop on
+    /// divergence (scored segments) or on a state the controller refuses.
+    fn control(&mut self, t: f64, r: Reference, scoring: Scoring) -> Result<Step, FlyError> {
+        let state = self.state();
+        if !state.is_finite() {
+            return Err(FlyError::NonFiniteTelemetry);
+        }
+        if scoring == Scoring::Scored {
+            if let Some(why) = divergence(&state, &r) {
+                return Ok(Step::Stop(why));
+            }
+        }
+        let Ok(out) = self.controller.update(&state, &r) else {
+            return Ok(Step::Stop(Divergence::NonFinite));
+        };
+        if scoring == Scoring::Scored {
+            // Rotor-speed flights: the law's torques are what the vehicle gets. Attitude
+            // flights: the vehicle's own loop makes the torques; measure them from its rotors.
+            let mut sample = Sample::of(t, &state, &r, &out);
+            if let (SetpointKind::Attitude, Some(w)) =
+                (self.config.setpoint, self.client.rotor_speeds)
+            {
+                sample.torque = self.mixer.forward(&w).torque;
+                sample.rotor_speeds = w;
+            }
+            self.samples.push(sample);
+            self.stepper.record_jitter = true;
+        }
+        self.check_still_ours()?;
+        let msg = setpoints::encode(
+            self.config.setpoint,
+            &out,
+            &self.airframe,
+            self.target,
+            state.time - self.phase_start,
+            self.config.lockstep,
+        )?;
+        Ok(Step::Send(msg))
+    }
+
+    /// The vehicle must still be ours: armed and in OFFBOARD (judged on heartbeats sent after
+    /// it accepted OFFBOARD).
+    fn check_still_ours(&self) -> Result<(), FlyError> {
+        let c = &self.client;
+        let fresh = c
+            .heartbeat_at
+            .zip(self.offboard_since)
+            .is_some_and(|(t, since)| t > since);
+        if fresh && (c.mode() != Some(FlightMode::Offboard) || !c.armed()) {
+            return Err(FlyError::Refused {
+                what: "flying".into(),
+                reason: format!(
+                    "the vehicle left OFFBOARD or disarmed (custom_mode {:#x}, armed {})",
+                    c.custom_mode(),
+                    c.armed()
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Stops streaming and hands the vehicle to its failsafe (LOITER: hold position).
+    pub async fn hand_over_to_loiter(&mut self, t: f64, why: Divergence) {
+        tracing::warn!("diverged at t = {t:.2} s ({why}): stopping the stream, vehicle to LOITER");
+        self.client.request_mode(FlightMode::Loiter).await;
+    }
+
+    /// Lands through the vehicle's LAND mode and waits for it to disarm; keeps the last setpoint
+    /// streaming so lockstep time advances (the vehicle ignores it outside OFFBOARD). Returns
+    /// whether it disarmed in time.
+    pub async fn land_and_wait_for_disarm(&mut self) -> Result<bool, FlyError> {
+        self.client
+            .require("landing", MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])
+            .await?;
+        let land_deadline = self.state().time + LAND_TIMEOUT_SIM;
+        let wall_deadline = Instant::now() + LAND_TIMEOUT_WALL;
+        while self.state().time < land_deadline && Instant::now() < wall_deadline {
+            if !self.client.armed() {
+                return Ok(true);
+            }
+            let setpoint = self.last_setpoint.clone();
+            match self.stepper.step(&mut self.client, &setpoint).await {
+                Ok(s) => self.state = Some(s),
+                Err(FlyError::TelemetryLost { .. }) if !self.config.lockstep => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(false)
+    }
+
+    /// The report of the scored segment: its figures up to `divergence` if it diverged, and the
+    /// control-period jitter (landing is not scored; `landed` and `wall_s` are set at the end).
+    pub fn score(
+        &mut self,
+        divergence: Option<(f64, Divergence)>,
+        origin: Vector3<f64>,
+    ) -> FlightReport {
+        let name = match self.config.setpoint {
+            SetpointKind::RotorSpeed => "fly-rotor-speed",
+            SetpointKind::Attitude => "fly-attitude",
+        };
+        FlightReport {
+            figures: Figures::compute(
+                name,
+                &self.samples,
+                self.config.controller.h,
+                divergence.map(|d| d.0),
+                origin,
+            ),
+            samples: std::mem::take(&mut self.samples),
+            divergence,
+            jitter_ms: self.stepper.jitter(),
+            wall_s: 0.0,
+            landed: false,
+        }
+    }
+
+    /// Wall time since the session opened, s.
+    pub fn wall_s(&self) -> f64 {
+        self.wall0.elapsed().as_secs_f64()
+    }
+
+    fn idle(&self, t: f64) -> MavMessage {
+        setpoints::idle(self.config.setpoint, self.target, t, self.config.lockstep)
+    }
+
+    /// The last state (set by [`Self::prime_stream`] before any phase that reads it).
+    fn state(&self) -> VehicleState {
+        self.state.unwrap_or_default()
+    }
+}

@@ -1,0 +1,118 @@
+//! The flight loop's clock: lockstep (send, then wait for the state one control period later)
+//! or real time (a timer; act on the newest state).
+
+use crate::client::Client;
+use crate::FlyError;
+use mavlink::dialects::common::MavMessage;
+use protocol::VehicleState;
+use std::time::Duration;
+use tokio::time::{Instant, MissedTickBehavior};
+
+/// In lockstep, an answer may take this long at least before telemetry counts as lost.
+const LOCKSTEP_MIN_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// Paces the control loop and measures its period.
+pub(super) struct Stepper {
+    lockstep: bool,
+    h: f64,
+    timeout: Duration,
+    interval: tokio::time::Interval,
+    last_tick: Option<Instant>,
+    periods_ms: Vec<f64>,
+    /// Record control periods (from the first scored sample on).
+    pub record_jitter: bool,
+}
+
+impl Stepper {
+    /// A clock for control period `h` (s); telemetry older than `timeout` is lost.
+    pub fn new(lockstep: bool, h: f64, timeout: Duration) -> Self {
+        let mut interval = tokio::time::interval(Duration::from_secs_f64(h));
+        interval.set_missed_tick_behavior(MissedTickBehavior::Skip);
+        Self {
+            lockstep,
+            h,
+            timeout,
+            interval,
+            last_tick: None,
+            periods_ms: Vec::new(),
+            record_jitter: false,
+        }
+    }
+
+    /// Sends `msg` and returns the state to act on next.
+    pub async fn step(
+        &mut self,
+        c: &mut Client,
+        msg: &MavMessage,
+    ) -> Result<VehicleState, FlyError> {
+        c.send(msg).await?;
+        c.keepalive().await?;
+        if self.lockstep {
+            self.answer(c).await
+        } else {
+            self.tick(c).await
+        }
+    }
+
+    /// Lockstep: the first state stamped at least half a period after the one we had.
+    async fn answer(&mut self, c: &mut Client) -> Result<VehicleState, FlyError> {
+        let before = c.state.map_or(-1.0, |s| s.time);
+        let wait = self.timeout.max(LOCKSTEP_MIN_TIMEOUT);
+        let deadline = Instant::now() + wait;
+        loop {
+            if let Some(s) = c.state {
+                if s.time > before + 0.5 * self.h {
+                    return Ok(s);
+                }
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(FlyError::TelemetryLost {
+                    seconds: wait.as_secs_f64(),
+                });
+            }
+            c.pump(left).await?;
+        }
+    }
+
+    /// Real time: take in telemetry until the next tick, then the newest state if fresh.
+    async fn tick(&mut self, c: &mut Client) -> Result<VehicleState, FlyError> {
+        loop {
+            tokio::select! {
+                _ = self.interval.tick() => {
+                    // The actual wake-up time (tick() returns the scheduled one).
+                    let now = Instant::now();
+                    if let Some(prev) = self.last_tick.replace(now) {
+                        if self.record_jitter {
+                            self.periods_ms.push((now - prev).as_secs_f64() * 1e3);
+                        }
+                    }
+                    break;
+                }
+                r = c.recv_batch() => r?,
+            }
+        }
+        let fresh = c.state_at.is_some_and(|t| t.elapsed() < self.timeout);
+        match c.state {
+            Some(s) if fresh => Ok(s),
+            _ => Err(FlyError::TelemetryLost {
+                seconds: self.timeout.as_secs_f64(),
+            }),
+        }
+    }
+
+    /// Control-period deviation from `h`, p50 and p99, ms (real time, once recorded).
+    pub fn jitter(&self) -> Option<(f64, f64)> {
+        if self.periods_ms.is_empty() {
+            return None;
+        }
+        let mut dev: Vec<f64> = self
+            .periods_ms
+            .iter()
+            .map(|p| (p - self.h * 1e3).abs())
+            .collect();
+        dev.sort_by(f64::total_cmp);
+        let pct = |p: f64| dev[((dev.len() - 1) as f64 * p).round() as usize];
+        Some((pct(0.5), pct(0.99)))
+    }
+}

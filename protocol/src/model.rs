@@ -1,0 +1,318 @@
+//! The quadrotor model both sides share (paper, Section 2): the Euler-rate matrix `W` of eq. (2)
+//! with its inverse and time derivative, the gyroscopic torque (6), and the mixer of eqs. (5)
+//! and (7) with its inverse. Pure functions: no I/O, no clock.
+//!
+//! `vehicle-sim` integrates the plant with them; `offboard`'s laws (19)-(22) invert them. Flying
+//! a real autopilot therefore links this module and nothing of the simulator.
+//!
+//! World frame ENU, body frame FLU, "+" layout (reading note 3): rotor 1 front, 2 right, 3 back,
+//! 4 left; 1 and 3 spin counter-clockwise seen from above.
+
+use crate::Airframe;
+use nalgebra::{Matrix3, Vector3, Vector4};
+
+/// Eq. (2): `W(phi, theta)`, mapping body rates (rad/s) to Z-Y-X Euler-angle rates (rad/s).
+///
+/// ```text
+///     [1  sin(phi) tan(theta)  cos(phi) tan(theta)]
+/// W = [0  cos(phi)            -sin(phi)           ]
+///     [0  sin(phi) sec(theta)  cos(phi) sec(theta)]
+/// ```
+/// Singular at `theta = +-90 deg`.
+#[inline]
+pub fn euler_rate_matrix(phi: f64, theta: f64) -> Matrix3<f64> {
+    let (sp, cp) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let tt = st / ct;
+    Matrix3::new(1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct)
+}
+
+/// The inverse of `W` (eq. 2): Euler-angle rates to body rates.
+///
+/// ```text
+///          [1   0        -sin(theta)         ]
+/// W^-1  =  [0   cos(phi)  sin(phi) cos(theta)]
+///          [0  -sin(phi)  cos(phi) cos(theta)]
+/// ```
+/// Defined everywhere (it is singular at `theta = +-90 deg`, where `W` does not exist).
+#[inline]
+pub fn euler_rate_matrix_inverse(phi: f64, theta: f64) -> Matrix3<f64> {
+    let (sp, cp) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    Matrix3::new(1.0, 0.0, -st, 0.0, cp, sp * ct, 0.0, -sp, cp * ct)
+}
+
+/// The time derivative `W'` of eq. (2)'s matrix for Euler rates `(phi', theta')` (rad/s), 1/s.
+#[inline]
+pub fn euler_rate_matrix_dot(phi: f64, theta: f64, phi_dot: f64, theta_dot: f64) -> Matrix3<f64> {
+    let (sp, cp) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let tt = st / ct;
+    let sec = 1.0 / ct;
+    let sec2 = sec * sec;
+    Matrix3::new(
+        0.0,
+        cp * phi_dot * tt + sp * sec2 * theta_dot,
+        -sp * phi_dot * tt + cp * sec2 * theta_dot,
+        0.0,
+        -sp * phi_dot,
+        -cp * phi_dot,
+        0.0,
+        cp * phi_dot * sec + sp * sec * tt * theta_dot,
+        -sp * phi_dot * sec + cp * sec * tt * theta_dot,
+    )
+}
+
+/// Eq. (6): gyroscopic torque of the spinning rotors on the body, N m (FLU), for body rates
+/// `Omega` (rad/s), rotor speeds `w_i` (rad/s) and rotor inertia `I_r` (kg m^2).
+///
+/// `G_a = I_r (Omega x e_z) (w1 - w2 + w3 - w4)`: rotors 1 and 3 spin counter-clockwise seen
+/// from above (angular momentum along +z), 2 and 4 clockwise.
+#[inline]
+pub fn gyroscopic_torque(
+    body_rates: &Vector3<f64>,
+    rotor_speeds: &Vector4<f64>,
+    rotor_inertia: f64,
+) -> Vector3<f64> {
+    let imbalance = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3];
+    body_rates.cross(&Vector3::z()) * (rotor_inertia * imbalance)
+}
+
+/// Total thrust along body +z (N) and body torques (FLU, N m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wrench {
+    /// `T`, N.
+    pub thrust: f64,
+    /// `tau_a = (roll, pitch, yaw)`, N m, body frame FLU.
+    pub torque: Vector3<f64>,
+}
+
+/// The mixer of eqs. (5) and (7) for one airframe.
+///
+/// With `s_i = w_i^2`:
+/// ```text
+/// T      = b (s1 + s2 + s3 + s4)          (5)
+/// tau_1  = b l (s4 - s2)                  (7) roll
+/// tau_2  = b l (s3 - s1)                  (7) pitch
+/// tau_3  = k (s2 + s4 - s1 - s3)          (7) yaw
+/// ```
+/// The inverse solves this linear system for `s`, then `w_i = sqrt(max(s_i, 0))` (reading note
+/// 9), clamped to `[0, w_max]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mixer {
+    /// `b`, N s^2/rad^2.
+    pub b: f64,
+    /// `k`, N m s^2/rad^2.
+    pub k: f64,
+    /// `l`, m.
+    pub l: f64,
+    /// `w_max`, rad/s.
+    pub w_max: f64,
+}
+
+impl Mixer {
+    /// The mixer of an airframe.
+    pub fn new(a: &Airframe) -> Self {
+        Self {
+            b: a.thrust_coefficient,
+            k: a.drag_torque_coefficient,
+            l: a.arm_length,
+            w_max: a.rotor_speed_max,
+        }
+    }
+
+    /// Eqs. (5), (7): the wrench produced by rotor speeds `w` (rad/s).
+    #[inline]
+    pub fn forward(&self, w: &Vector4<f64>) -> Wrench {
+        let s = w.component_mul(w);
+        let bl = self.b * self.l;
+        Wrench {
+            thrust: self.b * (s[0] + s[1] + s[2] + s[3]),
+            torque: Vector3::new(
+                bl * (s[3] - s[1]),
+                bl * (s[2] - s[0]),
+                self.k * (s[1] + s[3] - s[0] - s[2]),
+            ),
+        }
+    }
+
+    /// The exact inverse of eqs. (5), (7): squared rotor speeds `s_i = w_i^2` (rad^2/s^2) for a
+    /// thrust `T` (N) and torques `tau` (N m). Entries may be negative where the wrench is not
+    /// achievable.
+    #[inline]
+    pub fn inverse_squared(&self, thrust: f64, torque: &Vector3<f64>) -> Vector4<f64> {
+        let bl = self.b * self.l;
+        // s1 + s3 = a13, s2 + s4 = a24.
+        let a24 = 0.5 * (thrust / self.b + torque.z / self.k);
+        let a13 = 0.5 * (thrust / self.b - torque.z / self.k);
+        Vector4::new(
+            0.5 * (a13 - torque.y / bl),
+            0.5 * (a24 - torque.x / bl),
+            0.5 * (a13 + torque.y / bl),
+            0.5 * (a24 + torque.x / bl),
+        )
+    }
+
+    /// Rotor speeds (rad/s) for a wrench: the inverse, `sqrt(max(s, 0))` (reading note 9), and
+    /// the `[0, w_max]` limit. Non-finite input gives zero speeds for the non-finite entries.
+    #[inline]
+    pub fn rotor_speeds(&self, wrench: &Wrench) -> Vector4<f64> {
+        let s = self.inverse_squared(wrench.thrust, &wrench.torque);
+        clamp_rotor_speeds(&s.map(|si| si.max(0.0).sqrt()), self.w_max)
+    }
+}
+
+/// Clamps rotor speeds to `[0, w_max]` rad/s; NaN becomes 0.
+#[inline]
+pub fn clamp_rotor_speeds(w: &Vector4<f64>, w_max: f64) -> Vector4<f64> {
+    w.map(|wi| {
+        if wi.is_nan() {
+            0.0
+        } else {
+            wi.clamp(0.0, w_max)
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+    use proptest::prelude::*;
+
+    fn mixer() -> Mixer {
+        Mixer::new(&Airframe::table1())
+    }
+
+    #[test]
+    fn w_matrix_maps_body_rates_to_euler_rates() {
+        // A constant body rate Omega turns the attitude by exp(Omega h): compare central
+        // differences of the Euler angles with W Omega.
+        let e0 = Vector3::new(0.3, -0.4, 1.0);
+        let q0 = crate::frames::from_euler_zyx(&e0);
+        let omega = Vector3::new(0.2, -0.1, 0.3);
+        let h = 1e-6;
+        let turn = |dt: f64| q0 * UnitQuaternion::from_scaled_axis(omega * dt);
+        let euler = |q: UnitQuaternion<f64>| crate::frames::euler_zyx(&q);
+        let numeric = (euler(turn(h)) - euler(turn(-h))) / (2.0 * h);
+        let analytic = euler_rate_matrix(e0.x, e0.y) * omega;
+        assert!(
+            (numeric - analytic).norm() < 1e-8,
+            "{numeric} vs {analytic}"
+        );
+        let inv = euler_rate_matrix_inverse(e0.x, e0.y);
+        assert!((inv * euler_rate_matrix(e0.x, e0.y) - Matrix3::identity()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn w_dot_matches_numerical_differentiation() {
+        let (phi, theta) = (0.4, -0.7);
+        let (pd, td) = (0.9, -1.3);
+        let h = 1e-6;
+        let numeric = (euler_rate_matrix(phi + pd * h, theta + td * h)
+            - euler_rate_matrix(phi - pd * h, theta - td * h))
+            / (2.0 * h);
+        let analytic = euler_rate_matrix_dot(phi, theta, pd, td);
+        assert!(
+            (numeric - analytic).norm() < 1e-7,
+            "{numeric} vs {analytic}"
+        );
+    }
+
+    #[test]
+    fn gyroscopic_torque_changes_sign_with_rotor_imbalance() {
+        let omega = Vector3::new(0.5, -0.2, 0.1);
+        let ccw_fast = Vector4::new(700.0, 600.0, 700.0, 600.0);
+        let cw_fast = Vector4::new(600.0, 700.0, 600.0, 700.0);
+        let g1 = gyroscopic_torque(&omega, &ccw_fast, 3.36e-5);
+        let g2 = gyroscopic_torque(&omega, &cw_fast, 3.36e-5);
+        assert!(g1.norm() > 0.0);
+        assert!((g1 + g2).norm() < 1e-15, "{g1} vs {g2}");
+        // (Omega x e_z) = (q, -p, 0): no yaw component, and zero for a pure yaw rate.
+        assert_eq!(g1.z, 0.0);
+        let balanced = Vector4::repeat(650.0);
+        assert_eq!(
+            gyroscopic_torque(&omega, &balanced, 3.36e-5),
+            Vector3::zeros()
+        );
+        assert_eq!(
+            gyroscopic_torque(&Vector3::z(), &ccw_fast, 3.36e-5),
+            Vector3::zeros()
+        );
+    }
+
+    #[test]
+    fn hover_thrust_gives_equal_speeds() {
+        let a = Airframe::table1();
+        let w = mixer().rotor_speeds(&Wrench {
+            thrust: a.weight(),
+            torque: Vector3::zeros(),
+        });
+        for wi in w.iter() {
+            assert!((wi - a.hover_rotor_speed()).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn torque_signs_follow_the_layout() {
+        let m = mixer();
+        let base = Vector4::repeat(600.0);
+        let mut w = base;
+        w[3] += 10.0; // left rotor faster
+        assert!(
+            m.forward(&w).torque.x > 0.0,
+            "left up => roll right (+x FLU)"
+        );
+        let mut w = base;
+        w[2] += 10.0; // back rotor faster
+        assert!(
+            m.forward(&w).torque.y > 0.0,
+            "back up => nose down (+y FLU)"
+        );
+        let mut w = base;
+        w[0] += 10.0; // front rotor (CCW) faster => reaction torque clockwise (-z)
+        assert!(m.forward(&w).torque.z < 0.0);
+    }
+
+    #[test]
+    fn unreachable_wrench_saturates_without_nan() {
+        let m = mixer();
+        let w_max = Airframe::table1().rotor_speed_max;
+        let w = m.rotor_speeds(&Wrench {
+            thrust: 1.0,
+            torque: Vector3::new(5.0, 0.0, 0.0),
+        });
+        assert!(w.iter().all(|x| x.is_finite() && *x >= 0.0 && *x <= w_max));
+        assert_eq!(w[1], 0.0, "right rotor would need negative w^2");
+        let w = m.rotor_speeds(&Wrench {
+            thrust: f64::NAN,
+            torque: Vector3::zeros(),
+        });
+        assert_eq!(w, Vector4::zeros());
+        let w = m.rotor_speeds(&Wrench {
+            thrust: 1e6,
+            torque: Vector3::zeros(),
+        });
+        assert_eq!(w, Vector4::repeat(w_max));
+    }
+
+    #[test]
+    fn clamp_maps_nan_to_zero_and_limits_both_ends() {
+        let w = clamp_rotor_speeds(&Vector4::new(5000.0, -10.0, f64::NAN, 100.0), 1000.0);
+        assert_eq!(w, Vector4::new(1000.0, 0.0, 0.0, 100.0));
+    }
+
+    proptest! {
+        #[test]
+        fn inverse_round_trips(w in proptest::array::uniform4(0.0f64..1000.0)) {
+            let m = mixer();
+            let w = Vector4::from(w);
+            let wrench = m.forward(&w);
+            let back = m.rotor_speeds(&wrench);
+            prop_assert!((back - w).norm() < 1e-6, "{} vs {}", back, w);
+            let again = m.forward(&back);
+            prop_assert!((again.thrust - wrench.thrust).abs() < 1e-9);
+            prop_assert!((again.torque - wrench.torque).norm() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,95 @@
+//! The vehicle's clock. Real time: the plant steps at `physics_hz` and catches up with a steady
+//! wall clock at every tick, so simulated time does not drift; a backlog past [`MAX_CATCH_UP`]
+//! (the process was stopped or starved) is dropped rather than replayed. Lockstep: each valid
+//! setpoint advances `SIM_LOCKSTEP_DT`. Pure arithmetic on instants the caller reads.
+
+use std::time::Instant;
+
+/// Wall-clock backlog beyond which real time is re-anchored instead of caught up, s.
+pub const MAX_CATCH_UP: f64 = 1.0;
+
+/// Real-time pacing: simulated time follows `anchor_sim + (now - anchor)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RealTime {
+    anchor: Instant,
+    anchor_sim: f64,
+    dt: f64,
+}
+
+/// What a tick of the real-time clock asks for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Catch {
+    /// Physics steps to run now.
+    pub steps: u64,
+    /// The backlog dropped by re-anchoring, s (`None`: none).
+    pub dropped: Option<f64>,
+}
+
+impl RealTime {
+    /// Starts at simulated time `sim` at wall time `now`, stepping `dt` s.
+    pub fn new(now: Instant, sim: f64, dt: f64) -> Self {
+        Self {
+            anchor: now,
+            anchor_sim: sim,
+            dt,
+        }
+    }
+
+    /// The steps that bring simulated time `sim` up to the wall clock at `now`.
+    pub fn catch_up(&mut self, now: Instant, sim: f64) -> Catch {
+        let mut target = self.anchor_sim + now.duration_since(self.anchor).as_secs_f64();
+        let mut dropped = None;
+        if target - sim > MAX_CATCH_UP {
+            dropped = Some(target - sim);
+            self.anchor = now;
+            self.anchor_sim = sim;
+            target = sim;
+        }
+        let steps = ((target - sim) / self.dt + 1e-9).floor().max(0.0) as u64;
+        Catch { steps, dropped }
+    }
+}
+
+/// Physics steps of `1 / physics_hz` in one lockstep period `lockstep_dt` (at least one).
+pub fn lockstep_steps(lockstep_dt: f64, physics_hz: f64) -> u64 {
+    (lockstep_dt * physics_hz).round().max(1.0) as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn catches_up_exactly_and_never_drifts() {
+        let t0 = Instant::now();
+        let dt = 1e-3;
+        let mut clock = RealTime::new(t0, 0.0, dt);
+        let mut sim = 0.0;
+        for ms in [1u64, 5, 6, 20, 1000, 1001] {
+            let c = clock.catch_up(t0 + Duration::from_millis(ms), sim);
+            assert_eq!(c.dropped, None);
+            sim += c.steps as f64 * dt;
+            assert!((sim - ms as f64 * 1e-3).abs() < 1e-9, "{sim} at {ms} ms");
+        }
+    }
+
+    #[test]
+    fn a_stall_is_dropped_not_replayed() {
+        let t0 = Instant::now();
+        let mut clock = RealTime::new(t0, 0.0, 1e-3);
+        let c = clock.catch_up(t0 + Duration::from_secs(3), 0.0);
+        assert_eq!(c.steps, 0);
+        assert!((c.dropped.unwrap() - 3.0).abs() < 1e-9);
+        // From the new anchor on, time runs normally again.
+        let c = clock.catch_up(t0 + Duration::from_millis(3010), 0.0);
+        assert_eq!(c.steps, 10);
+    }
+
+    #[test]
+    fn lockstep_period_in_physics_steps() {
+        assert_eq!(lockstep_steps(0.01, 1000.0), 10);
+        assert_eq!(lockstep_steps(0.004, 250.0), 1);
+        assert_eq!(lockstep_steps(1e-5, 1000.0), 1, "at least one step");
+    }
+}

@@ -1,0 +1,234 @@
+//! Dispatch, step one: a received frame becomes a typed [`Request`] (or is found to be for
+//! another system, or of no concern to us). Step two, applying it, is [`Server::apply`], which
+//! hands each request to the module of its protocol concern (setpoints, commands, params, ...).
+//! Parsing has no side effects, as mini-redis's `Command::from_frame` has none.
+
+use super::commands::RawCommand;
+use super::params::ParamRequest;
+use super::{ftp, Server};
+use mavlink::dialects::common::*;
+use protocol::link::Received;
+use protocol::mode::FlightMode;
+use protocol::setpoint::{self, Setpoint, SetpointError};
+
+/// Who we are on the link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Identity {
+    /// Our system id.
+    pub system_id: u8,
+    /// Our component id.
+    pub component_id: u8,
+}
+
+impl Identity {
+    fn is_our_system(&self, target_system: u8) -> bool {
+        target_system == 0 || target_system == self.system_id
+    }
+
+    fn is_our_component(&self, target_component: u8) -> bool {
+        target_component == 0 || target_component == self.component_id
+    }
+}
+
+/// Something a peer asked of this vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    /// A setpoint message, validated (or why not); the name is for the logs.
+    Setpoint(&'static str, Result<Setpoint, SetpointError>),
+    /// COMMAND_LONG / COMMAND_INT.
+    Command(RawCommand),
+    /// The deprecated SET_MODE (MAVProxy and older ground stations still send it).
+    SetMode {
+        /// PX4 `custom_mode`.
+        custom_mode: u32,
+    },
+    /// The PARAM protocol.
+    Param(ParamRequest),
+    /// A TIMESYNC request (`tc1 == 0`).
+    TimeSync {
+        /// The requester's timestamp, echoed back.
+        ts1: i64,
+    },
+    /// A MAVLink FTP request.
+    Ftp(Box<FILE_TRANSFER_PROTOCOL_DATA>),
+}
+
+/// What a received message is to us.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Parsed {
+    /// A request to carry out.
+    Request(Request),
+    /// Addressed to another system: counted, ignored.
+    Foreign,
+    /// Not ours to act on (telemetry of others, another component's command, unknown).
+    Ignored,
+}
+
+/// Parses one message for the vehicle `us`.
+pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
+    let for_us = |target_system: u8, request: Request| {
+        if us.is_our_system(target_system) {
+            Parsed::Request(request)
+        } else {
+            Parsed::Foreign
+        }
+    };
+    match message {
+        MavMessage::SET_ATTITUDE_TARGET(m) => for_us(
+            m.target_system,
+            Request::Setpoint(
+                "SET_ATTITUDE_TARGET",
+                setpoint::attitude_from_mavlink(m).map(Setpoint::Attitude),
+            ),
+        ),
+        // HIL_ACTUATOR_CONTROLS has no target fields: obeyed from any peer (README, departures).
+        MavMessage::HIL_ACTUATOR_CONTROLS(m) => Parsed::Request(Request::Setpoint(
+            "HIL_ACTUATOR_CONTROLS",
+            setpoint::rotors_from_mavlink(m).map(Setpoint::Rotors),
+        )),
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => for_us(
+            m.target_system,
+            Request::Setpoint(
+                "SET_POSITION_TARGET_LOCAL_NED",
+                setpoint::position_from_mavlink(m).map(Setpoint::Position),
+            ),
+        ),
+        MavMessage::COMMAND_LONG(m) => command(us, m.target_system, m.target_component, m.into()),
+        MavMessage::COMMAND_INT(m) => command(us, m.target_system, m.target_component, m.into()),
+        #[allow(deprecated)]
+        MavMessage::SET_MODE(m) => for_us(
+            m.target_system,
+            Request::SetMode {
+                custom_mode: m.custom_mode,
+            },
+        ),
+        MavMessage::PARAM_REQUEST_LIST(m) => {
+            for_us(m.target_system, Request::Param(ParamRequest::List))
+        }
+        MavMessage::PARAM_REQUEST_READ(m) => for_us(m.target_system, Request::Param(m.into())),
+        MavMessage::PARAM_SET(m) => for_us(m.target_system, Request::Param(m.into())),
+        MavMessage::TIMESYNC(m) if m.tc1 == 0 => Parsed::Request(Request::TimeSync { ts1: m.ts1 }),
+        MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
+            for_us(m.target_system, Request::Ftp(Box::new(m.clone())))
+        }
+        _ => Parsed::Ignored,
+    }
+}
+
+fn command(us: Identity, target_system: u8, target_component: u8, raw: RawCommand) -> Parsed {
+    if !us.is_our_system(target_system) {
+        Parsed::Foreign
+    } else if !us.is_our_component(target_component) {
+        Parsed::Ignored
+    } else {
+        Parsed::Request(Request::Command(raw))
+    }
+}
+
+impl Server {
+    /// Parses and applies one received frame.
+    pub(super) fn handle(&mut self, r: Received) {
+        match parse(&r.message, self.identity()) {
+            Parsed::Request(request) => self.apply(request, &r),
+            Parsed::Foreign => self.counters.foreign += 1,
+            Parsed::Ignored => {}
+        }
+    }
+
+    /// Carries out a request from the sender of `r`, through the module of its concern.
+    fn apply(&mut self, request: Request, r: &Received) {
+        match request {
+            Request::Setpoint(kind, s) => self.on_setpoint(kind, s),
+            Request::Command(c) => self.handle_command(c, r.from),
+            Request::SetMode { custom_mode } => match FlightMode::from_custom_mode(custom_mode) {
+                Some(mode) => {
+                    if let Err(e) = self.vehicle.set_mode(mode) {
+                        self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &e.to_string());
+                    }
+                }
+                None => self.status_text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "SET_MODE: mode not supported",
+                ),
+            },
+            Request::Param(p) => self.handle_param(p, r.from),
+            Request::TimeSync { ts1 } => {
+                let tc1 = (self.vehicle.time() * 1e9) as i64;
+                self.link
+                    .send_to(r.from, &MavMessage::TIMESYNC(TIMESYNC_DATA { tc1, ts1 }));
+            }
+            Request::Ftp(m) => {
+                let sender = ((r.header.system_id & 0xff) as u8, r.header.component_id);
+                let reply = ftp::nak(&m, sender.0, sender.1);
+                self.link
+                    .send_to(r.from, &MavMessage::FILE_TRANSFER_PROTOCOL(reply));
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::MavCmd;
+
+    const US: Identity = Identity {
+        system_id: 1,
+        component_id: 1,
+    };
+
+    fn command_long(target_system: u8, target_component: u8) -> MavMessage {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: 1.0,
+            param2: 0.0,
+            param3: 0.0,
+            param4: 0.0,
+            param5: 0.0,
+            param6: 0.0,
+            param7: 0.0,
+            command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            target_system,
+            target_component,
+            confirmation: 0,
+        })
+    }
+
+    #[test]
+    fn commands_are_for_our_system_and_component_or_broadcast() {
+        for (sys, comp) in [(1, 1), (0, 0), (1, 0), (0, 1)] {
+            assert!(
+                matches!(parse(&command_long(sys, comp), US), Parsed::Request(Request::Command(c)) if c.params[0] == 1.0),
+                "{sys}/{comp}"
+            );
+        }
+        assert_eq!(parse(&command_long(2, 1), US), Parsed::Foreign);
+        assert_eq!(parse(&command_long(1, 190), US), Parsed::Ignored);
+    }
+
+    #[test]
+    fn a_malformed_setpoint_parses_to_its_rejection() {
+        let mut controls = [0.0f32; 16];
+        controls[0] = f32::NAN;
+        let m = MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+            time_usec: 0,
+            flags: HilActuatorControlsFlags::empty(),
+            controls,
+            mode: MavModeFlag::empty(),
+        });
+        assert!(matches!(
+            parse(&m, US),
+            Parsed::Request(Request::Setpoint("HIL_ACTUATOR_CONTROLS", Err(_)))
+        ));
+    }
+
+    #[test]
+    fn telemetry_of_others_and_timesync_answers_are_ignored() {
+        let answer = MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 5, ts1: 7 });
+        assert_eq!(parse(&answer, US), Parsed::Ignored);
+        let request = MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 0, ts1: 7 });
+        assert_eq!(
+            parse(&request, US),
+            Parsed::Request(Request::TimeSync { ts1: 7 })
+        );
+    }
+}

@@ -1,0 +1,436 @@
+//! What the vehicle sends: one small builder per message, chosen by id from [`BUILDERS`]
+//! (streamed by [`super::streams`] or sent on REQUEST_MESSAGE). Frames are converted by
+//! `protocol::frames`, units by `protocol::units`; times are simulated time.
+//!
+//! (What the offboard makes of them is `protocol::state`.)
+
+use crate::vehicle::Vehicle;
+use mavlink::dialects::common::*;
+use mavlink::MessageData;
+use nalgebra::{UnitQuaternion, Vector3};
+use protocol::frames;
+use protocol::link::LinkStats;
+use protocol::units::rad_s_to_rpm;
+use std::f64::consts::PI;
+
+/// Where the local origin is on the Earth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Home {
+    /// deg.
+    pub latitude: f64,
+    /// deg.
+    pub longitude: f64,
+    /// m above mean sea level.
+    pub altitude: f64,
+}
+
+impl Default for Home {
+    /// PX4 SITL's default home (Zurich).
+    fn default() -> Self {
+        Self {
+            latitude: 47.397742,
+            longitude: 8.545594,
+            altitude: 488.0,
+        }
+    }
+}
+
+impl Home {
+    /// Latitude and longitude (deg) of a local NED offset (m), flat-Earth.
+    pub fn geodetic(&self, north: f64, east: f64) -> (f64, f64) {
+        const R: f64 = 6_378_137.0;
+        let lat = self.latitude + (north / R).to_degrees();
+        let lon = self.longitude + (east / (R * self.latitude.to_radians().cos())).to_degrees();
+        (lat, lon)
+    }
+}
+
+/// What the builders need besides the vehicle.
+pub struct Context<'a> {
+    /// The vehicle.
+    pub vehicle: &'a Vehicle,
+    /// Home.
+    pub home: Home,
+    /// System id (for AUTOPILOT_VERSION's uid).
+    pub system_id: u8,
+    /// Link counters (SYS_STATUS errors_comm).
+    pub link: LinkStats,
+}
+
+impl Context<'_> {
+    /// Simulated time, ms (`time_boot_ms`).
+    fn time_ms(&self) -> u32 {
+        (self.vehicle.time() * 1e3).round() as u32
+    }
+    /// Simulated time, µs (`time_usec`).
+    fn time_us(&self) -> u64 {
+        (self.vehicle.time() * 1e6).round() as u64
+    }
+    /// Position, m, NED.
+    fn position_ned(&self) -> Vector3<f64> {
+        frames::enu_to_ned(&self.vehicle.plant.state.position)
+    }
+    /// Velocity, m/s, NED.
+    fn velocity_ned(&self) -> Vector3<f64> {
+        frames::enu_to_ned(&self.vehicle.plant.state.velocity)
+    }
+    /// Body rates, rad/s, FRD.
+    fn rates_frd(&self) -> Vector3<f64> {
+        frames::flu_to_frd(&self.vehicle.plant.state.body_rates)
+    }
+    /// Attitude, FRD -> NED.
+    fn attitude_ned(&self) -> UnitQuaternion<f64> {
+        frames::attitude_enu_flu_to_ned_frd(&self.vehicle.plant.state.attitude)
+    }
+}
+
+/// A message builder.
+type Builder = fn(&Context) -> MavMessage;
+
+/// Every message this vehicle can send, by id (streamed or on request).
+pub const BUILDERS: &[(u32, Builder)] = &[
+    (HEARTBEAT_DATA::ID, |c| heartbeat(c.vehicle)),
+    (SYS_STATUS_DATA::ID, sys_status),
+    (ATTITUDE_DATA::ID, attitude),
+    (ATTITUDE_QUATERNION_DATA::ID, attitude_quaternion),
+    (LOCAL_POSITION_NED_DATA::ID, local_position_ned),
+    (GLOBAL_POSITION_INT_DATA::ID, global_position_int),
+    (ATTITUDE_TARGET_DATA::ID, attitude_target),
+    (HIGHRES_IMU_DATA::ID, highres_imu),
+    (AUTOPILOT_VERSION_DATA::ID, autopilot_version),
+    (HOME_POSITION_DATA::ID, home_position),
+    (EXTENDED_SYS_STATE_DATA::ID, extended_sys_state),
+    (ESC_STATUS_DATA::ID, esc_status),
+    (ODOMETRY_DATA::ID, odometry),
+];
+
+/// Builds message `id`, if this vehicle produces it.
+pub fn build(id: u32, c: &Context) -> Option<MavMessage> {
+    BUILDERS
+        .iter()
+        .find(|(i, _)| *i == id)
+        .map(|(_, builder)| builder(c))
+}
+
+/// The ids of every message this vehicle can send.
+pub fn producible() -> impl Iterator<Item = u32> {
+    BUILDERS.iter().map(|(id, _)| *id)
+}
+
+/// HEARTBEAT in PX4's encoding (also sent at once on every change of mode or arming).
+pub fn heartbeat(v: &Vehicle) -> MavMessage {
+    let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    if v.armed() {
+        base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: v.mode().custom_mode(),
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        base_mode,
+        system_status: if v.armed() && !v.landed() {
+            MavState::MAV_STATE_ACTIVE
+        } else {
+            MavState::MAV_STATE_STANDBY
+        },
+        mavlink_version: 3,
+    })
+}
+
+fn sys_status(c: &Context) -> MavMessage {
+    use MavSysStatusSensor as S;
+    let sensors = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+        | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        | S::MAV_SYS_STATUS_SENSOR_GPS
+        | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        | S::MAV_SYS_STATUS_SENSOR_YAW_POSITION
+        | S::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        | S::MAV_SYS_STATUS_AHRS
+        | S::MAV_SYS_STATUS_SENSOR_BATTERY
+        | S::MAV_SYS_STATUS_PREARM_CHECK;
+    MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+        onboard_control_sensors_present: sensors,
+        onboard_control_sensors_enabled: sensors,
+        onboard_control_sensors_health: sensors,
+        load: 0,
+        voltage_battery: 16_200,
+        current_battery: -1,
+        drop_rate_comm: 0,
+        errors_comm: c.link.bad_datagrams.min(u16::MAX as u64) as u16,
+        errors_count1: 0,
+        errors_count2: 0,
+        errors_count3: 0,
+        errors_count4: 0,
+        battery_remaining: 100,
+    })
+}
+
+fn attitude(c: &Context) -> MavMessage {
+    let e = frames::euler_zyx(&c.attitude_ned());
+    let rates = c.rates_frd();
+    MavMessage::ATTITUDE(ATTITUDE_DATA {
+        time_boot_ms: c.time_ms(),
+        roll: e.x as f32,
+        pitch: e.y as f32,
+        yaw: e.z as f32,
+        rollspeed: rates.x as f32,
+        pitchspeed: rates.y as f32,
+        yawspeed: rates.z as f32,
+    })
+}
+
+fn attitude_quaternion(c: &Context) -> MavMessage {
+    let q = frames::quat_to_wire(&c.attitude_ned());
+    let rates = c.rates_frd();
+    MavMessage::ATTITUDE_QUATERNION(ATTITUDE_QUATERNION_DATA {
+        time_boot_ms: c.time_ms(),
+        q1: q[0],
+        q2: q[1],
+        q3: q[2],
+        q4: q[3],
+        rollspeed: rates.x as f32,
+        pitchspeed: rates.y as f32,
+        yawspeed: rates.z as f32,
+    })
+}
+
+fn local_position_ned(c: &Context) -> MavMessage {
+    let (p, v) = (c.position_ned(), c.velocity_ned());
+    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms: c.time_ms(),
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        vx: v.x as f32,
+        vy: v.y as f32,
+        vz: v.z as f32,
+    })
+}
+
+/// A velocity in cm/s as GLOBAL_POSITION_INT carries it.
+fn cm_s(v: f64) -> i16 {
+    (v * 100.0).round().clamp(-32768.0, 32767.0) as i16
+}
+
+fn global_position_int(c: &Context) -> MavMessage {
+    let (p, v) = (c.position_ned(), c.velocity_ned());
+    let (lat, lon) = c.home.geodetic(p.x, p.y);
+    let yaw = frames::euler_zyx(&c.attitude_ned()).z;
+    let hdg = (yaw.rem_euclid(2.0 * PI).to_degrees() * 100.0).round() as u32 % 36_000;
+    MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms: c.time_ms(),
+        lat: (lat * 1e7).round() as i32,
+        lon: (lon * 1e7).round() as i32,
+        alt: ((c.home.altitude - p.z) * 1e3).round() as i32,
+        relative_alt: (-p.z * 1e3).round() as i32,
+        vx: cm_s(v.x),
+        vy: cm_s(v.y),
+        vz: cm_s(v.z),
+        hdg: hdg as u16,
+    })
+}
+
+fn attitude_target(c: &Context) -> MavMessage {
+    let v = c.vehicle;
+    let t_max = v.plant.airframe.max_thrust();
+    let (q, rates, thrust, mask) = match v.attitude_target() {
+        Some(t) => {
+            let mut mask = AttitudeTargetTypemask::empty();
+            if t.attitude.is_none() {
+                mask |= AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE;
+            }
+            (
+                t.attitude.map_or_else(
+                    || c.attitude_ned(),
+                    |q| frames::attitude_enu_flu_to_ned_frd(&q),
+                ),
+                frames::flu_to_frd_axes(t.body_rates),
+                t.thrust / t_max,
+                mask,
+            )
+        }
+        None => (
+            c.attitude_ned(),
+            [None; 3],
+            0.0,
+            AttitudeTargetTypemask::empty(),
+        ),
+    };
+    MavMessage::ATTITUDE_TARGET(ATTITUDE_TARGET_DATA {
+        time_boot_ms: c.time_ms(),
+        q: frames::quat_to_wire(&q),
+        body_roll_rate: rates[0].unwrap_or(0.0) as f32,
+        body_pitch_rate: rates[1].unwrap_or(0.0) as f32,
+        body_yaw_rate: rates[2].unwrap_or(0.0) as f32,
+        thrust: thrust as f32,
+        type_mask: mask,
+    })
+}
+
+fn highres_imu(c: &Context) -> MavMessage {
+    let acc = frames::flu_to_frd(&c.vehicle.specific_force());
+    let rates = c.rates_frd();
+    // Earth field (gauss) near Zurich, NED, seen in the body frame.
+    let mag = c.attitude_ned().inverse() * Vector3::new(0.21, 0.015, 0.42);
+    let alt = c.home.altitude + c.vehicle.plant.state.position.z;
+    let pressure = 1013.25 * (1.0f64 - 2.25577e-5 * alt).powf(5.25588);
+    MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+        time_usec: c.time_us(),
+        xacc: acc.x as f32,
+        yacc: acc.y as f32,
+        zacc: acc.z as f32,
+        xgyro: rates.x as f32,
+        ygyro: rates.y as f32,
+        zgyro: rates.z as f32,
+        xmag: mag.x as f32,
+        ymag: mag.y as f32,
+        zmag: mag.z as f32,
+        abs_pressure: pressure as f32,
+        diff_pressure: 0.0,
+        pressure_alt: alt as f32,
+        temperature: 25.0,
+        fields_updated: HighresImuUpdatedFlags::from_bits_truncate(0x1fff),
+    })
+}
+
+fn autopilot_version(c: &Context) -> MavMessage {
+    MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+        capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
+        uid: 0x5a55_0000_0000_0000 | c.system_id as u64,
+        // PX4's encoding: major << 24 | minor << 16 | patch << 8 | type (255 = release).
+        flight_sw_version: (1 << 24) | (14 << 16) | 0xff,
+        middleware_sw_version: 0,
+        os_sw_version: 0,
+        board_version: 0,
+        vendor_id: 0,
+        product_id: 0,
+        flight_custom_version: *b"zuoquad\0",
+        middleware_custom_version: [0; 8],
+        os_custom_version: [0; 8],
+    })
+}
+
+fn home_position(c: &Context) -> MavMessage {
+    MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+        latitude: (c.home.latitude * 1e7).round() as i32,
+        longitude: (c.home.longitude * 1e7).round() as i32,
+        altitude: (c.home.altitude * 1e3).round() as i32,
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+        q: [1.0, 0.0, 0.0, 0.0],
+        approach_x: 0.0,
+        approach_y: 0.0,
+        approach_z: 0.0,
+    })
+}
+
+fn extended_sys_state(c: &Context) -> MavMessage {
+    MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+        vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+        landed_state: c.vehicle.landed_state(),
+    })
+}
+
+fn esc_status(c: &Context) -> MavMessage {
+    let w = c.vehicle.plant.state.rotor_speeds;
+    MavMessage::ESC_STATUS(ESC_STATUS_DATA {
+        time_usec: c.time_us(),
+        rpm: [
+            rad_s_to_rpm(w[0]),
+            rad_s_to_rpm(w[1]),
+            rad_s_to_rpm(w[2]),
+            rad_s_to_rpm(w[3]),
+        ],
+        voltage: [16.2; 4],
+        current: [0.0; 4],
+        index: 0,
+    })
+}
+
+/// PX4's convention: pose in LOCAL_NED, twist (velocity, rates) in BODY_FRD.
+fn odometry(c: &Context) -> MavMessage {
+    let (p, q) = (c.position_ned(), c.attitude_ned());
+    let v_body = q.inverse() * c.velocity_ned();
+    let rates = c.rates_frd();
+    // Unknown covariance, as the spec asks: NaN in the first element.
+    let mut covariance = [0.0f32; 21];
+    covariance[0] = f32::NAN;
+    MavMessage::ODOMETRY(ODOMETRY_DATA {
+        time_usec: c.time_us(),
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        q: frames::quat_to_wire(&q),
+        vx: v_body.x as f32,
+        vy: v_body.y as f32,
+        vz: v_body.z as f32,
+        rollspeed: rates.x as f32,
+        pitchspeed: rates.y as f32,
+        yawspeed: rates.z as f32,
+        pose_covariance: covariance,
+        velocity_covariance: covariance,
+        frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+        child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+    })
+}
+
+/// A STATUSTEXT (text cut to 50 bytes).
+pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
+    let mut t = text.to_string();
+    while t.len() > 50 {
+        t.pop();
+    }
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        severity,
+        text: t.as_str().into(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Settings;
+    use mavlink::Message;
+
+    #[test]
+    fn every_producible_id_builds_that_message() {
+        let v = Vehicle::new(Settings::default());
+        let c = Context {
+            vehicle: &v,
+            home: Home::default(),
+            system_id: 1,
+            link: LinkStats::default(),
+        };
+        for id in producible() {
+            let m = build(id, &c).unwrap_or_else(|| panic!("{id} not built"));
+            assert_eq!(m.message_id(), id, "{}", m.message_name());
+        }
+        for (id, _) in super::super::streams::DEFAULT_RATES {
+            assert!(
+                producible().any(|p| p == *id),
+                "{id} streamed but not producible"
+            );
+        }
+        assert!(build(9999, &c).is_none());
+    }
+
+    #[test]
+    fn geodetic_offsets() {
+        let h = Home::default();
+        let (lat, lon) = h.geodetic(111.32, 0.0);
+        assert!((lat - h.latitude - 0.001).abs() < 2e-6, "{lat}");
+        assert_eq!(lon, h.longitude);
+        let (_, lon) = h.geodetic(0.0, 100.0);
+        assert!(lon > h.longitude);
+    }
+}
