@@ -115,14 +115,9 @@ impl Client {
             return Ok(());
         }
         self.last_heartbeat_sent = Some(Instant::now());
-        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        }))
+        self.send(&protocol::peer::heartbeat(
+            MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        ))
         .await
     }
 
@@ -234,19 +229,12 @@ impl Client {
     ) -> Result<(MavResult, Option<String>), FlyError> {
         let sent_at = Instant::now();
         for confirmation in 0..2u8 {
-            let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-                param1: p[0],
-                param2: p[1],
-                param3: p[2],
-                param4: p[3],
-                param5: p[4],
-                param6: p[5],
-                param7: p[6],
+            let msg = protocol::peer::command_long(
+                (self.system_id, self.component_id),
                 command,
-                target_system: self.system_id,
-                target_component: self.component_id,
+                p,
                 confirmation,
-            });
+            );
             self.send(&msg).await?;
             if let Some(result) = self
                 .wait_inbox(Duration::from_millis(1500), |m| match m {

@@ -6,6 +6,7 @@
 
 use crate::report::Sample;
 use crate::Error;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -92,18 +93,31 @@ fn panel<DB: DrawingBackend>(
         .light_line_style(WHITE.mix(0.0))
         .draw()
         .map_err(err)?;
-    for (name, color, pts) in series {
+    let widths = series.into_iter().map(|s| (s, 2)).collect();
+    lines(&mut chart, widths, 11)
+}
+
+/// A chart with metres or seconds on both axes.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws each series with its line width (px), then the legend in `font` pt.
+fn lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    series: Vec<(Series, u32)>,
+    font: u32,
+) -> Result<(), Error> {
+    for ((name, color, pts), width) in series {
         chart
-            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+            .draw_series(LineSeries::new(pts, color.stroke_width(width)))
             .map_err(err)?
             .label(name)
             .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(width))
             });
     }
     chart
         .configure_series_labels()
-        .label_font((FONT, 11))
+        .label_font((FONT, font))
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK.mix(0.3))
         .draw()
@@ -111,6 +125,11 @@ fn panel<DB: DrawingBackend>(
     Ok(())
 }
 
+const BLUE: RGBColor = RGBColor(31, 119, 180);
+const RED: RGBColor = RGBColor(214, 39, 40);
+const GREEN: RGBColor = RGBColor(44, 160, 44);
+
+/// Fig. 3: the eight time panels on the left, the x-y trajectory on the right.
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
@@ -119,7 +138,16 @@ fn draw<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(title, (FONT, 22)).map_err(err)?;
     let (left, right) = root.split_horizontally(1000);
-    let cells = left.split_evenly((4, 2));
+    time_panels(&left, samples)?;
+    trajectory_panel(&right, samples)
+}
+
+/// Attitude and command (deg), position error, thrust and the three torques against time.
+fn time_panels<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    samples: &[Sample],
+) -> Result<(), Error> {
+    let cells = area.split_evenly((4, 2));
     let t_end = samples.last().map(|s| s.t).unwrap_or(1.0).max(1e-3);
     let deg = |f: &dyn Fn(&Sample) -> f64| {
         samples
@@ -128,86 +156,79 @@ fn draw<DB: DrawingBackend>(
             .collect::<Vec<_>>()
     };
     let val = |f: &dyn Fn(&Sample) -> f64| samples.iter().map(|s| (s.t, f(s))).collect::<Vec<_>>();
-    let blue = RGBColor(31, 119, 180);
-    let red = RGBColor(214, 39, 40);
-    let green = RGBColor(44, 160, 44);
-
     let angle = |name: &'static str, i: usize| -> Vec<Series> {
         vec![
-            (name, blue, deg(&|s| s.euler[i])),
-            ("command", red, deg(&|s| s.euler_command[i])),
+            (name, BLUE, deg(&|s| s.euler[i])),
+            ("command", RED, deg(&|s| s.euler_command[i])),
         ]
     };
+    let error = |s: &Sample| (s.position_command - s.position).norm();
     panel(&cells[0], "roll phi", "[deg]", t_end, angle("phi", 0))?;
     panel(&cells[2], "pitch theta", "[deg]", t_end, angle("theta", 1))?;
     panel(&cells[4], "yaw psi", "[deg]", t_end, angle("psi", 2))?;
-    panel(
-        &cells[6],
-        "position error |p_c - p|",
-        "[m]",
-        t_end,
-        vec![(
-            "|e|",
-            green,
-            val(&|s| (s.position_command - s.position).norm()),
-        )],
-    )?;
-    panel(
-        &cells[1],
-        "thrust T",
-        "[N]",
-        t_end,
-        vec![("T", blue, val(&|s| s.thrust))],
-    )?;
+    let e = vec![("|e|", GREEN, val(&error))];
+    panel(&cells[6], "position error |p_c - p|", "[m]", t_end, e)?;
+    let one = |name, f: &dyn Fn(&Sample) -> f64| vec![(name, BLUE, val(f))];
+    panel(&cells[1], "thrust T", "[N]", t_end, one("T", &|s| s.thrust))?;
+    let torque = |name, i: usize| one(name, &move |s: &Sample| s.torque[i]);
     panel(
         &cells[3],
         "roll torque tau_1",
         "[N m]",
         t_end,
-        vec![("tau_1", blue, val(&|s| s.torque.x))],
+        torque("tau_1", 0),
     )?;
     panel(
         &cells[5],
         "pitch torque tau_2",
         "[N m]",
         t_end,
-        vec![("tau_2", blue, val(&|s| s.torque.y))],
+        torque("tau_2", 1),
     )?;
     panel(
         &cells[7],
         "yaw torque tau_3",
         "[N m]",
         t_end,
-        vec![("tau_3", blue, val(&|s| s.torque.z))],
-    )?;
+        torque("tau_3", 2),
+    )
+}
 
-    // x-y trajectory over the command, equal scales.
-    let xs = samples
-        .iter()
-        .flat_map(|s| [s.position.x, s.position_command.x]);
-    let ys = samples
-        .iter()
-        .flat_map(|s| [s.position.y, s.position_command.y]);
+/// Centre and side (m) of a square that holds the flown and commanded x-y paths, 10 % margin.
+fn xy_square(samples: &[Sample]) -> (f64, f64, f64) {
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    for x in xs.filter(|v| v.is_finite()) {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-    }
-    for y in ys.filter(|v| v.is_finite()) {
-        y0 = y0.min(y);
-        y1 = y1.max(y);
+    for p in samples
+        .iter()
+        .flat_map(|s| [s.position, s.position_command])
+    {
+        if p.x.is_finite() {
+            x0 = x0.min(p.x);
+            x1 = x1.max(p.x);
+        }
+        if p.y.is_finite() {
+            y0 = y0.min(p.y);
+            y1 = y1.max(p.y);
+        }
     }
     if !x0.is_finite() || !y0.is_finite() {
         (x0, x1, y0, y1) = (-1.0, 1.0, -1.0, 1.0);
     }
     let span = (x1 - x0).max(y1 - y0).max(1.0) * 1.1;
-    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let mut chart = ChartBuilder::on(&right)
+    ((x0 + x1) / 2.0, (y0 + y1) / 2.0, span)
+}
+
+/// The x-y trajectory over the command, equal scales.
+fn trajectory_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    samples: &[Sample],
+) -> Result<(), Error> {
+    let (cx, cy, span) = xy_square(samples);
+    let mut chart = ChartBuilder::on(area)
         .caption("trajectory (ENU, m)", (FONT, 16))
         .margin(12)
         .x_label_area_size(30)
@@ -224,30 +245,21 @@ fn draw<DB: DrawingBackend>(
         .label_style((FONT, 11))
         .draw()
         .map_err(err)?;
-    chart
-        .draw_series(LineSeries::new(
-            samples.iter().map(|s| (s.position.x, s.position.y)),
-            blue.stroke_width(2),
-        ))
-        .map_err(err)?
-        .label("flown")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], blue.stroke_width(2)));
-    chart
-        .draw_series(LineSeries::new(
-            samples
-                .iter()
-                .map(|s| (s.position_command.x, s.position_command.y)),
-            red.stroke_width(1),
-        ))
-        .map_err(err)?
-        .label("command")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], red.stroke_width(1)));
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 12))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK.mix(0.3))
-        .draw()
-        .map_err(err)?;
-    Ok(())
+    let flown: Series = (
+        "flown",
+        BLUE,
+        samples
+            .iter()
+            .map(|s| (s.position.x, s.position.y))
+            .collect(),
+    );
+    let command: Series = (
+        "command",
+        RED,
+        samples
+            .iter()
+            .map(|s| (s.position_command.x, s.position_command.y))
+            .collect(),
+    );
+    lines(&mut chart, vec![(flown, 2), (command, 1)], 12)
 }

@@ -50,6 +50,21 @@ impl Sample {
     }
 }
 
+/// The keys of [`Figures`] in `--json`, as the README documents them.
+pub const FIGURE_KEYS: [&str; 11] = [
+    "name",
+    "stable",
+    "diverged_at_s",
+    "pos_rms_m",
+    "pos_max_m",
+    "overshoot_m",
+    "tau_peak_nm",
+    "tau_energy",
+    "thrust_peak_n",
+    "tilt_max_deg",
+    "rotor_max_rad_s",
+];
+
 /// The figures of one run, as `--json` prints them.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Figures {
@@ -270,20 +285,15 @@ mod tests {
             "{line}"
         );
         let json = serde_json::to_value(&f).unwrap();
-        for key in [
-            "name",
-            "stable",
-            "diverged_at_s",
-            "pos_rms_m",
-            "pos_max_m",
-            "overshoot_m",
-            "tau_peak_nm",
-            "tau_energy",
-            "thrust_peak_n",
-            "tilt_max_deg",
-            "rotor_max_rad_s",
-        ] {
-            assert!(json.get(key).is_some(), "{key}");
-        }
+        let mut keys: Vec<&str> = json
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(String::as_str)
+            .collect();
+        let mut documented = FIGURE_KEYS.to_vec();
+        keys.sort_unstable();
+        documented.sort_unstable();
+        assert_eq!(keys, documented, "exactly the documented keys");
     }
 }

@@ -6,8 +6,8 @@ use crate::report::{Figures, Sample};
 use crate::trajectory::{Rectangle, Trajectory};
 use crate::Error;
 use nalgebra::Vector3;
-use protocol::{Airframe, VehicleState};
-use vehicle_sim::plant::{Plant, State};
+use protocol::Airframe;
+use vehicle_sim::plant::Plant;
 
 /// One of the paper's comparisons.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,17 +71,6 @@ pub struct Run {
     pub figures: Figures,
 }
 
-/// The plant's state as the controller sees it (perfect measurement).
-pub fn measure(s: &State, t: f64) -> VehicleState {
-    VehicleState {
-        time: t,
-        position: s.position,
-        velocity: s.velocity,
-        attitude: s.attitude,
-        body_rates: s.body_rates,
-    }
-}
-
 /// Runs one case of Section 5.
 pub fn simulate(case: &Case, opts: &Options) -> Result<Run, Error> {
     let h = case.config.h;
@@ -112,7 +101,7 @@ pub fn simulate(case: &Case, opts: &Options) -> Result<Run, Error> {
     let mut diverged = None;
     for k in 0..steps {
         let t = k as f64 * h;
-        let state = measure(&plant.state, t);
+        let state = plant.state.observed(t);
         let r = trajectory.sample(t);
         if let Some(d) = divergence(&state, &r) {
             diverged = Some((t, d));

@@ -98,19 +98,7 @@ fn two_processes_fly_the_rectangle_in_lockstep() {
         "exactly one JSON object on stdout: {stdout}"
     );
     let v: serde_json::Value = serde_json::from_str(lines[0]).unwrap();
-    for key in [
-        "name",
-        "stable",
-        "diverged_at_s",
-        "pos_rms_m",
-        "pos_max_m",
-        "overshoot_m",
-        "tau_peak_nm",
-        "tau_energy",
-        "thrust_peak_n",
-        "tilt_max_deg",
-        "rotor_max_rad_s",
-    ] {
+    for key in offboard::report::FIGURE_KEYS {
         assert!(v.get(key).is_some(), "{key} in {v}");
     }
     assert_eq!(v["stable"], true);

@@ -8,6 +8,7 @@
 //! - [`mode`]: PX4 flight modes and their `custom_mode` encoding.
 //! - [`model`]: the quadrotor model both sides share: `W` of eq. (2), its inverse and
 //!   derivative, the gyroscopic torque (6), the mixer (5)/(7) and its inverse.
+//! - [`peer`]: what a non-autopilot peer sends: its HEARTBEAT, COMMAND_LONG.
 //! - [`setpoint`]: validated setpoints and their MAVLink messages.
 //! - [`state`]: the vehicle state a controller reads (from ODOMETRY), in the paper's frames.
 //! - [`units`]: unit conversions of the wire (rotor speeds in rpm).
@@ -18,6 +19,7 @@ pub mod frames;
 pub mod link;
 pub mod mode;
 pub mod model;
+pub mod peer;
 pub mod setpoint;
 pub mod state;
 pub mod units;

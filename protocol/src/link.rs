@@ -33,6 +33,20 @@ pub struct LinkConfig {
     pub max_peers: usize,
 }
 
+impl LinkConfig {
+    /// An endpoint on `127.0.0.1` at a port the OS picks, no remotes, a few peers (tests and
+    /// in-process tools).
+    pub fn loopback(system_id: u8, component_id: u8) -> Self {
+        Self {
+            bind: SocketAddr::from(([127, 0, 0, 1], 0)),
+            remotes: Vec::new(),
+            system_id,
+            component_id,
+            max_peers: 4,
+        }
+    }
+}
+
 /// Counters of what crossed the link.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkStats {
@@ -279,28 +293,15 @@ impl Link {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::common::{MavAutopilot, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+    use mavlink::dialects::common::MavType;
     use std::time::Duration;
 
     fn cfg(sysid: u8) -> LinkConfig {
-        LinkConfig {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            remotes: vec![],
-            system_id: sysid,
-            component_id: 1,
-            max_peers: 4,
-        }
+        LinkConfig::loopback(sysid, 1)
     }
 
     fn heartbeat() -> MavMessage {
-        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_GCS,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        })
+        crate::peer::heartbeat(MavType::MAV_TYPE_GCS)
     }
 
     #[tokio::test]

@@ -258,6 +258,24 @@ pub fn rotors_to_mavlink(
     })
 }
 
+use PositionTargetTypemask as PT;
+/// The `type_mask` bits that ignore x, y, z of the position, velocity, acceleration.
+const POSITION_IGNORE: [PT; 3] = [
+    PT::POSITION_TARGET_TYPEMASK_X_IGNORE,
+    PT::POSITION_TARGET_TYPEMASK_Y_IGNORE,
+    PT::POSITION_TARGET_TYPEMASK_Z_IGNORE,
+];
+const VELOCITY_IGNORE: [PT; 3] = [
+    PT::POSITION_TARGET_TYPEMASK_VX_IGNORE,
+    PT::POSITION_TARGET_TYPEMASK_VY_IGNORE,
+    PT::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+];
+const ACCELERATION_IGNORE: [PT; 3] = [
+    PT::POSITION_TARGET_TYPEMASK_AX_IGNORE,
+    PT::POSITION_TARGET_TYPEMASK_AY_IGNORE,
+    PT::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
+];
+
 /// Decodes and validates SET_POSITION_TARGET_LOCAL_NED (frame LOCAL_NED only).
 pub fn position_from_mavlink(
     m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
@@ -274,71 +292,34 @@ pub fn position_from_mavlink(
         ));
     }
     use PositionTargetTypemask as M;
-    let axis =
-        |ignore: M, v: f32, name: &'static str, lim: f64| -> Result<Option<f64>, SetpointError> {
-            if mask.contains(ignore) {
-                Ok(None)
-            } else {
-                in_range(v as f64, name, -lim, lim).map(Some)
-            }
-        };
-    let pos_ned = [
-        axis(M::POSITION_TARGET_TYPEMASK_X_IGNORE, m.x, "x", MAX_POSITION)?,
-        axis(M::POSITION_TARGET_TYPEMASK_Y_IGNORE, m.y, "y", MAX_POSITION)?,
-        axis(M::POSITION_TARGET_TYPEMASK_Z_IGNORE, m.z, "z", MAX_POSITION)?,
-    ];
-    let vel_ned = [
-        axis(
-            M::POSITION_TARGET_TYPEMASK_VX_IGNORE,
-            m.vx,
-            "vx",
-            MAX_VELOCITY,
-        )?,
-        axis(
-            M::POSITION_TARGET_TYPEMASK_VY_IGNORE,
-            m.vy,
-            "vy",
-            MAX_VELOCITY,
-        )?,
-        axis(
-            M::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
-            m.vz,
-            "vz",
-            MAX_VELOCITY,
-        )?,
-    ];
-    let acc_ned = [
-        axis(
-            M::POSITION_TARGET_TYPEMASK_AX_IGNORE,
-            m.afx,
-            "afx",
-            MAX_ACCELERATION,
-        )?,
-        axis(
-            M::POSITION_TARGET_TYPEMASK_AY_IGNORE,
-            m.afy,
-            "afy",
-            MAX_ACCELERATION,
-        )?,
-        axis(
-            M::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
-            m.afz,
-            "afz",
-            MAX_ACCELERATION,
-        )?,
-    ];
+    let pos_ned = axes(
+        mask,
+        POSITION_IGNORE,
+        [(m.x, "x"), (m.y, "y"), (m.z, "z")],
+        MAX_POSITION,
+    )?;
+    let vel_ned = axes(
+        mask,
+        VELOCITY_IGNORE,
+        [(m.vx, "vx"), (m.vy, "vy"), (m.vz, "vz")],
+        MAX_VELOCITY,
+    )?;
+    let acc = [(m.afx, "afx"), (m.afy, "afy"), (m.afz, "afz")];
+    let acc_ned = axes(mask, ACCELERATION_IGNORE, acc, MAX_ACCELERATION)?;
     if pos_ned.iter().chain(vel_ned.iter()).all(Option::is_none) {
         return Err(SetpointError::Unsupported(
             "position and velocity all ignored",
         ));
     }
     let yaw = axis(
+        mask,
         M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,
         m.yaw,
         "yaw",
         MAX_YAW,
     )?;
     let yaw_rate = axis(
+        mask,
         M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
         m.yaw_rate,
         "yaw_rate",
@@ -351,6 +332,35 @@ pub fn position_from_mavlink(
         yaw: yaw.map(frames::yaw_ned_to_enu),
         yaw_rate: yaw_rate.map(frames::yaw_rate_ned_to_enu),
     })
+}
+
+/// One field of a position target: `None` when its `ignore` bit is set, else within `±limit`.
+fn axis(
+    mask: PositionTargetTypemask,
+    ignore: PositionTargetTypemask,
+    value: f32,
+    name: &'static str,
+    limit: f64,
+) -> Result<Option<f64>, SetpointError> {
+    if mask.contains(ignore) {
+        Ok(None)
+    } else {
+        in_range(value as f64, name, -limit, limit).map(Some)
+    }
+}
+
+/// Three fields (x, y, z) of a position target, each as [`axis`] reads it.
+fn axes(
+    mask: PositionTargetTypemask,
+    ignore: [PositionTargetTypemask; 3],
+    fields: [(f32, &'static str); 3],
+    limit: f64,
+) -> Result<[Option<f64>; 3], SetpointError> {
+    Ok([
+        axis(mask, ignore[0], fields[0].0, fields[0].1, limit)?,
+        axis(mask, ignore[1], fields[1].0, fields[1].1, limit)?,
+        axis(mask, ignore[2], fields[2].0, fields[2].1, limit)?,
+    ])
 }
 
 /// Encodes a position setpoint as SET_POSITION_TARGET_LOCAL_NED, validating it first.
@@ -374,21 +384,16 @@ pub fn position_to_mavlink(
             }
         }
     };
-    let (x, y, z) = (
-        field(p[0], M::POSITION_TARGET_TYPEMASK_X_IGNORE),
-        field(p[1], M::POSITION_TARGET_TYPEMASK_Y_IGNORE),
-        field(p[2], M::POSITION_TARGET_TYPEMASK_Z_IGNORE),
-    );
-    let (vx, vy, vz) = (
-        field(v[0], M::POSITION_TARGET_TYPEMASK_VX_IGNORE),
-        field(v[1], M::POSITION_TARGET_TYPEMASK_VY_IGNORE),
-        field(v[2], M::POSITION_TARGET_TYPEMASK_VZ_IGNORE),
-    );
-    let (afx, afy, afz) = (
-        field(a[0], M::POSITION_TARGET_TYPEMASK_AX_IGNORE),
-        field(a[1], M::POSITION_TARGET_TYPEMASK_AY_IGNORE),
-        field(a[2], M::POSITION_TARGET_TYPEMASK_AZ_IGNORE),
-    );
+    let mut three = |v: [Option<f64>; 3], ignore: [M; 3]| {
+        [
+            field(v[0], ignore[0]),
+            field(v[1], ignore[1]),
+            field(v[2], ignore[2]),
+        ]
+    };
+    let [x, y, z] = three(p, POSITION_IGNORE);
+    let [vx, vy, vz] = three(v, VELOCITY_IGNORE);
+    let [afx, afy, afz] = three(a, ACCELERATION_IGNORE);
     let yaw = field(
         s.yaw.map(frames::yaw_enu_to_ned),
         M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,

@@ -107,6 +107,40 @@ impl VehicleState {
     }
 }
 
+impl VehicleState {
+    /// This state as an ODOMETRY message the way PX4 sends it: pose in LOCAL_NED, twist
+    /// (velocity, rates) in BODY_FRD, unknown covariances; the inverse of
+    /// [`VehicleState::from_odometry`]. Converted here, through [`crate::frames`].
+    pub fn to_odometry(&self) -> mavlink::dialects::common::ODOMETRY_DATA {
+        use crate::frames;
+        use mavlink::dialects::common::{MavFrame, ODOMETRY_DATA};
+        let p = frames::enu_to_ned(&self.position);
+        let q = frames::attitude_enu_flu_to_ned_frd(&self.attitude);
+        let v_body = q.inverse() * frames::enu_to_ned(&self.velocity);
+        let rates = frames::flu_to_frd(&self.body_rates);
+        // Unknown covariance, as the spec asks: NaN in the first element.
+        let mut covariance = [0.0f32; 21];
+        covariance[0] = f32::NAN;
+        ODOMETRY_DATA {
+            time_usec: (self.time * 1e6).round() as u64,
+            x: p.x as f32,
+            y: p.y as f32,
+            z: p.z as f32,
+            q: frames::quat_to_wire(&q),
+            vx: v_body.x as f32,
+            vy: v_body.y as f32,
+            vz: v_body.z as f32,
+            rollspeed: rates.x as f32,
+            pitchspeed: rates.y as f32,
+            yawspeed: rates.z as f32,
+            pose_covariance: covariance,
+            velocity_covariance: covariance,
+            frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+            child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,6 +184,23 @@ mod tests {
             (s.body_rates - Vector3::new(0.1, 0.0, 0.0)).norm() < 1e-7,
             "roll rate keeps its sign"
         );
+    }
+
+    #[test]
+    fn odometry_round_trips_through_the_wire() {
+        let s = VehicleState {
+            time: 12.345678,
+            position: Vector3::new(3.0, -4.0, 2.5),
+            velocity: Vector3::new(1.0, 0.5, -0.2),
+            attitude: UnitQuaternion::from_euler_angles(0.1, -0.2, 2.0),
+            body_rates: Vector3::new(0.3, -0.1, 0.05),
+        };
+        let back = VehicleState::from_odometry(&s.to_odometry()).unwrap();
+        assert!((back.time - s.time).abs() < 1e-6);
+        assert!((back.position - s.position).norm() < 1e-6);
+        assert!((back.velocity - s.velocity).norm() < 1e-6);
+        assert!(back.attitude.angle_to(&s.attitude) < 1e-6);
+        assert!((back.body_rates - s.body_rates).norm() < 1e-6);
     }
 
     #[test]

@@ -1,9 +1,15 @@
-//! Helpers for the integration tests: an in-process vehicle on a loopback port chosen by the
-//! OS, and a minimal ground station over a real UDP socket. Every wait has a timeout.
+//! The shared fixture of the integration tests: an in-process vehicle on a loopback port chosen
+//! by the OS ([`spawn_vehicle`], [`vehicle_and_gcs`]), a minimal ground station over a real UDP
+//! socket ([`Gcs`]), the message builders the tests send, and [`fly_within`] for the offboard.
+//! Every wait has a timeout.
 
 use anyhow::{anyhow, bail, Result};
 use mavlink::dialects::common::*;
+use offboard::fly::{fly, FlightReport, FlyConfig};
+use offboard::FlyError;
 use protocol::link::{Link, LinkConfig, Received};
+use protocol::mode::FlightMode;
+use protocol::Airframe;
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -11,6 +17,9 @@ use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 use tokio::time::{timeout, Instant};
 use vehicle_sim::{Config, Server, Summary};
+
+/// One second.
+pub const S: Duration = Duration::from_secs(1);
 
 /// A vehicle-sim running as a task of this process.
 pub struct TestVehicle {
@@ -40,6 +49,24 @@ pub async fn spawn_vehicle(edit: impl FnOnce(&mut Config)) -> Result<TestVehicle
     })
 }
 
+/// A default vehicle and a ground station already talking to it.
+pub async fn vehicle_and_gcs() -> Result<(TestVehicle, Gcs)> {
+    let v = spawn_vehicle(|_| {}).await?;
+    let g = Gcs::connect(v.addr).await?;
+    Ok((v, g))
+}
+
+/// Flies `config` with no Ctrl-C, failing the test (outer error) if it takes longer than
+/// `limit`; the inner result is the flight's own.
+pub async fn fly_within(
+    config: FlyConfig,
+    limit: Duration,
+) -> Result<Result<FlightReport, FlyError>> {
+    timeout(limit, fly(config, std::future::pending::<()>()))
+        .await
+        .map_err(|_| anyhow!("the flight did not end within {limit:?}"))
+}
+
 impl TestVehicle {
     /// Stops it and returns its summary.
     pub async fn stop(mut self) -> Result<Summary> {
@@ -67,23 +94,19 @@ pub struct Gcs {
     /// The vehicle.
     pub to: SocketAddr,
     inbox: VecDeque<Received>,
+    /// Every STATUSTEXT received so far, in order (whatever a wait was looking for).
+    pub texts: Vec<String>,
 }
 
 impl Gcs {
     /// Binds a loopback port and says hello, so the vehicle adds us as a peer.
     pub async fn connect(to: SocketAddr) -> Result<Self> {
-        let link = Link::bind(LinkConfig {
-            bind: "127.0.0.1:0".parse()?,
-            remotes: vec![],
-            system_id: 255,
-            component_id: 190,
-            max_peers: 4,
-        })
-        .await?;
+        let link = Link::bind(LinkConfig::loopback(255, 190)).await?;
         let mut g = Self {
             link,
             to,
             inbox: VecDeque::new(),
+            texts: Vec::new(),
         };
         g.send(&gcs_heartbeat());
         Ok(g)
@@ -110,6 +133,12 @@ impl Gcs {
             let frames = timeout(left, self.link.recv())
                 .await
                 .map_err(|_| anyhow!("nothing received within {wait:?}"))?;
+            for r in &frames {
+                if let MavMessage::STATUSTEXT(t) = &r.message {
+                    let text = t.text.to_str().unwrap_or("").trim_end_matches('\0');
+                    self.texts.push(text.to_string());
+                }
+            }
             self.inbox.extend(frames);
         }
     }
@@ -199,12 +228,88 @@ impl Gcs {
     }
 
     /// DO_SET_MODE in PX4's encoding.
-    pub async fn set_mode(&mut self, main: u8, sub: u8) -> Result<MavResult> {
+    pub async fn set_mode(&mut self, mode: FlightMode) -> Result<MavResult> {
+        let (main, sub) = mode.px4();
         self.command(
             MavCmd::MAV_CMD_DO_SET_MODE,
             [1.0, main as f32, sub as f32, 0.0, 0.0, 0.0, 0.0],
         )
         .await
+    }
+
+    /// SET_MESSAGE_INTERVAL for message `id` (`*_DATA::ID`), µs (0 default, -1 off).
+    pub async fn set_message_interval(&mut self, id: u32, interval_us: f32) -> Result<MavResult> {
+        let p = [id as f32, interval_us, 0.0, 0.0, 0.0, 0.0, 0.0];
+        self.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, p).await
+    }
+
+    /// REQUEST_MESSAGE for message `id` (`*_DATA::ID`).
+    pub async fn request_message(&mut self, id: u32) -> Result<MavResult> {
+        let p = [id as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        self.command(MavCmd::MAV_CMD_REQUEST_MESSAGE, p).await
+    }
+
+    /// NAV_TAKEOFF to `altitude_amsl` m above mean sea level (NaN: the vehicle's default).
+    pub async fn takeoff(&mut self, altitude_amsl: f32) -> Result<MavResult> {
+        let p = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, altitude_amsl];
+        self.command(MavCmd::MAV_CMD_NAV_TAKEOFF, p).await
+    }
+
+    /// Counts messages `id` (`*_DATA::ID`) received over `seconds`.
+    pub async fn count(&mut self, id: u32, seconds: f64) -> usize {
+        let mut n = 0;
+        let deadline = Instant::now() + Duration::from_secs_f64(seconds);
+        while Instant::now() < deadline {
+            if let Ok(r) = self
+                .next(deadline.saturating_duration_since(Instant::now()))
+                .await
+            {
+                if mavlink::Message::message_id(&r.message) == id {
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
+    /// Streams attitude setpoints at 50 Hz for `seconds`, with a test-side altitude loop holding
+    /// `z_up` m; `attitude` gives NED (roll, pitch, yaw). Returns the last LOCAL_POSITION_NED.
+    pub async fn fly_attitude(
+        &mut self,
+        seconds: f64,
+        z_up: f64,
+        attitude: (f64, f64, f64),
+    ) -> Result<LOCAL_POSITION_NED_DATA> {
+        let a = Airframe::table1();
+        let hover = (a.weight() / a.max_thrust()) as f32;
+        let start = Instant::now();
+        let mut last = self.local_position().await?;
+        while start.elapsed().as_secs_f64() < seconds {
+            let (roll, pitch, yaw) = attitude;
+            let tilt = (roll.cos() * pitch.cos()) as f32;
+            let err = z_up as f32 + last.z; // NED z
+            let thrust = ((hover + 0.08 * err + 0.06 * last.vz) / tilt).clamp(0.0, 1.0);
+            self.send(&attitude_target(roll, pitch, yaw, thrust));
+            let deadline = Instant::now() + Duration::from_millis(20);
+            while Instant::now() < deadline {
+                if let Ok(Ok(p)) = timeout(deadline - Instant::now(), self.local_position()).await {
+                    last = p;
+                }
+            }
+        }
+        Ok(last)
+    }
+
+    /// Arms, enters OFFBOARD on one attitude setpoint and climbs to 2 m on attitude setpoints.
+    pub async fn take_off_on_attitude(&mut self) -> Result<()> {
+        self.arm().await?;
+        self.send(&attitude_target(0.0, 0.0, 0.0, 0.4));
+        let r = self.set_mode(FlightMode::Offboard).await?;
+        if r != MavResult::MAV_RESULT_ACCEPTED {
+            bail!("OFFBOARD: {r:?}");
+        }
+        self.fly_attitude(5.0, 2.0, (0.0, 0.0, 0.0)).await?;
+        Ok(())
     }
 }
 
@@ -216,31 +321,12 @@ impl std::fmt::Debug for Gcs {
 
 /// A ground station's HEARTBEAT.
 pub fn gcs_heartbeat() -> MavMessage {
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_GCS,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    })
+    protocol::peer::heartbeat(MavType::MAV_TYPE_GCS)
 }
 
 /// A COMMAND_LONG to component 1 of `target_system`.
 pub fn command_long(target_system: u8, command: MavCmd, p: [f32; 7]) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system,
-        target_component: 1,
-        confirmation: 0,
-    })
+    protocol::peer::command_long((target_system, 1), command, p, 0)
 }
 
 /// SET_ATTITUDE_TARGET from NED Euler angles (rad) and normalised thrust, rates ignored.
@@ -258,6 +344,35 @@ pub fn attitude_target(roll: f64, pitch: f64, yaw: f64, thrust: f32) -> MavMessa
         type_mask: AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
             | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
             | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+    })
+}
+
+/// SET_POSITION_TARGET_LOCAL_NED holding a point (m, NED) facing north.
+pub fn position_target(north: f32, east: f32, down: f32) -> MavMessage {
+    use PositionTargetTypemask as M;
+    MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        time_boot_ms: 0,
+        x: north,
+        y: east,
+        z: down,
+        vx: 0.0,
+        vy: 0.0,
+        vz: 0.0,
+        afx: 0.0,
+        afy: 0.0,
+        afz: 0.0,
+        yaw: 0.0,
+        yaw_rate: 0.0,
+        type_mask: M::POSITION_TARGET_TYPEMASK_VX_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_VY_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_VZ_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_AX_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_AY_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_AZ_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
+        target_system: 1,
+        target_component: 1,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
     })
 }
 

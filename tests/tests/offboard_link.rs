@@ -9,6 +9,8 @@ use offboard::reproduce::{paper_cases, simulate, Options};
 use offboard::FlyError;
 use protocol::connection::Address;
 use protocol::link::{Link, LinkConfig};
+use protocol::mode::FlightMode;
+use protocol::VehicleState;
 use std::time::Duration;
 use tests::*;
 use tokio::time::{timeout, Instant};
@@ -29,11 +31,7 @@ async fn short_lockstep_flight_tracks_and_lands() -> Result<()> {
     let v = lockstep_vehicle().await?;
     let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
     c.duration = Some(25.0);
-    let r = timeout(
-        Duration::from_secs(120),
-        fly(c, std::future::pending::<()>()),
-    )
-    .await??;
+    let r = fly_within(c, 120 * S).await??;
     assert!(r.landed, "landed and disarmed");
     assert!(r.figures.stable);
     assert_eq!(r.samples.len(), 2500);
@@ -51,14 +49,7 @@ async fn short_lockstep_flight_tracks_and_lands() -> Result<()> {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn over_the_link_matches_the_in_process_reproduction_within_2_percent() -> Result<()> {
     let v = lockstep_vehicle().await?;
-    let r = timeout(
-        Duration::from_secs(300),
-        fly(
-            lockstep_config(&v, SetpointKind::RotorSpeed),
-            std::future::pending::<()>(),
-        ),
-    )
-    .await??;
+    let r = fly_within(lockstep_config(&v, SetpointKind::RotorSpeed), 300 * S).await??;
     v.stop().await?;
     let p = simulate(&paper_cases()[0], &Options::default())?.figures;
     let close = |a: f64, b: f64| ((a - b) / b).abs() < 0.02;
@@ -97,14 +88,7 @@ async fn over_the_link_matches_the_in_process_reproduction_within_2_percent() ->
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn attitude_setpoint_flight_completes_the_rectangle() -> Result<()> {
     let v = lockstep_vehicle().await?;
-    let r = timeout(
-        Duration::from_secs(300),
-        fly(
-            lockstep_config(&v, SetpointKind::Attitude),
-            std::future::pending::<()>(),
-        ),
-    )
-    .await??;
+    let r = fly_within(lockstep_config(&v, SetpointKind::Attitude), 300 * S).await??;
     assert!(r.landed && r.figures.stable);
     assert_eq!(r.samples.len(), 6000);
     assert!(r.figures.pos_rms_m < 0.3, "{}", r.figures.pos_rms_m);
@@ -122,11 +106,7 @@ async fn timescale_with_the_proposed_gains_diverges_and_hands_over_to_loiter() -
     c.controller = ControllerConfig::algorithm_a_proposed_gains();
     // High enough that the divergence rule, not the ground, ends the flight (as in free space).
     c.altitude = 20.0;
-    let r = timeout(
-        Duration::from_secs(300),
-        fly(c, std::future::pending::<()>()),
-    )
-    .await??;
+    let r = fly_within(c, 300 * S).await??;
     let (t, why) = r.divergence.expect("diverges over the link too");
     println!("diverged at {t:.2} s: {why}");
     assert!(t > 5.0 && t < 60.0);
@@ -134,7 +114,7 @@ async fn timescale_with_the_proposed_gains_diverges_and_hands_over_to_loiter() -
     // The vehicle now flies on its own failsafe: LOITER.
     let mut g = Gcs::connect(v.addr).await?;
     let hb = g.heartbeat().await?;
-    assert_eq!(hb.custom_mode, (4 << 16) | (3 << 24), "LOITER");
+    assert_eq!(hb.custom_mode, FlightMode::Loiter.custom_mode(), "LOITER");
     let s = v.stop().await?;
     assert_eq!(
         s.counters.setpoints_rejected, 0,
@@ -155,7 +135,7 @@ async fn ctrl_c_in_flight_lands_and_reports_it() -> Result<()> {
     let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
     c.duration = Some(3000.0);
     let r = timeout(
-        Duration::from_secs(120),
+        120 * S,
         fly(c, async {
             let _ = rx.await;
         }),
@@ -184,9 +164,7 @@ async fn no_heartbeat_is_a_clear_error_not_a_hang() -> Result<()> {
     let mut c = FlyConfig::new(Address::UdpOut(silent.local_addr()?));
     c.heartbeat_timeout = Duration::from_millis(700);
     let t0 = Instant::now();
-    let e = timeout(Duration::from_secs(5), fly(c, std::future::pending::<()>()))
-        .await?
-        .unwrap_err();
+    let e = fly_within(c, 5 * S).await?.unwrap_err();
     assert!(t0.elapsed() < Duration::from_secs(3));
     assert!(matches!(e, FlyError::NoHeartbeat { .. }), "{e}");
     assert!(e.to_string().contains("no HEARTBEAT"), "{e}");
@@ -203,14 +181,7 @@ async fn fake_autopilot(
     std::net::SocketAddr,
     tokio::task::JoinHandle<Vec<COMMAND_LONG_DATA>>,
 )> {
-    let mut link = Link::bind(LinkConfig {
-        bind: "127.0.0.1:0".parse()?,
-        remotes: vec![],
-        system_id: 1,
-        component_id: 1,
-        max_peers: 4,
-    })
-    .await?;
+    let mut link = Link::bind(LinkConfig::loopback(1, 1)).await?;
     let addr = link.local_addr();
     let handle = tokio::spawn(async move {
         let start = Instant::now();
@@ -235,7 +206,7 @@ async fn fake_autopilot(
                     if last_hb.elapsed() > Duration::from_millis(500) {
                         last_hb = Instant::now();
                         link.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                            custom_mode: 6 << 16,
+                            custom_mode: FlightMode::Offboard.custom_mode(),
                             mavtype: MavType::MAV_TYPE_QUADROTOR,
                             autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
                             base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
@@ -245,23 +216,15 @@ async fn fake_autopilot(
                     }
                     if start.elapsed() < odometry_for {
                         let nan = nan_after.is_some_and(|d| start.elapsed() > d);
-                        link.send(&MavMessage::ODOMETRY(ODOMETRY_DATA {
-                            time_usec: start.elapsed().as_micros() as u64,
-                            x: 0.0,
-                            y: 0.0,
-                            z: if nan { f32::NAN } else { 0.0 },
-                            q: [1.0, 0.0, 0.0, 0.0],
-                            vx: 0.0,
-                            vy: 0.0,
-                            vz: 0.0,
-                            rollspeed: 0.0,
-                            pitchspeed: 0.0,
-                            yawspeed: 0.0,
-                            pose_covariance: [f32::NAN; 21],
-                            velocity_covariance: [f32::NAN; 21],
-                            frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
-                            child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
-                        }));
+                        let mut odometry = VehicleState {
+                            time: start.elapsed().as_secs_f64(),
+                            ..VehicleState::default()
+                        }
+                        .to_odometry();
+                        if nan {
+                            odometry.z = f32::NAN;
+                        }
+                        link.send(&MavMessage::ODOMETRY(odometry));
                     }
                 }
             }
@@ -291,12 +254,9 @@ async fn arming_refused_reports_the_vehicles_reason() -> Result<()> {
         None,
     )
     .await?;
-    let e = timeout(
-        Duration::from_secs(10),
-        fly(real_time_config(addr), std::future::pending::<()>()),
-    )
-    .await?
-    .unwrap_err();
+    let e = fly_within(real_time_config(addr), 10 * S)
+        .await?
+        .unwrap_err();
     assert!(matches!(e, FlyError::Refused { .. }), "{e}");
     let text = e.to_string();
     assert!(
@@ -315,19 +275,17 @@ async fn telemetry_lost_in_flight_stops_and_asks_for_loiter() -> Result<()> {
         None,
     )
     .await?;
-    let e = timeout(
-        Duration::from_secs(10),
-        fly(real_time_config(addr), std::future::pending::<()>()),
-    )
-    .await?
-    .unwrap_err();
+    let e = fly_within(real_time_config(addr), 10 * S)
+        .await?
+        .unwrap_err();
     assert!(matches!(e, FlyError::TelemetryLost { .. }), "{e}");
     let got = fake.await?;
     let last = got.last().expect("commands");
     assert_eq!(last.command, MavCmd::MAV_CMD_DO_SET_MODE);
+    let (main, sub) = FlightMode::Loiter.px4();
     assert_eq!(
         (last.param2, last.param3),
-        (4.0, 3.0),
+        (main as f32, sub as f32),
         "asked for AUTO.LOITER"
     );
     Ok(())
@@ -341,17 +299,18 @@ async fn non_finite_telemetry_in_flight_is_never_acted_on() -> Result<()> {
         Some(Duration::from_secs(2)),
     )
     .await?;
-    let e = timeout(
-        Duration::from_secs(10),
-        fly(real_time_config(addr), std::future::pending::<()>()),
-    )
-    .await?
-    .unwrap_err();
+    let e = fly_within(real_time_config(addr), 10 * S)
+        .await?
+        .unwrap_err();
     assert!(
         matches!(e, FlyError::TelemetryLost { .. }),
         "NaN telemetry is unusable, then lost: {e}"
     );
     let got = fake.await?;
-    assert_eq!(got.last().map(|c| (c.param2, c.param3)), Some((4.0, 3.0)));
+    let (main, sub) = FlightMode::Loiter.px4();
+    assert_eq!(
+        got.last().map(|c| (c.param2, c.param3)),
+        Some((main as f32, sub as f32))
+    );
     Ok(())
 }

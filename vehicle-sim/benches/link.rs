@@ -38,15 +38,7 @@ impl Rig {
         tokio::spawn(server.run(async move {
             let _ = rx.await;
         }));
-        let gcs = Link::bind(LinkConfig {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            remotes: vec![],
-            system_id: 255,
-            component_id: 190,
-            max_peers: 2,
-        })
-        .await
-        .unwrap();
+        let gcs = Link::bind(LinkConfig::loopback(255, 190)).await.unwrap();
         (
             Self {
                 gcs,

@@ -10,15 +10,7 @@ use tokio::time::{timeout, Instant};
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn binary_streams_answers_and_stops_on_ctrl_c() {
     // Our port first (chosen by the OS), then the vehicle is told to stream to it.
-    let mut gcs = Link::bind(LinkConfig {
-        bind: "127.0.0.1:0".parse().unwrap(),
-        remotes: vec![],
-        system_id: 255,
-        component_id: 190,
-        max_peers: 4,
-    })
-    .await
-    .unwrap();
+    let mut gcs = Link::bind(LinkConfig::loopback(255, 190)).await.unwrap();
     let me = gcs.local_addr();
     let mut child = Command::new(env!("CARGO_BIN_EXE_vehicle-sim"))
         .args([
@@ -53,19 +45,12 @@ async fn binary_streams_answers_and_stops_on_ctrl_c() {
     // A command to it is acknowledged.
     gcs.send_to(
         hb_from,
-        &MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            param1: 1.0,
-            param2: 0.0,
-            param3: 0.0,
-            param4: 0.0,
-            param5: 0.0,
-            param6: 0.0,
-            param7: 0.0,
-            command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            target_system: 4,
-            target_component: 1,
-            confirmation: 0,
-        }),
+        &protocol::peer::command_long(
+            (4, 1),
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            0,
+        ),
     );
     let ack = timeout(Duration::from_secs(3), async {
         loop {

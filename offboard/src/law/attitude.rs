@@ -59,27 +59,42 @@ pub struct AttitudeLaw {
 }
 
 impl AttitudeLaw {
-    /// `tau_a`, N m, body frame FLU.
+    /// `tau_a`, N m, body frame FLU: law (22), or (20) with [`FeedForward::None`].
+    ///
+    /// ```text
+    /// tau_a = Omega x I_f Omega  +  G_a  -  I_f W^-1 W' Omega  -  I_f K3 Omega
+    ///       + I_f W^-1 K4 (theta_c - theta)  +  I_f W^-1 (X3 + K3 X2)                  (22)
+    /// ```
+    /// Computed regrouped, with the three `I_f W^-1 (...)` terms under one `W^-1`:
+    /// ```text
+    /// tau_a = [Omega x I_f Omega] + [G_a] - [I_f K3 Omega]
+    ///       + I_f W^-1 [K4 theta_e - W' Omega + X3 + K3 X2]
+    /// ```
+    /// `theta_e = theta_c - theta` with its yaw component wrapped to (-pi, pi]; law (20) drops
+    /// `X3 + K3 X2`. `G_a` (6) uses the rotor speeds of the input (the last command).
     #[inline]
     pub fn torque(&self, x: &AttitudeInput) -> Vector3<f64> {
         let (phi, theta) = (x.euler.x, x.euler.y);
+        let omega = &x.body_rates;
         let i_f = Matrix3::from_diagonal(&self.inertia);
         let w = euler_rate_matrix(phi, theta);
         let w_inv = euler_rate_matrix_inverse(phi, theta);
-        let euler_rates = w * x.body_rates;
+        let euler_rates = w * omega;
         let w_dot = euler_rate_matrix_dot(phi, theta, euler_rates.x, euler_rates.y);
 
-        let mut error = x.command - x.euler;
-        error.z = wrap_pi(error.z);
+        // theta_e = theta_c - theta, the yaw error the short way round.
+        let mut theta_e = x.command - x.euler;
+        theta_e.z = wrap_pi(theta_e.z);
 
-        let mut desired = self.k4.component_mul(&error) - w_dot * x.body_rates;
+        // The bracket under I_f W^-1: K4 theta_e - W' Omega (+ X3 + K3 X2 for law (22)).
+        let mut shaped = self.k4.component_mul(&theta_e) - w_dot * omega;
         if self.feed_forward == FeedForward::TrackingDifferentiator {
-            desired += x.command_accel + self.k3.component_mul(&x.command_rate);
+            shaped += x.command_accel + self.k3.component_mul(&x.command_rate);
         }
-        x.body_rates.cross(&(i_f * x.body_rates))
-            + gyroscopic_torque(&x.body_rates, &x.rotor_speeds, self.rotor_inertia)
-            - i_f * self.k3.component_mul(&x.body_rates)
-            + i_f * (w_inv * desired)
+        let coriolis = omega.cross(&(i_f * omega)); // Omega x I_f Omega
+        let gyroscopic = gyroscopic_torque(omega, &x.rotor_speeds, self.rotor_inertia); // G_a (6)
+        let rate_damping = i_f * self.k3.component_mul(omega); // I_f K3 Omega
+        coriolis + gyroscopic - rate_damping + i_f * (w_inv * shaped)
     }
 }
 

@@ -31,6 +31,17 @@ impl Default for State {
 }
 
 impl State {
+    /// The state as a controller sees it at time `t` (s), perfectly measured.
+    pub fn observed(&self, t: f64) -> protocol::VehicleState {
+        protocol::VehicleState {
+            time: t,
+            position: self.position,
+            velocity: self.velocity,
+            attitude: self.attitude,
+            body_rates: self.body_rates,
+        }
+    }
+
     /// Z-Y-X Euler angles `(phi, theta, psi)` with `R = Rz(psi) Ry(theta) Rx(phi)`, rad.
     pub fn euler(&self) -> Vector3<f64> {
         protocol::frames::euler_zyx(&self.attitude)

@@ -29,9 +29,7 @@ impl From<&COMMAND_LONG_DATA> for RawCommand {
     fn from(m: &COMMAND_LONG_DATA) -> Self {
         Self {
             id: m.command,
-            params: [
-                m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7,
-            ],
+            params: protocol::peer::command_params(m),
         }
     }
 }

@@ -178,19 +178,13 @@ mod tests {
     };
 
     fn command_long(target_system: u8, target_component: u8) -> MavMessage {
-        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            param1: 1.0,
-            param2: 0.0,
-            param3: 0.0,
-            param4: 0.0,
-            param5: 0.0,
-            param6: 0.0,
-            param7: 0.0,
-            command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            target_system,
-            target_component,
-            confirmation: 0,
-        })
+        let arm = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        protocol::peer::command_long(
+            (target_system, target_component),
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            arm,
+            0,
+        )
     }
 
     #[test]

@@ -359,29 +359,8 @@ fn esc_status(c: &Context) -> MavMessage {
 
 /// PX4's convention: pose in LOCAL_NED, twist (velocity, rates) in BODY_FRD.
 fn odometry(c: &Context) -> MavMessage {
-    let (p, q) = (c.position_ned(), c.attitude_ned());
-    let v_body = q.inverse() * c.velocity_ned();
-    let rates = c.rates_frd();
-    // Unknown covariance, as the spec asks: NaN in the first element.
-    let mut covariance = [0.0f32; 21];
-    covariance[0] = f32::NAN;
-    MavMessage::ODOMETRY(ODOMETRY_DATA {
-        time_usec: c.time_us(),
-        x: p.x as f32,
-        y: p.y as f32,
-        z: p.z as f32,
-        q: frames::quat_to_wire(&q),
-        vx: v_body.x as f32,
-        vy: v_body.y as f32,
-        vz: v_body.z as f32,
-        rollspeed: rates.x as f32,
-        pitchspeed: rates.y as f32,
-        yawspeed: rates.z as f32,
-        pose_covariance: covariance,
-        velocity_covariance: covariance,
-        frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
-        child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
-    })
+    let v = c.vehicle;
+    MavMessage::ODOMETRY(v.plant.state.observed(v.time()).to_odometry())
 }
 
 /// A STATUSTEXT (text cut to 50 bytes).

@@ -1,0 +1,130 @@
+//! The command protocol: one COMMAND_ACK per command, arming, takeoff and landing, and
+//! commands for other systems ignored.
+
+use anyhow::Result;
+use mavlink::dialects::common::*;
+use protocol::mode::FlightMode;
+use std::time::Duration;
+use tests::*;
+use tokio::time::{timeout, Instant};
+use vehicle_sim::server::Home;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn arm_disarm_acks_and_immediate_heartbeat() -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    g.arm().await?;
+    // The state change goes out at once, not on the next 1 Hz beat.
+    let t0 = Instant::now();
+    let hb = g
+        .wait_for(S, |m| match m {
+            MavMessage::HEARTBEAT(h)
+                if h.base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED) =>
+            {
+                Some(h.clone())
+            }
+            _ => None,
+        })
+        .await?;
+    assert!(t0.elapsed() < Duration::from_millis(500));
+    assert!(hb
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED));
+    let r = g
+        .command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])
+        .await?;
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    v.stop().await?;
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unknown_command_is_unsupported_and_foreign_commands_are_ignored() -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    let r = g
+        .command(
+            MavCmd::MAV_CMD_DO_SET_SERVO,
+            [1.0, 1500.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await?;
+    assert_eq!(r, MavResult::MAV_RESULT_UNSUPPORTED);
+    // An arm command for system 42: no ACK, and we stay disarmed.
+    let r = timeout(
+        Duration::from_millis(800),
+        g.command_to(
+            42,
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    )
+    .await;
+    assert!(
+        matches!(r, Err(_) | Ok(Err(_))),
+        "no ACK for another system: {r:?}"
+    );
+    let hb = g.heartbeat().await?;
+    assert!(!hb
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    let summary = v.stop().await?;
+    assert!(summary.counters.foreign >= 1);
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn takeoff_land_and_disarm_on_touchdown() -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    assert_eq!(
+        g.takeoff(f32::NAN).await?,
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        "disarmed"
+    );
+    g.arm().await?;
+    assert_eq!(
+        g.takeoff(Home::default().altitude as f32 + 3.0).await?,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let hb = g
+        .wait_for(8 * S, |m| match m {
+            MavMessage::HEARTBEAT(h) if h.custom_mode == FlightMode::Loiter.custom_mode() => {
+                Some(h.clone())
+            }
+            _ => None,
+        })
+        .await?;
+    assert_eq!(hb.system_status, MavState::MAV_STATE_ACTIVE);
+    let p = g.local_position().await?;
+    assert!(
+        (-p.z - 3.0).abs() < 0.2,
+        "takeoff altitude from AMSL param7: {}",
+        -p.z
+    );
+    assert_eq!(
+        g.command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]).await?,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let hb = g
+        .wait_for(15 * S, |m| match m {
+            MavMessage::HEARTBEAT(h)
+                if !h
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED) =>
+            {
+                Some(h.clone())
+            }
+            _ => None,
+        })
+        .await?;
+    assert_eq!(hb.system_status, MavState::MAV_STATE_STANDBY);
+    let st = g
+        .wait_for(2 * S, |m| match m {
+            MavMessage::EXTENDED_SYS_STATE(s) => Some(s.landed_state),
+            _ => None,
+        })
+        .await?;
+    assert_eq!(st, MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+    g.drain().await;
+    assert_eq!(g.local_position().await?.z, 0.0);
+    v.stop().await?;
+    Ok(())
+}

@@ -1,0 +1,108 @@
+//! The PARAM protocol: list, read by name, set, refusals that echo the old value.
+
+use anyhow::Result;
+use mavlink::dialects::common::*;
+use protocol::Airframe;
+use tests::*;
+use tokio::time::timeout;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parameter_list_read_and_set() -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    g.send(&MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+    }));
+    let mut seen = std::collections::BTreeMap::new();
+    let mut count = 0;
+    timeout(5 * S, async {
+        loop {
+            let p = g
+                .wait_for(2 * S, |m| match m {
+                    MavMessage::PARAM_VALUE(p) => Some(p.clone()),
+                    _ => None,
+                })
+                .await?;
+            count = p.param_count;
+            seen.insert(
+                p.param_index,
+                (
+                    p.param_id
+                        .to_str()
+                        .unwrap_or("")
+                        .trim_end_matches('\0')
+                        .to_string(),
+                    p.param_value,
+                ),
+            );
+            if seen.len() == count as usize {
+                return anyhow::Ok(());
+            }
+        }
+    })
+    .await??;
+    assert!(count > 40);
+    assert_eq!(
+        seen.keys().copied().collect::<Vec<_>>(),
+        (0..count).collect::<Vec<_>>(),
+        "indices 0..count, each once"
+    );
+    let names: Vec<&str> = seen.values().map(|(n, _)| n.as_str()).collect();
+    for n in [
+        "SIM_MASS",
+        "SIM_KF",
+        "SIM_KM",
+        "SIM_W_MAX",
+        "COM_OF_LOSS_T",
+        "MC_ROLL_P",
+        "MPC_XY_P",
+        "SIM_PHYS_HZ",
+    ] {
+        assert!(names.contains(&n), "{n}");
+    }
+    let mass = seen.values().find(|(n, _)| n == "SIM_MASS").unwrap().1;
+    assert_eq!(mass, Airframe::table1().mass as f32);
+
+    let set = |name: &str, value: f32| {
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        })
+    };
+    let value_of = |name: &'static str| {
+        move |m: &MavMessage| match m {
+            MavMessage::PARAM_VALUE(p)
+                if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
+            {
+                Some(p.param_value)
+            }
+            _ => None,
+        }
+    };
+    g.send(&set("COM_OF_LOSS_T", 0.5));
+    assert_eq!(g.wait_for(2 * S, value_of("COM_OF_LOSS_T")).await?, 0.5);
+    // Non-finite and out of range: refused, old value echoed.
+    g.send(&set("COM_OF_LOSS_T", f32::NAN));
+    assert_eq!(g.wait_for(2 * S, value_of("COM_OF_LOSS_T")).await?, 0.5);
+    g.send(&set("COM_OF_LOSS_T", 1e6));
+    assert_eq!(g.wait_for(2 * S, value_of("COM_OF_LOSS_T")).await?, 0.5);
+    // Read-only.
+    g.send(&set("SIM_PHYS_HZ", 50.0));
+    assert_eq!(g.wait_for(2 * S, value_of("SIM_PHYS_HZ")).await?, 1000.0);
+    // Read by name.
+    g.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 1,
+        param_id: "SIM_IZZ".into(),
+    }));
+    assert_eq!(
+        g.wait_for(2 * S, value_of("SIM_IZZ")).await?,
+        Airframe::table1().inertia[2] as f32
+    );
+    v.stop().await?;
+    Ok(())
+}
