@@ -2,6 +2,7 @@
 //!
 //! Main modes: MANUAL 1, ALTCTL 2, POSCTL 3, AUTO 4, ACRO 5, OFFBOARD 6, STABILIZED 7.
 //! AUTO sub-modes: READY 1, TAKEOFF 2, LOITER 3, MISSION 4, RTL 5, LAND 6.
+//! vehicle-sim flies OFFBOARD, POSCTL and AUTO TAKEOFF, LOITER, MISSION, RTL, LAND.
 
 use std::fmt;
 
@@ -15,6 +16,10 @@ pub const PX4_MAIN_POSCTL: u8 = 3;
 pub const PX4_SUB_TAKEOFF: u8 = 2;
 /// AUTO sub-mode LOITER ("Hold").
 pub const PX4_SUB_LOITER: u8 = 3;
+/// AUTO sub-mode MISSION.
+pub const PX4_SUB_MISSION: u8 = 4;
+/// AUTO sub-mode RTL (return to launch).
+pub const PX4_SUB_RTL: u8 = 5;
 /// AUTO sub-mode LAND.
 pub const PX4_SUB_LAND: u8 = 6;
 
@@ -31,16 +36,22 @@ pub enum FlightMode {
     Land,
     /// POSCTL: hold position (no sticks here, so it flies like LOITER).
     Position,
+    /// AUTO.MISSION: fly the uploaded mission.
+    Mission,
+    /// AUTO.RTL: climb to RTL_RETURN_ALT, fly home, land, disarm.
+    ReturnToLaunch,
 }
 
 impl FlightMode {
     /// Every mode, in a stable order.
-    pub const ALL: [FlightMode; 5] = [
+    pub const ALL: [FlightMode; 7] = [
         FlightMode::Offboard,
         FlightMode::Takeoff,
         FlightMode::Loiter,
         FlightMode::Land,
         FlightMode::Position,
+        FlightMode::Mission,
+        FlightMode::ReturnToLaunch,
     ];
 
     /// `(main, sub)` in PX4's numbering.
@@ -51,6 +62,8 @@ impl FlightMode {
             FlightMode::Loiter => (PX4_MAIN_AUTO, PX4_SUB_LOITER),
             FlightMode::Land => (PX4_MAIN_AUTO, PX4_SUB_LAND),
             FlightMode::Position => (PX4_MAIN_POSCTL, 0),
+            FlightMode::Mission => (PX4_MAIN_AUTO, PX4_SUB_MISSION),
+            FlightMode::ReturnToLaunch => (PX4_MAIN_AUTO, PX4_SUB_RTL),
         }
     }
 
@@ -74,6 +87,8 @@ impl FlightMode {
             (PX4_MAIN_AUTO, PX4_SUB_TAKEOFF) => Some(FlightMode::Takeoff),
             (PX4_MAIN_AUTO, PX4_SUB_LOITER) => Some(FlightMode::Loiter),
             (PX4_MAIN_AUTO, PX4_SUB_LAND) => Some(FlightMode::Land),
+            (PX4_MAIN_AUTO, PX4_SUB_MISSION) => Some(FlightMode::Mission),
+            (PX4_MAIN_AUTO, PX4_SUB_RTL) => Some(FlightMode::ReturnToLaunch),
             (PX4_MAIN_POSCTL, _) => Some(FlightMode::Position),
             _ => None,
         }
@@ -87,6 +102,8 @@ impl FlightMode {
             FlightMode::Loiter => "LOITER",
             FlightMode::Land => "LAND",
             FlightMode::Position => "POSCTL",
+            FlightMode::Mission => "MISSION",
+            FlightMode::ReturnToLaunch => "RTL",
         }
     }
 }
@@ -110,7 +127,9 @@ mod tests {
         for m in FlightMode::ALL {
             assert_eq!(FlightMode::from_custom_mode(m.custom_mode()), Some(m));
         }
-        assert_eq!(FlightMode::from_px4(4, 4), None, "MISSION is not flown");
+        assert_eq!(FlightMode::from_px4(4, 4), Some(FlightMode::Mission));
+        assert_eq!(FlightMode::from_px4(4, 5), Some(FlightMode::ReturnToLaunch));
+        assert_eq!(FlightMode::from_px4(4, 1), None, "AUTO.READY is not flown");
         assert_eq!(FlightMode::from_px4(1, 0), None, "MANUAL is not flown");
     }
 }

@@ -218,6 +218,7 @@ pub fn attitude_to_mavlink(
         target_system,
         target_component,
         type_mask: mask,
+        thrust_body: [0.0; 3],
     };
     // What we send must be what the vehicle accepts.
     attitude_from_mavlink(&msg)?;
@@ -454,6 +455,7 @@ mod tests {
             type_mask: AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
                 | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                 | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+            thrust_body: [0.0; 3],
         }
     }
 

@@ -113,7 +113,7 @@ impl VehicleState {
     /// [`VehicleState::from_odometry`]. Converted here, through [`crate::frames`].
     pub fn to_odometry(&self) -> mavlink::dialects::common::ODOMETRY_DATA {
         use crate::frames;
-        use mavlink::dialects::common::{MavFrame, ODOMETRY_DATA};
+        use mavlink::dialects::common::{MavEstimatorType, MavFrame, ODOMETRY_DATA};
         let p = frames::enu_to_ned(&self.position);
         let q = frames::attitude_enu_flu_to_ned_frd(&self.attitude);
         let v_body = q.inverse() * frames::enu_to_ned(&self.velocity);
@@ -137,6 +137,9 @@ impl VehicleState {
             velocity_covariance: covariance,
             frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
             child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+            reset_counter: 0,
+            estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_UNKNOWN,
+            quality: 0,
         }
     }
 }
@@ -165,6 +168,9 @@ mod tests {
             velocity_covariance: [f32::NAN; 21],
             frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
             child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+            reset_counter: 0,
+            estimator_type: mavlink::dialects::common::MavEstimatorType::MAV_ESTIMATOR_TYPE_UNKNOWN,
+            quality: 0,
         }
     }
 

@@ -255,6 +255,74 @@ impl Gcs {
         self.command(MavCmd::MAV_CMD_NAV_TAKEOFF, p).await
     }
 
+    /// Uploads `items` by the mission protocol (answering each MISSION_REQUEST_INT) and returns
+    /// the vehicle's MISSION_ACK result.
+    pub async fn upload_mission(
+        &mut self,
+        items: &[MISSION_ITEM_INT_DATA],
+    ) -> Result<MavMissionResult> {
+        self.send(&mission_count(items.len() as u16));
+        loop {
+            let reply = self
+                .wait_for(2 * S, |m| match m {
+                    MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
+                    MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
+                    _ => None,
+                })
+                .await?;
+            match reply {
+                Ok(seq) => {
+                    let item = items
+                        .get(seq as usize)
+                        .ok_or_else(|| anyhow!("item {seq} requested of {}", items.len()))?;
+                    self.send(&MavMessage::MISSION_ITEM_INT(item.clone()));
+                }
+                Err(result) => return Ok(result),
+            }
+        }
+    }
+
+    /// Downloads the vehicle's mission (and sends the final MISSION_ACK).
+    pub async fn download_mission(&mut self) -> Result<Vec<MISSION_ITEM_INT_DATA>> {
+        self.send(&MavMessage::MISSION_REQUEST_LIST(
+            MISSION_REQUEST_LIST_DATA {
+                target_system: 1,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            },
+        ));
+        let count = self
+            .wait_for(2 * S, |m| match m {
+                MavMessage::MISSION_COUNT(c) => Some(c.count),
+                _ => None,
+            })
+            .await?;
+        let mut items = Vec::new();
+        for seq in 0..count {
+            self.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                seq,
+                target_system: 1,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            }));
+            let item = self
+                .wait_for(2 * S, |m| match m {
+                    MavMessage::MISSION_ITEM_INT(i) if i.seq == seq => Some(i.clone()),
+                    _ => None,
+                })
+                .await?;
+            items.push(item);
+        }
+        self.send(&MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: 1,
+            target_component: 1,
+            mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        }));
+        Ok(items)
+    }
+
     /// Counts messages `id` (`*_DATA::ID`) received over `seconds`.
     pub async fn count(&mut self, id: u32, seconds: f64) -> usize {
         let mut n = 0;
@@ -344,7 +412,50 @@ pub fn attitude_target(roll: f64, pitch: f64, yaw: f64, thrust: f32) -> MavMessa
         type_mask: AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
             | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
             | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+        thrust_body: [0.0; 3],
     })
+}
+
+/// MISSION_COUNT of a plain mission to system 1.
+pub fn mission_count(count: u16) -> MavMessage {
+    MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    })
+}
+
+/// A mission item `north`, `east` m from the default home and `up` m above it, in MAVSDK's
+/// frame (GLOBAL_RELATIVE_ALT_INT); `params` are param1..param4.
+#[allow(deprecated)] // the *_INT frame is what MAVSDK and PX4 use
+pub fn mission_item(
+    seq: u16,
+    command: MavCmd,
+    params: [f32; 4],
+    north: f64,
+    east: f64,
+    up: f32,
+) -> MISSION_ITEM_INT_DATA {
+    let (lat, lon) = vehicle_sim::home::Home::default().geodetic(north, east);
+    MISSION_ITEM_INT_DATA {
+        param1: params[0],
+        param2: params[1],
+        param3: params[2],
+        param4: params[3],
+        x: (lat * 1e7).round() as i32,
+        y: (lon * 1e7).round() as i32,
+        z: up,
+        seq,
+        command,
+        target_system: 1,
+        target_component: 1,
+        frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        current: 0,
+        autocontinue: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }
 }
 
 /// SET_POSITION_TARGET_LOCAL_NED holding a point (m, NED) facing north.

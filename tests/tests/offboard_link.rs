@@ -195,9 +195,9 @@ async fn fake_autopilot(
                         if let MavMessage::COMMAND_LONG(c) = r.message {
                             let (result, text) = answer(c.command);
                             if let Some(t) = text {
-                                link.send(&MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: MavSeverity::MAV_SEVERITY_WARNING, text: t.into() }));
+                                link.send(&MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: MavSeverity::MAV_SEVERITY_WARNING, text: t.into(), id: 0, chunk_seq: 0 }));
                             }
-                            link.send(&MavMessage::COMMAND_ACK(COMMAND_ACK_DATA { command: c.command, result }));
+                            link.send(&MavMessage::COMMAND_ACK(COMMAND_ACK_DATA { command: c.command, result, progress: 0, result_param2: 0, target_system: 255, target_component: 191 }));
                             got.push(c);
                         }
                     }

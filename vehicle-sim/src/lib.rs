@@ -3,6 +3,8 @@
 //!
 //! - [`plant`]: the rigid-body and rotor model as pure functions, the mixer, RK4, the ground.
 //! - [`autopilot`]: PX4-like attitude/rate and position/velocity loops.
+//! - [`home`]: the local origin on the Earth (local <-> latitude/longitude).
+//! - [`mission`]: missions (items, validation, the transfer protocol, flying them, RTL).
 //! - [`params`]: every tunable and the PARAM-protocol table.
 //! - [`vehicle`]: plant + loops + the mode state machine, without I/O.
 //! - [`server`]: the MAVLink endpoint (link, dispatch, commands, streams, real time / lockstep).
@@ -10,6 +12,8 @@
 //! The binary parses arguments and calls [`run`].
 
 pub mod autopilot;
+pub mod home;
+pub mod mission;
 pub mod params;
 pub mod plant;
 pub mod server;

@@ -23,6 +23,11 @@ pub struct Navigation {
     pub land_speed: f64,
     /// SIM_IDLE_FRAC: rotor speed while armed on the ground, fraction of `w_max`.
     pub idle_fraction: f64,
+    /// MPC_XY_CRUISE: horizontal speed of missions and return to launch, m/s.
+    pub cruise_speed: f64,
+    /// RTL_RETURN_ALT: return-to-launch altitude above home, m (PX4's default is 60 m; 10 m
+    /// keeps a simulated return short and clear of a test field).
+    pub rtl_return_altitude: f64,
 }
 
 impl Default for Navigation {
@@ -34,6 +39,8 @@ impl Default for Navigation {
             takeoff_speed: 1.5,
             land_speed: 0.7,
             idle_fraction: 0.2,
+            cruise_speed: 5.0,
+            rtl_return_altitude: 10.0,
         }
     }
 }
@@ -166,6 +173,10 @@ pub static PARAMS: &[ParamDef] = &[
         .navigation
         .takeoff_altitude),
     param!("MPC_TKO_SPEED", 0.1, 10.0, |s| s.navigation.takeoff_speed),
+    param!("MPC_XY_CRUISE", 0.1, 50.0, |s| s.navigation.cruise_speed),
+    param!("RTL_RETURN_ALT", 1.0, 500.0, |s| s
+        .navigation
+        .rtl_return_altitude),
     param!("MPC_LAND_SPEED", 0.1, 5.0, |s| s.navigation.land_speed),
     param!("MPC_XY_P", 0.0, 10.0, |s| s.position.position_p.x),
     param!("MPC_Z_P", 0.0, 10.0, |s| s.position.position_p.z),

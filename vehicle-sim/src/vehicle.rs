@@ -1,5 +1,6 @@
 //! The simulated vehicle without I/O: the plant, the onboard loops, and the mode state machine
-//! (arming, OFFBOARD entry and loss failsafe, TAKEOFF, LOITER, LAND, touchdown, impact).
+//! (arming, OFFBOARD entry and loss failsafe, TAKEOFF, LOITER, MISSION, RTL, LAND, touchdown,
+//! impact).
 //!
 //! The server feeds it setpoints and commands and steps it; it never reads a clock (time is
 //! the plant's simulated time), so the same inputs give bit-identical results.
@@ -7,6 +8,8 @@
 use crate::autopilot::{
     allocate, AttitudeController, AttitudeTarget, PositionController, PositionTarget,
 };
+use crate::mission::runner::{Progress, Rtl, Runner, Situation, Target};
+use crate::mission::Mission;
 use crate::params::Settings;
 use crate::plant::{Contact, Ground, Plant};
 use mavlink::dialects::common::{MavLandedState, MavSeverity};
@@ -22,6 +25,10 @@ pub enum Event {
     Text(MavSeverity, String),
     /// Mode or arming state changed: send a HEARTBEAT now.
     StateChanged,
+    /// Mission item `seq` reached: MISSION_ITEM_REACHED.
+    MissionItemReached(u16),
+    /// The current mission item changed (or the mission did): MISSION_CURRENT now.
+    MissionCurrent,
 }
 
 /// Why a request was refused, in words for a STATUSTEXT and a COMMAND_ACK.
@@ -58,6 +65,10 @@ pub struct Vehicle {
     rotor_command: Vector4<f64>,
     attitude_target: Option<AttitudeTarget>,
     events: Vec<Event>,
+    mission: Mission,
+    runner: Runner,
+    rtl: Rtl,
+    progress: Vec<Progress>,
 }
 
 impl Vehicle {
@@ -71,7 +82,6 @@ impl Vehicle {
         Self {
             attitude: AttitudeController::new(settings.attitude),
             position: PositionController::new(settings.position),
-            settings,
             plant,
             mode: FlightMode::Loiter,
             armed: false,
@@ -86,6 +96,11 @@ impl Vehicle {
             rotor_command: Vector4::zeros(),
             attitude_target: None,
             events: Vec::new(),
+            mission: Mission::default(),
+            runner: Runner::new(settings.navigation.cruise_speed),
+            rtl: Rtl::default(),
+            progress: Vec::new(),
+            settings,
         }
     }
 
@@ -132,13 +147,58 @@ impl Vehicle {
         std::mem::take(&mut self.events)
     }
 
+    /// The mission (as uploaded, and its steps).
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+
+    /// The current mission item, and whether the mission is complete.
+    pub fn mission_progress(&self) -> (usize, bool) {
+        (self.runner.current, self.runner.is_complete())
+    }
+
+    /// Replaces the mission (an upload, or MISSION_CLEAR_ALL with an empty one); a mission
+    /// being flown is left for LOITER.
+    pub fn set_mission(&mut self, mission: Mission) {
+        self.mission = mission;
+        self.runner = Runner::new(self.settings.navigation.cruise_speed);
+        if self.mode == FlightMode::Mission {
+            self.text(MavSeverity::MAV_SEVERITY_INFO, "Mission changed: holding");
+            self.switch(FlightMode::Loiter);
+        }
+        self.events.push(Event::MissionCurrent);
+    }
+
+    /// MISSION_SET_CURRENT: fly item `seq` next.
+    pub fn set_mission_current(&mut self, seq: usize) -> Result<(), Refusal> {
+        if seq >= self.mission.len() {
+            return Err(Refusal::Denied(format!(
+                "Mission item {seq} does not exist ({} items)",
+                self.mission.len()
+            )));
+        }
+        self.runner.set_current(seq);
+        self.events.push(Event::MissionCurrent);
+        Ok(())
+    }
+
+    /// Descending to land: in LAND, or in the landing part of a mission or return to launch.
+    fn landing(&self) -> bool {
+        match self.mode {
+            FlightMode::Land => true,
+            FlightMode::Mission => self.runner.landing(),
+            FlightMode::ReturnToLaunch => self.rtl.landing(),
+            _ => false,
+        }
+    }
+
     /// MAVLink's landed state.
     pub fn landed_state(&self) -> MavLandedState {
         if self.landed {
             MavLandedState::MAV_LANDED_STATE_ON_GROUND
         } else if self.mode == FlightMode::Takeoff {
             MavLandedState::MAV_LANDED_STATE_TAKEOFF
-        } else if self.mode == FlightMode::Land {
+        } else if self.landing() {
             MavLandedState::MAV_LANDED_STATE_LANDING
         } else {
             MavLandedState::MAV_LANDED_STATE_IN_AIR
@@ -249,6 +309,22 @@ impl Vehicle {
                 ))
             }
             FlightMode::Takeoff => return self.takeoff(None),
+            FlightMode::Mission if self.mission.is_empty() => {
+                return Err(Refusal::Denied(
+                    "Mission denied: no mission uploaded".into(),
+                ))
+            }
+            FlightMode::Mission if self.runner.is_complete() => {
+                // A finished mission flies again from the start.
+                self.runner = Runner::new(self.settings.navigation.cruise_speed);
+                self.events.push(Event::MissionCurrent);
+            }
+            FlightMode::ReturnToLaunch if !self.armed || self.landed => {
+                return Err(Refusal::NotNow(
+                    "Return to launch denied: not flying".into(),
+                ))
+            }
+            FlightMode::ReturnToLaunch => self.rtl = Rtl::default(),
             _ => {}
         }
         self.switch(mode);
@@ -280,6 +356,7 @@ impl Vehicle {
             yaw: self.hold_yaw,
             yaw_rate: None,
             climb_rate_max: None,
+            xy_speed_max: None,
         }
     }
 
@@ -298,6 +375,7 @@ impl Vehicle {
             yaw: s.yaw.unwrap_or(self.hold_yaw),
             yaw_rate: s.yaw_rate,
             climb_rate_max: None,
+            xy_speed_max: None,
         }
     }
 
@@ -381,6 +459,12 @@ impl Vehicle {
                 self.position
                     .update(&s.position, &s.velocity, &t, m, g, t_max, dt)
             }
+            FlightMode::Mission | FlightMode::ReturnToLaunch => match self.guidance() {
+                Some(t) => self
+                    .position
+                    .update(&s.position, &s.velocity, &t, m, g, t_max, dt),
+                None => return self.ground_idle(),
+            },
             FlightMode::Land => {
                 if self.landed {
                     return self.ground_idle();
@@ -409,6 +493,81 @@ impl Vehicle {
                 torque,
             },
         )
+    }
+
+    /// The position target of a mission or return to launch (`None`: idle on the ground), and
+    /// the mission's progress as events.
+    fn guidance(&mut self) -> Option<PositionTarget> {
+        let nav = self.settings.navigation;
+        let situation = Situation {
+            time: self.time(),
+            position: self.plant.state.position,
+            landed: self.landed,
+            takeoff_altitude: nav.takeoff_altitude,
+            takeoff_speed: nav.takeoff_speed,
+            rtl_altitude: nav.rtl_return_altitude,
+        };
+        let target = if self.mode == FlightMode::Mission {
+            let was_complete = self.runner.is_complete();
+            let t = self
+                .runner
+                .update(&self.mission.steps, &situation, &mut self.progress);
+            self.report_progress();
+            if !was_complete && self.runner.is_complete() && !self.landed {
+                self.text(MavSeverity::MAV_SEVERITY_INFO, "Mission finished: holding");
+                self.switch(FlightMode::Loiter);
+            }
+            t
+        } else {
+            self.rtl.update(&situation, self.runner.cruise).0
+        };
+        let done_on_ground = self.mode == FlightMode::Mission && self.runner.is_complete();
+        if self.landed && (done_on_ground || matches!(target, Target::Descend { .. })) {
+            return None;
+        }
+        Some(self.position_target_of(target))
+    }
+
+    fn report_progress(&mut self) {
+        for p in self.progress.drain(..) {
+            match p {
+                Progress::Reached(seq) => {
+                    self.events.push(Event::MissionItemReached(seq));
+                    self.events.push(Event::MissionCurrent);
+                }
+                Progress::Current(_) | Progress::Complete => {
+                    self.events.push(Event::MissionCurrent)
+                }
+            }
+        }
+    }
+
+    fn position_target_of(&self, target: Target) -> PositionTarget {
+        match target {
+            Target::Position {
+                position,
+                xy_speed,
+                climb_rate,
+                yaw,
+            } => PositionTarget {
+                position: [Some(position.x), Some(position.y), Some(position.z)],
+                velocity: [None; 3],
+                acceleration: [None; 3],
+                yaw: yaw.unwrap_or(self.hold_yaw),
+                yaw_rate: None,
+                climb_rate_max: climb_rate,
+                xy_speed_max: Some(xy_speed),
+            },
+            Target::Descend { x, y } => PositionTarget {
+                position: [Some(x), Some(y), None],
+                velocity: [None, None, Some(-self.settings.navigation.land_speed)],
+                acceleration: [None; 3],
+                yaw: self.hold_yaw,
+                yaw_rate: None,
+                climb_rate_max: None,
+                xy_speed_max: None,
+            },
+        }
     }
 
     fn ground_idle(&mut self) -> Vector4<f64> {
@@ -445,7 +604,7 @@ impl Vehicle {
                 }
             }
         }
-        if self.landed && self.armed && self.flown_since_arming && self.mode == FlightMode::Land {
+        if self.landed && self.armed && self.flown_since_arming && self.landing() {
             let t = self.time();
             let since = *self.touchdown_time.get_or_insert(t);
             if t - since >= self.settings.navigation.disarm_after_land {

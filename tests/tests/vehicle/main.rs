@@ -6,6 +6,7 @@ mod bad_input;
 mod commands;
 mod identity;
 mod lockstep;
+mod mission;
 mod params;
 mod setpoints;
 mod streams;

@@ -36,7 +36,12 @@ async fn a_50_hz_stream_delivers_50_per_second_and_intervals_change() -> Result<
         .capabilities
         .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2));
     // TIMESYNC answered.
-    g.send(&MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 0, ts1: 12345 }));
+    g.send(&MavMessage::TIMESYNC(TIMESYNC_DATA {
+        tc1: 0,
+        ts1: 12345,
+        target_system: 1,
+        target_component: 1,
+    }));
     let ts = g
         .wait_for(2 * S, |m| match m {
             MavMessage::TIMESYNC(t) if t.ts1 == 12345 => Some(t.tc1),

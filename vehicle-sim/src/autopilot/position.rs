@@ -55,6 +55,8 @@ pub struct PositionTarget {
     pub yaw_rate: Option<f64>,
     /// Climb-rate limit for this target, m/s (takeoff speed), if tighter than the gains'.
     pub climb_rate_max: Option<f64>,
+    /// Horizontal speed limit for this target, m/s (mission cruise), if tighter than the gains'.
+    pub xy_speed_max: Option<f64>,
 }
 
 /// The position controller with its memory.
@@ -106,8 +108,11 @@ impl PositionController {
             };
         }
         let xy = vel_sp.xy().norm();
-        if xy > gains.xy_vel_max {
-            let k = gains.xy_vel_max / xy;
+        let xy_max = t
+            .xy_speed_max
+            .map_or(gains.xy_vel_max, |c| c.min(gains.xy_vel_max));
+        if xy > xy_max {
+            let k = xy_max / xy;
             vel_sp.x *= k;
             vel_sp.y *= k;
         }
@@ -210,6 +215,7 @@ mod tests {
             yaw: 1.0,
             yaw_rate: None,
             climb_rate_max: None,
+            xy_speed_max: None,
         };
         let dt = 1e-3;
         let inertia = Vector3::from(a.inertia);

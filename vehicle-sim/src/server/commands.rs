@@ -64,6 +64,18 @@ pub enum Command {
     },
     /// NAV_LAND.
     Land,
+    /// NAV_RETURN_TO_LAUNCH.
+    ReturnToLaunch,
+    /// MISSION_START: fly the mission from item param1.
+    MissionStart {
+        /// First item.
+        first: usize,
+    },
+    /// DO_SET_MISSION_CURRENT: param1 the item to fly next.
+    SetMissionCurrent {
+        /// Item.
+        seq: usize,
+    },
     /// SET_MESSAGE_INTERVAL: param1 message id, param2 interval in µs (0 default, -1 off).
     SetMessageInterval {
         /// Message id.
@@ -136,6 +148,13 @@ impl Command {
                 altitude_amsl: p[6].is_finite().then_some(p[6] as f64),
             },
             MavCmd::MAV_CMD_NAV_LAND => Command::Land,
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => Command::ReturnToLaunch,
+            MavCmd::MAV_CMD_MISSION_START => Command::MissionStart {
+                first: item_index(p[0])?,
+            },
+            MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => Command::SetMissionCurrent {
+                seq: item_index(p[0])?,
+            },
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 if !(0.0..65536.0).contains(&p[0]) {
                     return Err(denied(format!("message id {} invalid", p[0])));
@@ -162,6 +181,15 @@ impl Command {
     }
 }
 
+/// A mission item index from a command parameter (non-negative, whole, finite).
+fn item_index(p: f32) -> Result<usize, CommandError> {
+    if p.is_finite() && p >= 0.0 && p.fract() == 0.0 {
+        Ok(p as usize)
+    } else {
+        Err(denied(format!("mission item {p} invalid")))
+    }
+}
+
 /// DO_SET_MODE's `base_mode` (must have CUSTOM_MODE_ENABLED; MAVSDK also sets the armed bit, so
 /// only bit 0 is tested), PX4 main and sub mode.
 fn parse_mode(base: f32, main: f32, sub: f32) -> Result<FlightMode, CommandError> {
@@ -177,7 +205,7 @@ fn parse_mode(base: f32, main: f32, sub: f32) -> Result<FlightMode, CommandError
 
 impl Server {
     /// Handles one command addressed to us and sends exactly one COMMAND_ACK to the sender.
-    pub(super) fn handle_command(&mut self, raw: RawCommand, from: SocketAddr) {
+    pub(super) fn handle_command(&mut self, raw: RawCommand, from: SocketAddr, sender: (u8, u8)) {
         let outcome = Command::parse(&raw).and_then(|c| self.execute(c));
         let (result, reply, text) = match outcome {
             Ok(reply) => (MavResult::MAV_RESULT_ACCEPTED, reply, None),
@@ -192,6 +220,10 @@ impl Server {
             &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
                 command: raw.id,
                 result,
+                progress: 0,
+                result_param2: 0,
+                target_system: sender.0,
+                target_component: sender.1,
             }),
         );
         // A requested message follows its ACK, as PX4 sends it.
@@ -215,6 +247,14 @@ impl Server {
                 .vehicle
                 .takeoff(altitude_amsl.map(|a| a - self.home.altitude))?,
             Command::Land => self.vehicle.set_mode(FlightMode::Land)?,
+            Command::ReturnToLaunch => self.vehicle.set_mode(FlightMode::ReturnToLaunch)?,
+            Command::MissionStart { first } => {
+                if first > 0 {
+                    self.vehicle.set_mission_current(first)?;
+                }
+                self.vehicle.set_mode(FlightMode::Mission)?;
+            }
+            Command::SetMissionCurrent { seq } => self.vehicle.set_mission_current(seq)?,
             Command::SetMessageInterval { id, interval_us } => {
                 let now = self.vehicle.time();
                 self.streams

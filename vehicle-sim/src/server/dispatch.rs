@@ -4,6 +4,7 @@
 //! Parsing has no side effects, as mini-redis's `Command::from_frame` has none.
 
 use super::commands::RawCommand;
+use super::mission::MissionRequest;
 use super::params::ParamRequest;
 use super::{ftp, Server};
 use mavlink::dialects::common::*;
@@ -51,6 +52,8 @@ pub enum Request {
     },
     /// A MAVLink FTP request.
     Ftp(Box<FILE_TRANSFER_PROTOCOL_DATA>),
+    /// The mission protocol.
+    Mission(MissionRequest),
 }
 
 /// What a received message is to us.
@@ -111,17 +114,33 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
         MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
             for_us(m.target_system, Request::Ftp(Box::new(m.clone())))
         }
-        _ => Parsed::Ignored,
+        _ => match MissionRequest::parse(message) {
+            Some((request, system, component)) => {
+                addressed(us, system, component, Request::Mission(request))
+            }
+            None => Parsed::Ignored,
+        },
     }
 }
 
+/// The system and component id of a frame's sender.
+fn sender(r: &Received) -> (u8, u8) {
+    ((r.header.system_id & 0xff) as u8, r.header.component_id)
+}
+
 fn command(us: Identity, target_system: u8, target_component: u8, raw: RawCommand) -> Parsed {
+    addressed(us, target_system, target_component, Request::Command(raw))
+}
+
+/// A request with a target system and component: for another system, for another component
+/// of ours (ignored), or ours.
+fn addressed(us: Identity, target_system: u8, target_component: u8, request: Request) -> Parsed {
     if !us.is_our_system(target_system) {
         Parsed::Foreign
     } else if !us.is_our_component(target_component) {
         Parsed::Ignored
     } else {
-        Parsed::Request(Request::Command(raw))
+        Parsed::Request(request)
     }
 }
 
@@ -139,7 +158,7 @@ impl Server {
     fn apply(&mut self, request: Request, r: &Received) {
         match request {
             Request::Setpoint(kind, s) => self.on_setpoint(kind, s),
-            Request::Command(c) => self.handle_command(c, r.from),
+            Request::Command(c) => self.handle_command(c, r.from, sender(r)),
             Request::SetMode { custom_mode } => match FlightMode::from_custom_mode(custom_mode) {
                 Some(mode) => {
                     if let Err(e) = self.vehicle.set_mode(mode) {
@@ -153,16 +172,22 @@ impl Server {
             },
             Request::Param(p) => self.handle_param(p, r.from),
             Request::TimeSync { ts1 } => {
-                let tc1 = (self.vehicle.time() * 1e9) as i64;
-                self.link
-                    .send_to(r.from, &MavMessage::TIMESYNC(TIMESYNC_DATA { tc1, ts1 }));
+                let (target_system, target_component) = sender(r);
+                let reply = TIMESYNC_DATA {
+                    tc1: (self.vehicle.time() * 1e9) as i64,
+                    ts1,
+                    target_system,
+                    target_component,
+                };
+                self.link.send_to(r.from, &MavMessage::TIMESYNC(reply));
             }
             Request::Ftp(m) => {
-                let sender = ((r.header.system_id & 0xff) as u8, r.header.component_id);
+                let sender = sender(r);
                 let reply = ftp::nak(&m, sender.0, sender.1);
                 self.link
                     .send_to(r.from, &MavMessage::FILE_TRANSFER_PROTOCOL(reply));
             }
+            Request::Mission(m) => self.handle_mission(m, r),
         }
     }
 }
@@ -217,9 +242,17 @@ mod tests {
 
     #[test]
     fn telemetry_of_others_and_timesync_answers_are_ignored() {
-        let answer = MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 5, ts1: 7 });
+        let sync = |tc1| {
+            MavMessage::TIMESYNC(TIMESYNC_DATA {
+                tc1,
+                ts1: 7,
+                target_system: 0,
+                target_component: 0,
+            })
+        };
+        let answer = sync(5);
         assert_eq!(parse(&answer, US), Parsed::Ignored);
-        let request = MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 0, ts1: 7 });
+        let request = sync(0);
         assert_eq!(
             parse(&request, US),
             Parsed::Request(Request::TimeSync { ts1: 7 })

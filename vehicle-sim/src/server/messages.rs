@@ -4,6 +4,7 @@
 //!
 //! (What the offboard makes of them is `protocol::state`.)
 
+use crate::home::Home;
 use crate::vehicle::Vehicle;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
@@ -12,38 +13,6 @@ use protocol::frames;
 use protocol::link::LinkStats;
 use protocol::units::rad_s_to_rpm;
 use std::f64::consts::PI;
-
-/// Where the local origin is on the Earth.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Home {
-    /// deg.
-    pub latitude: f64,
-    /// deg.
-    pub longitude: f64,
-    /// m above mean sea level.
-    pub altitude: f64,
-}
-
-impl Default for Home {
-    /// PX4 SITL's default home (Zurich).
-    fn default() -> Self {
-        Self {
-            latitude: 47.397742,
-            longitude: 8.545594,
-            altitude: 488.0,
-        }
-    }
-}
-
-impl Home {
-    /// Latitude and longitude (deg) of a local NED offset (m), flat-Earth.
-    pub fn geodetic(&self, north: f64, east: f64) -> (f64, f64) {
-        const R: f64 = 6_378_137.0;
-        let lat = self.latitude + (north / R).to_degrees();
-        let lon = self.longitude + (east / (R * self.latitude.to_radians().cos())).to_degrees();
-        (lat, lon)
-    }
-}
 
 /// What the builders need besides the vehicle.
 pub struct Context<'a> {
@@ -102,6 +71,7 @@ pub const BUILDERS: &[(u32, Builder)] = &[
     (EXTENDED_SYS_STATE_DATA::ID, extended_sys_state),
     (ESC_STATUS_DATA::ID, esc_status),
     (ODOMETRY_DATA::ID, odometry),
+    (MISSION_CURRENT_DATA::ID, mission_current),
 ];
 
 /// Builds message `id`, if this vehicle produces it.
@@ -167,6 +137,9 @@ fn sys_status(c: &Context) -> MavMessage {
         errors_count3: 0,
         errors_count4: 0,
         battery_remaining: 100,
+        onboard_control_sensors_present_extended: MavSysStatusSensorExtended::empty(),
+        onboard_control_sensors_enabled_extended: MavSysStatusSensorExtended::empty(),
+        onboard_control_sensors_health_extended: MavSysStatusSensorExtended::empty(),
     })
 }
 
@@ -196,6 +169,7 @@ fn attitude_quaternion(c: &Context) -> MavMessage {
         rollspeed: rates.x as f32,
         pitchspeed: rates.y as f32,
         yawspeed: rates.z as f32,
+        repr_offset_q: [0.0; 4],
     })
 }
 
@@ -295,6 +269,7 @@ fn highres_imu(c: &Context) -> MavMessage {
         pressure_alt: alt as f32,
         temperature: 25.0,
         fields_updated: HighresImuUpdatedFlags::from_bits_truncate(0x1fff),
+        id: 0,
     })
 }
 
@@ -302,6 +277,7 @@ fn autopilot_version(c: &Context) -> MavMessage {
     MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
         capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
@@ -316,6 +292,7 @@ fn autopilot_version(c: &Context) -> MavMessage {
         flight_custom_version: *b"zuoquad\0",
         middleware_custom_version: [0; 8],
         os_custom_version: [0; 8],
+        uid2: [0; 18],
     })
 }
 
@@ -331,6 +308,7 @@ fn home_position(c: &Context) -> MavMessage {
         approach_x: 0.0,
         approach_y: 0.0,
         approach_z: 0.0,
+        time_usec: c.time_us(),
     })
 }
 
@@ -363,6 +341,22 @@ fn odometry(c: &Context) -> MavMessage {
     MavMessage::ODOMETRY(v.plant.state.observed(v.time()).to_odometry())
 }
 
+/// The current mission item, the mission's length and state.
+fn mission_current(c: &Context) -> MavMessage {
+    let v = c.vehicle;
+    let total = v.mission().len();
+    let (current, complete) = v.mission_progress();
+    MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+        seq: current as u16,
+        total: total as u16,
+        mission_state: super::mission::mission_state(v.mode(), total, current, complete),
+        mission_mode: u8::from(v.mode() == protocol::mode::FlightMode::Mission),
+        mission_id: 0,
+        fence_id: 0,
+        rally_points_id: 0,
+    })
+}
+
 /// A STATUSTEXT (text cut to 50 bytes).
 pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
     let mut t = text.to_string();
@@ -372,6 +366,8 @@ pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
     MavMessage::STATUSTEXT(STATUSTEXT_DATA {
         severity,
         text: t.as_str().into(),
+        id: 0,
+        chunk_seq: 0,
     })
 }
 
@@ -401,15 +397,5 @@ mod tests {
             );
         }
         assert!(build(9999, &c).is_none());
-    }
-
-    #[test]
-    fn geodetic_offsets() {
-        let h = Home::default();
-        let (lat, lon) = h.geodetic(111.32, 0.0);
-        assert!((lat - h.latitude - 0.001).abs() < 2e-6, "{lat}");
-        assert_eq!(lon, h.longitude);
-        let (_, lon) = h.geodetic(0.0, 100.0);
-        assert!(lon > h.longitude);
     }
 }

@@ -11,6 +11,7 @@
 //! | [`clock`] | real-time catch-up without drift; lockstep steps |
 //! | [`messages`] | what the vehicle sends: one builder per message, chosen by a table |
 //! | [`streams`] | which messages are due when (SET_MESSAGE_INTERVAL) |
+//! | [`mission`] | the mission protocol (upload, download, clear, set current), MISSION_CURRENT, MISSION_ITEM_REACHED |
 //! | [`ftp`] | the MAVLink FTP NAK |
 
 pub mod clock;
@@ -18,10 +19,12 @@ pub mod commands;
 pub mod dispatch;
 pub mod ftp;
 pub mod messages;
+pub mod mission;
 pub mod params;
 pub mod setpoints;
 pub mod streams;
 
+use crate::mission::transfer::Transfer;
 use crate::vehicle::{Event, Vehicle};
 use crate::{Config, Error};
 use clock::RealTime;
@@ -36,8 +39,10 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use streams::Streams;
 
-pub use messages::Home;
+pub use crate::home::Home;
 
+/// Period of the wall-clock protocol timers, s.
+const HOUSEKEEPING: Duration = Duration::from_millis(50);
 /// Peers the vehicle's link remembers at most.
 const MAX_PEERS: usize = 32;
 
@@ -77,6 +82,7 @@ pub struct Server {
     counters: Counters,
     rejects: RejectReports,
     due: Vec<u32>,
+    transfer: Transfer,
 }
 
 impl Server {
@@ -114,6 +120,7 @@ impl Server {
             counters: Counters::default(),
             rejects: RejectReports::default(),
             due: Vec::new(),
+            transfer: Transfer::default(),
         })
     }
 
@@ -129,6 +136,9 @@ impl Server {
         let mut tick = tokio::time::interval(Duration::from_secs_f64(dt.max(1e-3)));
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut wall_heartbeat = tokio::time::interval(Duration::from_secs(1));
+        // Protocol timers on the wall clock (mission transfers), in both modes.
+        let mut housekeeping = tokio::time::interval(HOUSEKEEPING);
+        housekeeping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut clock = RealTime::new(Instant::now(), self.vehicle.time(), dt);
         let lockstep = self.config.lockstep;
         // Announce ourselves at once (MAVSDK never speaks first).
@@ -148,6 +158,7 @@ impl Server {
                     let hb = messages::heartbeat(&self.vehicle);
                     self.link.send(&hb);
                 }
+                _ = housekeeping.tick() => self.mission_tick(),
             }
             self.flush_events();
         }
@@ -229,6 +240,8 @@ impl Server {
             match e {
                 Event::Text(severity, text) => self.status_text(severity, &text),
                 Event::StateChanged => heartbeat = true,
+                Event::MissionItemReached(seq) => self.send_item_reached(seq),
+                Event::MissionCurrent => self.send_mission_current(),
             }
         }
         if heartbeat {

@@ -19,6 +19,7 @@ pub const DEFAULT_RATES: &[(u32, f64)] = &[
     (ATTITUDE_TARGET_DATA::ID, 10.0),
     (GLOBAL_POSITION_INT_DATA::ID, 10.0),
     (HOME_POSITION_DATA::ID, 0.5),
+    (MISSION_CURRENT_DATA::ID, 1.0),
 ];
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,74 @@
+//! Home: where the local origin is on the Earth, and the flat-Earth map between local
+//! north/east offsets (m) and latitude/longitude (deg) that GLOBAL_POSITION_INT, GPS_RAW_INT,
+//! HOME_POSITION and mission items use.
+
+/// WGS-84 equatorial radius, m.
+const EARTH_RADIUS: f64 = 6_378_137.0;
+
+/// Where the local origin is on the Earth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Home {
+    /// deg.
+    pub latitude: f64,
+    /// deg.
+    pub longitude: f64,
+    /// m above mean sea level.
+    pub altitude: f64,
+}
+
+impl Default for Home {
+    /// PX4 SITL's default home (Zurich).
+    fn default() -> Self {
+        Self {
+            latitude: 47.397742,
+            longitude: 8.545594,
+            altitude: 488.0,
+        }
+    }
+}
+
+impl Home {
+    /// Latitude and longitude (deg) of a local NED offset (m), flat-Earth.
+    pub fn geodetic(&self, north: f64, east: f64) -> (f64, f64) {
+        let lat = self.latitude + (north / EARTH_RADIUS).to_degrees();
+        let lon = self.longitude
+            + (east / (EARTH_RADIUS * self.latitude.to_radians().cos())).to_degrees();
+        (lat, lon)
+    }
+
+    /// The local NED offset (north, east), m, of a latitude and longitude (deg): the inverse
+    /// of [`Home::geodetic`].
+    pub fn local(&self, latitude: f64, longitude: f64) -> (f64, f64) {
+        let north = (latitude - self.latitude).to_radians() * EARTH_RADIUS;
+        let east = (longitude - self.longitude).to_radians()
+            * EARTH_RADIUS
+            * self.latitude.to_radians().cos();
+        (north, east)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn geodetic_offsets() {
+        let h = Home::default();
+        let (lat, lon) = h.geodetic(111.32, 0.0);
+        assert!((lat - h.latitude - 0.001).abs() < 2e-6, "{lat}");
+        assert_eq!(lon, h.longitude);
+        let (_, lon) = h.geodetic(0.0, 100.0);
+        assert!(lon > h.longitude);
+    }
+
+    #[test]
+    fn local_inverts_geodetic() {
+        let h = Home::default();
+        let (lat, lon) = h.geodetic(-250.0, 1234.5);
+        let (n, e) = h.local(lat, lon);
+        assert!(
+            (n + 250.0).abs() < 1e-6 && (e - 1234.5).abs() < 1e-6,
+            "{n} {e}"
+        );
+    }
+}

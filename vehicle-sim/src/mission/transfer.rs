@@ -1,0 +1,474 @@
+//! The MAVLink mission protocol's transfers as PX4 speaks them, without I/O (the caller passes
+//! the wall-clock instant and sends what comes back):
+//!
+//! - upload: MISSION_COUNT -> MISSION_REQUEST_INT(0) -> MISSION_ITEM_INT(0) -> ... ->
+//!   MISSION_ACK. An item that is not requested again within [`RETRY`] is requested again; a
+//!   transfer silent for [`GIVE_UP`] is dropped. A bad item, an out-of-sequence item or a second
+//!   MISSION_COUNT mid-upload ends it with the MISSION_ACK error, and the previous mission stays.
+//! - download: MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT(i) ->
+//!   MISSION_ITEM_INT(i) ... -> MISSION_ACK (MAVProxy never sends the last ACK: a download
+//!   goes idle on the next request or after [`GIVE_UP`]).
+//!
+//! Every reply is addressed to the partner's system and component (MAVProxy ignores 0/0).
+
+use super::CAPACITY;
+use mavlink::dialects::common::{
+    MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, MISSION_COUNT_DATA,
+    MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA,
+};
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+/// An item not received this long after its request is requested again.
+pub const RETRY: Duration = Duration::from_millis(250);
+/// A transfer silent this long is dropped.
+pub const GIVE_UP: Duration = Duration::from_secs(5);
+
+/// The other end of a transfer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Partner {
+    /// Where it is.
+    pub addr: SocketAddr,
+    /// Its system id.
+    pub system_id: u8,
+    /// Its component id.
+    pub component_id: u8,
+}
+
+/// What the caller must do.
+// A handful per message, short-lived; boxing the reply would allocate for each.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Out {
+    /// Send this to the partner.
+    Reply(MavMessage),
+    /// An upload completed with these items (already validated): make them the mission.
+    Upload(Vec<MISSION_ITEM_INT_DATA>),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum State {
+    Idle,
+    Receiving {
+        partner: Partner,
+        count: u16,
+        items: Vec<MISSION_ITEM_INT_DATA>,
+        heard: Instant,
+        requested: Instant,
+    },
+    Sending {
+        partner: Partner,
+        heard: Instant,
+    },
+}
+
+/// Where the mission protocol stands with its partner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transfer {
+    state: State,
+    /// The last completed upload (partner, count, when), to acknowledge a repeated last item
+    /// whose ACK was lost.
+    completed: Option<(Partner, u16, Instant)>,
+}
+
+impl Default for Transfer {
+    fn default() -> Self {
+        Self {
+            state: State::Idle,
+            completed: None,
+        }
+    }
+}
+
+/// MISSION_ACK with `result` for `partner`.
+pub fn ack(partner: &Partner, result: MavMissionResult, mission_type: MavMissionType) -> Out {
+    Out::Reply(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+        target_system: partner.system_id,
+        target_component: partner.component_id,
+        mavtype: result,
+        mission_type,
+        opaque_id: 0,
+    }))
+}
+
+fn request(partner: &Partner, seq: u16) -> Out {
+    Out::Reply(MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+        seq,
+        target_system: partner.system_id,
+        target_component: partner.component_id,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }))
+}
+
+const MISSION: MavMissionType = MavMissionType::MAV_MISSION_TYPE_MISSION;
+
+impl Transfer {
+    /// The partner of a transfer under way.
+    pub fn partner(&self) -> Option<Partner> {
+        match &self.state {
+            State::Idle => None,
+            State::Receiving { partner, .. } | State::Sending { partner, .. } => Some(*partner),
+        }
+    }
+
+    /// An upload is under way.
+    pub fn is_receiving(&self) -> bool {
+        matches!(self.state, State::Receiving { .. })
+    }
+
+    /// MISSION_COUNT: start an upload of `count` items.
+    pub fn count(
+        &mut self,
+        partner: Partner,
+        count: u16,
+        mission_type: MavMissionType,
+        now: Instant,
+    ) -> Vec<Out> {
+        use MavMissionResult::*;
+        if mission_type != MISSION {
+            return vec![ack(&partner, MAV_MISSION_UNSUPPORTED, mission_type)];
+        }
+        if let State::Receiving {
+            partner: p,
+            count: c,
+            items,
+            ..
+        } = &self.state
+        {
+            if *p == partner && *c == count && items.is_empty() {
+                // The same MISSION_COUNT again before any item: our request was lost.
+                self.touch(now);
+                return vec![request(&partner, 0)];
+            }
+            self.state = State::Idle;
+            return vec![ack(&partner, MAV_MISSION_ERROR, MISSION)];
+        }
+        if count as usize > CAPACITY {
+            return vec![ack(&partner, MAV_MISSION_NO_SPACE, MISSION)];
+        }
+        if count == 0 {
+            self.completed = Some((partner, 0, now));
+            return vec![
+                Out::Upload(Vec::new()),
+                ack(&partner, MAV_MISSION_ACCEPTED, MISSION),
+            ];
+        }
+        self.state = State::Receiving {
+            partner,
+            count,
+            items: Vec::with_capacity(count as usize),
+            heard: now,
+            requested: now,
+        };
+        vec![request(&partner, 0)]
+    }
+
+    /// MISSION_ITEM_INT: the next item of an upload, checked by `validate`.
+    pub fn item(
+        &mut self,
+        partner: Partner,
+        item: &MISSION_ITEM_INT_DATA,
+        now: Instant,
+        validate: impl Fn(&MISSION_ITEM_INT_DATA) -> Result<(), MavMissionResult>,
+    ) -> Vec<Out> {
+        use MavMissionResult::*;
+        let State::Receiving {
+            partner: p,
+            count,
+            items,
+            heard,
+            requested,
+        } = &mut self.state
+        else {
+            return self.repeated_last_item(partner, item, now);
+        };
+        if *p != partner || item.mission_type != MISSION {
+            return Vec::new();
+        }
+        let next = items.len() as u16;
+        if item.seq < next {
+            // A retransmission of one we have: ask again for the one we need.
+            *heard = now;
+            *requested = now;
+            return vec![request(&partner, next)];
+        }
+        if item.seq > next {
+            self.state = State::Idle;
+            return vec![ack(&partner, MAV_MISSION_INVALID_SEQUENCE, MISSION)];
+        }
+        if let Err(result) = validate(item) {
+            self.state = State::Idle;
+            return vec![ack(&partner, result, MISSION)];
+        }
+        items.push(item.clone());
+        *heard = now;
+        *requested = now;
+        if items.len() < *count as usize {
+            return vec![request(&partner, next + 1)];
+        }
+        let items = std::mem::take(items);
+        self.completed = Some((partner, items.len() as u16, now));
+        self.state = State::Idle;
+        vec![
+            Out::Upload(items),
+            ack(&partner, MAV_MISSION_ACCEPTED, MISSION),
+        ]
+    }
+
+    /// The last item of a finished upload again (its ACK was lost): acknowledge again.
+    fn repeated_last_item(
+        &self,
+        partner: Partner,
+        item: &MISSION_ITEM_INT_DATA,
+        now: Instant,
+    ) -> Vec<Out> {
+        match self.completed {
+            Some((p, n, at)) if p == partner && item.seq + 1 == n && now - at < GIVE_UP => {
+                vec![ack(
+                    &partner,
+                    MavMissionResult::MAV_MISSION_ACCEPTED,
+                    MISSION,
+                )]
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// MISSION_REQUEST_LIST: start a download of `mission` (fence and rally: none).
+    pub fn request_list(
+        &mut self,
+        partner: Partner,
+        mission_type: MavMissionType,
+        mission: &[MISSION_ITEM_INT_DATA],
+        now: Instant,
+    ) -> Vec<Out> {
+        let count = if mission_type == MISSION {
+            mission.len() as u16
+        } else {
+            0
+        };
+        if count > 0 {
+            self.state = State::Sending {
+                partner,
+                heard: now,
+            };
+        }
+        vec![Out::Reply(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count,
+            target_system: partner.system_id,
+            target_component: partner.component_id,
+            mission_type,
+            opaque_id: 0,
+        }))]
+    }
+
+    /// MISSION_REQUEST_INT (or the legacy MISSION_REQUEST): item `seq` of `mission`, as stored.
+    pub fn request(
+        &mut self,
+        partner: Partner,
+        seq: u16,
+        mission: &[MISSION_ITEM_INT_DATA],
+        now: Instant,
+    ) -> Vec<Out> {
+        let Some(stored) = mission.get(seq as usize) else {
+            return vec![ack(
+                &partner,
+                MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+                MISSION,
+            )];
+        };
+        if let State::Sending { heard, .. } = &mut self.state {
+            *heard = now;
+        }
+        let mut item = stored.clone();
+        item.seq = seq;
+        item.target_system = partner.system_id;
+        item.target_component = partner.component_id;
+        item.mission_type = MISSION;
+        vec![Out::Reply(MavMessage::MISSION_ITEM_INT(item))]
+    }
+
+    /// MISSION_ACK from the partner: its download is done, or it cancelled its upload.
+    pub fn partner_ack(&mut self, partner: Partner) {
+        match &self.state {
+            State::Sending { partner: p, .. } | State::Receiving { partner: p, .. }
+                if *p == partner =>
+            {
+                self.state = State::Idle
+            }
+            _ => {}
+        }
+    }
+
+    /// Timers: requests an overdue item again; drops a silent transfer.
+    pub fn tick(&mut self, now: Instant) -> Vec<Out> {
+        match &mut self.state {
+            State::Idle => Vec::new(),
+            State::Sending { heard, .. } => {
+                if now - *heard > GIVE_UP {
+                    self.state = State::Idle;
+                }
+                Vec::new()
+            }
+            State::Receiving {
+                partner,
+                items,
+                heard,
+                requested,
+                ..
+            } => {
+                let partner = *partner;
+                if now - *heard > GIVE_UP {
+                    tracing::info!("mission upload from {} given up: silent", partner.addr);
+                    self.state = State::Idle;
+                    return vec![ack(
+                        &partner,
+                        MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+                        MISSION,
+                    )];
+                }
+                if now - *requested >= RETRY {
+                    *requested = now;
+                    return vec![request(&partner, items.len() as u16)];
+                }
+                Vec::new()
+            }
+        }
+    }
+
+    fn touch(&mut self, now: Instant) {
+        if let State::Receiving {
+            heard, requested, ..
+        } = &mut self.state
+        {
+            *heard = now;
+            *requested = now;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tests::waypoint;
+    use super::*;
+
+    fn partner() -> Partner {
+        Partner {
+            addr: "127.0.0.1:14540".parse().unwrap(),
+            system_id: 245,
+            component_id: 190,
+        }
+    }
+
+    fn ok(_: &MISSION_ITEM_INT_DATA) -> Result<(), MavMissionResult> {
+        Ok(())
+    }
+
+    fn requested(out: &[Out]) -> Option<u16> {
+        out.iter().find_map(|o| match o {
+            Out::Reply(MavMessage::MISSION_REQUEST_INT(r)) => {
+                assert_eq!((r.target_system, r.target_component), (245, 190));
+                Some(r.seq)
+            }
+            _ => None,
+        })
+    }
+
+    fn acked(out: &[Out]) -> Option<MavMissionResult> {
+        out.iter().find_map(|o| match o {
+            Out::Reply(MavMessage::MISSION_ACK(a)) => Some(a.mavtype),
+            _ => None,
+        })
+    }
+
+    #[test]
+    fn an_upload_requests_each_item_then_accepts() {
+        let mut t = Transfer::default();
+        let now = Instant::now();
+        assert_eq!(requested(&t.count(partner(), 3, MISSION, now)), Some(0));
+        for seq in 0..3u16 {
+            let out = t.item(partner(), &waypoint(seq, 0.0, 0.0, 5.0), now, ok);
+            if seq < 2 {
+                assert_eq!(requested(&out), Some(seq + 1));
+            } else {
+                assert!(matches!(&out[0], Out::Upload(items) if items.len() == 3));
+                assert_eq!(acked(&out), Some(MavMissionResult::MAV_MISSION_ACCEPTED));
+            }
+        }
+        // The final ACK was lost and the item comes again: acknowledged again.
+        let again = t.item(partner(), &waypoint(2, 0.0, 0.0, 5.0), now, ok);
+        assert_eq!(acked(&again), Some(MavMissionResult::MAV_MISSION_ACCEPTED));
+    }
+
+    #[test]
+    fn a_lost_item_is_requested_again_and_a_silent_upload_given_up() {
+        let mut t = Transfer::default();
+        let t0 = Instant::now();
+        t.count(partner(), 2, MISSION, t0);
+        assert!(t.tick(t0 + Duration::from_millis(100)).is_empty());
+        assert_eq!(requested(&t.tick(t0 + RETRY)), Some(0), "re-requested");
+        let out = t.tick(t0 + GIVE_UP + Duration::from_millis(1));
+        assert_eq!(
+            acked(&out),
+            Some(MavMissionResult::MAV_MISSION_OPERATION_CANCELLED)
+        );
+        assert!(!t.is_receiving());
+    }
+
+    #[test]
+    fn bad_uploads_end_with_the_right_error() {
+        use MavMissionResult::*;
+        let now = Instant::now();
+        let mut t = Transfer::default();
+        t.count(partner(), 3, MISSION, now);
+        let out = t.item(partner(), &waypoint(1, 0.0, 0.0, 5.0), now, ok);
+        assert_eq!(acked(&out), Some(MAV_MISSION_INVALID_SEQUENCE));
+        let mut t = Transfer::default();
+        t.count(partner(), 3, MISSION, now);
+        let out = t.item(partner(), &waypoint(0, 0.0, 0.0, 5.0), now, |_| {
+            Err(MAV_MISSION_INVALID_PARAM7)
+        });
+        assert_eq!(acked(&out), Some(MAV_MISSION_INVALID_PARAM7));
+        assert!(
+            !out.iter().any(|o| matches!(o, Out::Upload(_))),
+            "nothing committed"
+        );
+        let out = Transfer::default().count(partner(), 10_000, MISSION, now);
+        assert_eq!(acked(&out), Some(MAV_MISSION_NO_SPACE));
+        let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+        let out = Transfer::default().count(partner(), 2, fence, now);
+        assert_eq!(acked(&out), Some(MAV_MISSION_UNSUPPORTED));
+        // A second MISSION_COUNT mid-upload.
+        let mut t = Transfer::default();
+        t.count(partner(), 3, MISSION, now);
+        t.item(partner(), &waypoint(0, 0.0, 0.0, 5.0), now, ok);
+        assert_eq!(
+            acked(&t.count(partner(), 3, MISSION, now)),
+            Some(MAV_MISSION_ERROR)
+        );
+    }
+
+    #[test]
+    fn a_download_returns_items_as_stored_to_the_partner() {
+        let now = Instant::now();
+        let mission = vec![waypoint(0, 1.0, 2.0, 3.0), waypoint(1, 4.0, 5.0, 6.0)];
+        let mut t = Transfer::default();
+        let out = t.request_list(partner(), MISSION, &mission, now);
+        assert!(
+            matches!(&out[0], Out::Reply(MavMessage::MISSION_COUNT(c)) if c.count == 2 && c.target_system == 245)
+        );
+        let out = t.request(partner(), 1, &mission, now);
+        let Out::Reply(MavMessage::MISSION_ITEM_INT(i)) = &out[0] else {
+            panic!("{out:?}")
+        };
+        assert_eq!((i.seq, i.x, i.y, i.z), (1, mission[1].x, mission[1].y, 6.0));
+        assert!(i.param4.is_nan(), "params returned as received");
+        assert_eq!(
+            acked(&t.request(partner(), 7, &mission, now)),
+            Some(MavMissionResult::MAV_MISSION_INVALID_SEQUENCE)
+        );
+        let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+        let out = t.request_list(partner(), fence, &mission, now);
+        assert!(matches!(&out[0], Out::Reply(MavMessage::MISSION_COUNT(c)) if c.count == 0));
+    }
+}
