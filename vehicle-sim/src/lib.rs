@@ -3,6 +3,8 @@
 //!
 //! - [`plant`]: the rigid-body and rotor model as pure functions, the mixer, RK4, the ground.
 //! - [`autopilot`]: PX4-like attitude/rate and position/velocity loops.
+//! - [`battery`]: a LiPo battery drained by the rotors' power (for BATTERY_STATUS, SYS_STATUS and
+//!   the low-battery failsafe).
 //! - [`home`]: the local origin on the Earth (local <-> latitude/longitude).
 //! - [`mission`]: missions (items, validation, the transfer protocol, flying them, RTL).
 //! - [`params`]: every tunable and the PARAM-protocol table.
@@ -12,6 +14,7 @@
 //! The binary parses arguments and calls [`run`].
 
 pub mod autopilot;
+pub mod battery;
 pub mod home;
 pub mod mission;
 pub mod params;

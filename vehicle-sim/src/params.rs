@@ -6,6 +6,7 @@
 //! settings are `SIM_*`. All values travel as REAL32.
 
 use crate::autopilot::{AttitudeGains, PositionGains};
+use crate::battery::BatterySettings;
 use protocol::Airframe;
 
 /// Mode-logic settings.
@@ -82,6 +83,11 @@ pub struct Settings {
     pub navigation: Navigation,
     /// Simulation.
     pub simulation: Simulation,
+    /// The battery.
+    pub battery: BatterySettings,
+    /// COM_LOW_BAT_ACT: what a critical battery does when flying: 0 warn, 1 return to launch,
+    /// 2 land (PX4's values; 3 acts as 1 here).
+    pub low_battery_action: f64,
 }
 
 /// One parameter: its name, range, and how to read and write it.
@@ -174,6 +180,16 @@ pub static PARAMS: &[ParamDef] = &[
         .takeoff_altitude),
     param!("MPC_TKO_SPEED", 0.1, 10.0, |s| s.navigation.takeoff_speed),
     param!("MPC_XY_CRUISE", 0.1, 50.0, |s| s.navigation.cruise_speed),
+    param!("BAT1_CAPACITY", 1.0, 1e6, |s| s.battery.capacity_mah),
+    param!("BAT1_N_CELLS", 1.0, 14.0, |s| s.battery.cells),
+    param!("BAT1_V_CHARGED", 3.0, 5.0, |s| s.battery.v_charged),
+    param!("BAT1_V_EMPTY", 2.5, 4.0, |s| s.battery.v_empty),
+    param!("BAT1_R_INTERNAL", 0.0, 1.0, |s| s.battery.r_internal),
+    param!("BAT_LOW_THR", 0.0, 0.5, |s| s.battery.low_threshold),
+    param!("BAT_CRIT_THR", 0.0, 0.5, |s| s.battery.critical_threshold),
+    param!("COM_LOW_BAT_ACT", 0.0, 3.0, |s| s.low_battery_action),
+    param!("SIM_BAT_EFF", 0.1, 1.0, |s| s.battery.efficiency),
+    param!("SIM_BAT_AVIONICS", 0.0, 10.0, |s| s.battery.avionics_a),
     param!("RTL_RETURN_ALT", 1.0, 500.0, |s| s
         .navigation
         .rtl_return_altitude),
@@ -286,6 +302,13 @@ impl Settings {
         next.airframe
             .validate()
             .map_err(|e| ParamError::Invalid(e.to_string()))?;
+        let b = &next.battery;
+        if b.v_empty >= b.v_charged || b.critical_threshold > b.low_threshold {
+            return Err(ParamError::Invalid(format!(
+                "{}: needs BAT1_V_EMPTY < BAT1_V_CHARGED and BAT_CRIT_THR <= BAT_LOW_THR",
+                p.name
+            )));
+        }
         *self = next;
         Ok(i)
     }

@@ -8,6 +8,7 @@
 use crate::autopilot::{
     allocate, AttitudeController, AttitudeTarget, PositionController, PositionTarget,
 };
+use crate::battery::{rotor_power, Battery, Charge};
 use crate::mission::runner::{Progress, Rtl, Runner, Situation, Target};
 use crate::mission::Mission;
 use crate::params::Settings;
@@ -69,6 +70,8 @@ pub struct Vehicle {
     runner: Runner,
     rtl: Rtl,
     progress: Vec<Progress>,
+    battery: Battery,
+    battery_reported: Charge,
 }
 
 impl Vehicle {
@@ -100,6 +103,8 @@ impl Vehicle {
             runner: Runner::new(settings.navigation.cruise_speed),
             rtl: Rtl::default(),
             progress: Vec::new(),
+            battery: Battery::full(&settings.battery),
+            battery_reported: Charge::Ok,
             settings,
         }
     }
@@ -145,6 +150,11 @@ impl Vehicle {
     /// Takes the events since the last call.
     pub fn drain_events(&mut self) -> Vec<Event> {
         std::mem::take(&mut self.events)
+    }
+
+    /// The battery's state.
+    pub fn battery(&self) -> &Battery {
+        &self.battery
     }
 
     /// The mission (as uploaded, and its steps).
@@ -405,6 +415,48 @@ impl Vehicle {
         self.rotor_command = cmd;
         let contact = self.plant.step(&cmd, dt);
         self.on_contact(contact);
+        self.drain_battery(dt);
+    }
+
+    /// The rotors' power drains the battery; a low one is reported, a critical one triggers the
+    /// COM_LOW_BAT_ACT failsafe once (as PX4 does: return or land).
+    fn drain_battery(&mut self, dt: f64) {
+        let power = rotor_power(
+            self.plant.airframe.drag_torque_coefficient,
+            &self.plant.state.rotor_speeds,
+        );
+        let settings = self.settings.battery;
+        self.battery.step(&settings, power, dt);
+        let charge = self.battery.charge(&settings);
+        if charge <= self.battery_reported {
+            return;
+        }
+        self.battery_reported = charge;
+        let percent = self.battery.remaining(&settings) * 100.0;
+        if charge == Charge::Low {
+            self.text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                format!("Low battery: {percent:.0}% remaining"),
+            );
+            return;
+        }
+        let flying = self.armed && !self.landed;
+        let action = self.settings.low_battery_action.round() as i64;
+        let (mode, words) = match action {
+            1 | 3 => (FlightMode::ReturnToLaunch, "returning"),
+            2 => (FlightMode::Land, "landing"),
+            _ => (self.mode, "land now"),
+        };
+        self.text(
+            MavSeverity::MAV_SEVERITY_CRITICAL,
+            format!("Critical battery: {percent:.0}% remaining, {words}"),
+        );
+        if flying && mode != self.mode {
+            if mode == FlightMode::ReturnToLaunch {
+                self.rtl = Rtl::default();
+            }
+            self.switch(mode);
+        }
     }
 
     fn idle(&self) -> Vector4<f64> {

@@ -4,6 +4,7 @@
 
 mod bad_input;
 mod commands;
+mod gps_battery;
 mod identity;
 mod lockstep;
 mod mission;

@@ -47,6 +47,21 @@ impl Context<'_> {
     fn rates_frd(&self) -> Vector3<f64> {
         frames::flu_to_frd(&self.vehicle.plant.state.body_rates)
     }
+    /// Remaining battery, % (0..100).
+    fn battery_percent(&self) -> i8 {
+        let b = self.vehicle.battery();
+        (b.remaining(&self.vehicle.settings.battery) * 100.0).round() as i8
+    }
+    /// Latitude, longitude (degE7) and altitude above mean sea level (mm) of the vehicle.
+    fn global_int(&self) -> (i32, i32, i32) {
+        let p = self.position_ned();
+        let (lat, lon) = self.home.geodetic(p.x, p.y);
+        (
+            (lat * 1e7).round() as i32,
+            (lon * 1e7).round() as i32,
+            ((self.home.altitude - p.z) * 1e3).round() as i32,
+        )
+    }
     /// Attitude, FRD -> NED.
     fn attitude_ned(&self) -> UnitQuaternion<f64> {
         frames::attitude_enu_flu_to_ned_frd(&self.vehicle.plant.state.attitude)
@@ -72,6 +87,8 @@ pub const BUILDERS: &[(u32, Builder)] = &[
     (ESC_STATUS_DATA::ID, esc_status),
     (ODOMETRY_DATA::ID, odometry),
     (MISSION_CURRENT_DATA::ID, mission_current),
+    (GPS_RAW_INT_DATA::ID, gps_raw_int),
+    (BATTERY_STATUS_DATA::ID, battery_status),
 ];
 
 /// Builds message `id`, if this vehicle produces it.
@@ -128,15 +145,19 @@ fn sys_status(c: &Context) -> MavMessage {
         onboard_control_sensors_enabled: sensors,
         onboard_control_sensors_health: sensors,
         load: 0,
-        voltage_battery: 16_200,
-        current_battery: -1,
+        voltage_battery: (c.vehicle.battery().voltage_v * 1e3)
+            .round()
+            .clamp(0.0, 65_534.0) as u16,
+        current_battery: (c.vehicle.battery().current_a * 100.0)
+            .round()
+            .clamp(0.0, 32_767.0) as i16,
         drop_rate_comm: 0,
         errors_comm: c.link.bad_datagrams.min(u16::MAX as u64) as u16,
         errors_count1: 0,
         errors_count2: 0,
         errors_count3: 0,
         errors_count4: 0,
-        battery_remaining: 100,
+        battery_remaining: c.battery_percent(),
         onboard_control_sensors_present_extended: MavSysStatusSensorExtended::empty(),
         onboard_control_sensors_enabled_extended: MavSysStatusSensorExtended::empty(),
         onboard_control_sensors_health_extended: MavSysStatusSensorExtended::empty(),
@@ -191,21 +212,83 @@ fn cm_s(v: f64) -> i16 {
     (v * 100.0).round().clamp(-32768.0, 32767.0) as i16
 }
 
+/// An angle as centidegrees in [0, 36000), as headings and courses travel.
+fn centidegrees(angle: f64) -> u16 {
+    ((angle.rem_euclid(2.0 * PI).to_degrees() * 100.0).round() as u32 % 36_000) as u16
+}
+
 fn global_position_int(c: &Context) -> MavMessage {
     let (p, v) = (c.position_ned(), c.velocity_ned());
-    let (lat, lon) = c.home.geodetic(p.x, p.y);
+    let (lat, lon, alt) = c.global_int();
     let yaw = frames::euler_zyx(&c.attitude_ned()).z;
-    let hdg = (yaw.rem_euclid(2.0 * PI).to_degrees() * 100.0).round() as u32 % 36_000;
     MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
         time_boot_ms: c.time_ms(),
-        lat: (lat * 1e7).round() as i32,
-        lon: (lon * 1e7).round() as i32,
-        alt: ((c.home.altitude - p.z) * 1e3).round() as i32,
+        lat,
+        lon,
+        alt,
         relative_alt: (-p.z * 1e3).round() as i32,
         vx: cm_s(v.x),
         vy: cm_s(v.y),
         vz: cm_s(v.z),
-        hdg: hdg as u16,
+        hdg: centidegrees(yaw),
+    })
+}
+
+/// A simulated GPS: a steady 3D fix with 12 satellites, at the vehicle's true position (the
+/// same latitude, longitude and altitude as GLOBAL_POSITION_INT).
+fn gps_raw_int(c: &Context) -> MavMessage {
+    let v = c.velocity_ned();
+    let (lat, lon, alt) = c.global_int();
+    MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+        time_usec: c.time_us(),
+        lat,
+        lon,
+        alt,
+        eph: 80,  // HDOP 0.8
+        epv: 120, // VDOP 1.2
+        vel: (v.xy().norm() * 100.0).round().min(65_534.0) as u16,
+        cog: centidegrees(v.y.atan2(v.x)),
+        fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+        satellites_visible: 12,
+        alt_ellipsoid: alt,
+        h_acc: 500,   // mm
+        v_acc: 800,   // mm
+        vel_acc: 100, // mm/s
+        hdg_acc: 0,
+        yaw: 0, // no GPS heading
+    })
+}
+
+/// The battery: cell voltages, current, charge drawn, remaining charge and time.
+fn battery_status(c: &Context) -> MavMessage {
+    let settings = &c.vehicle.settings.battery;
+    let b = c.vehicle.battery();
+    let cells = settings.cells.round().clamp(1.0, 10.0) as usize;
+    let cell_mv = (b.voltage_v / cells as f64 * 1e3)
+        .round()
+        .clamp(0.0, 65_534.0) as u16;
+    let mut voltages = [u16::MAX; 10];
+    voltages[..cells].fill(cell_mv);
+    use crate::battery::Charge;
+    MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+        current_consumed: b.consumed_mah.round() as i32,
+        energy_consumed: (b.energy_j / 100.0).round() as i32, // hJ
+        temperature: i16::MAX,                                // unknown
+        voltages,
+        current_battery: (b.current_a * 100.0).round().clamp(0.0, 32_767.0) as i16,
+        id: 0,
+        battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+        mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+        battery_remaining: c.battery_percent(),
+        time_remaining: b.time_remaining(settings).map_or(0, |t| t.round() as i32),
+        charge_state: match b.charge(settings) {
+            Charge::Ok => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+            Charge::Low => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
+            Charge::Critical => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL,
+        },
+        voltages_ext: [0; 4],
+        mode: MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
+        fault_bitmask: MavBatteryFault::empty(),
     })
 }
 

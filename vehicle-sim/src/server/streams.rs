@@ -20,6 +20,8 @@ pub const DEFAULT_RATES: &[(u32, f64)] = &[
     (GLOBAL_POSITION_INT_DATA::ID, 10.0),
     (HOME_POSITION_DATA::ID, 0.5),
     (MISSION_CURRENT_DATA::ID, 1.0),
+    (GPS_RAW_INT_DATA::ID, 5.0),
+    (BATTERY_STATUS_DATA::ID, 1.0),
 ];
 
 #[derive(Debug, Clone, Copy, PartialEq)]
