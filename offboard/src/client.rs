@@ -48,9 +48,17 @@ impl std::fmt::Debug for Client {
 }
 
 impl Client {
-    /// Opens `address` and waits up to `wait` for an autopilot's HEARTBEAT.
-    pub async fn connect(address: &Address, wait: Duration) -> Result<Self, FlyError> {
-        let conn = Connection::open(address, OFFBOARD_SYSTEM_ID, OFFBOARD_COMPONENT_ID).await?;
+    /// Opens `address`, recording every frame to `tlog` if given, and waits up to `wait` for an
+    /// autopilot's HEARTBEAT.
+    pub async fn connect(
+        address: &Address,
+        wait: Duration,
+        tlog: Option<protocol::tlog::Tlog>,
+    ) -> Result<Self, FlyError> {
+        let mut conn = Connection::open(address, OFFBOARD_SYSTEM_ID, OFFBOARD_COMPONENT_ID).await?;
+        if let Some(t) = tlog {
+            conn.set_tlog(t);
+        }
         let mut c = Self {
             conn,
             system_id: 0,
@@ -329,6 +337,11 @@ impl Client {
         a.rotor_speed_max = self.read_param("SIM_W_MAX").await? as f64;
         a.validate().map_err(FlyError::BadAirframe)?;
         Ok(a)
+    }
+
+    /// Closes the `.tlog`, if recording (flushed), returning its record count.
+    pub fn close_tlog(&mut self) -> Result<Option<u64>, FlyError> {
+        Ok(self.conn.close_tlog()?)
     }
 
     /// Armed, per the last HEARTBEAT.

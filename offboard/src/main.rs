@@ -125,6 +125,9 @@ struct FlightArgs {
     /// Write CSV time series, Fig. 3 plots and the figures here.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Record every MAVLink frame received and sent to this .tlog.
+    #[arg(long)]
+    tlog: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -239,6 +242,7 @@ fn fly_config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
         }
     }
     c.airframe = a.airframe.as_deref().map(Airframe::load).transpose()?;
+    c.tlog = a.tlog.clone();
     Ok(c)
 }
 
@@ -272,6 +276,17 @@ async fn run_demo(args: DemoArgs) -> Result<ExitCode> {
         config.setpoint = kind;
         config.lockstep = !args.realtime;
         config.duration = args.duration;
+        // One .tlog per flight, beside its report.
+        std::fs::create_dir_all(&args.report).with_context(|| args.report.display().to_string())?;
+        let clock = if config.lockstep {
+            "lockstep"
+        } else {
+            "realtime"
+        };
+        config.tlog = Some(
+            args.report
+                .join(format!("fly-{}-{clock}.tlog", kind.name())),
+        );
         eprintln!(
             "demo: vehicle-sim + offboard over loopback UDP, {:?} setpoints, {}",
             kind,

@@ -6,7 +6,8 @@
 //! - `tcpout:HOST:PORT`: connect to a TCP server.
 //! - `serial:DEV:BAUD`: a serial device (set to raw mode at BAUD with `stty`).
 
-use crate::link::{Link, LinkConfig, LinkStats, Received};
+use crate::link::{record_received, Link, LinkConfig, LinkStats, Received};
+use crate::tlog::Tlog;
 use crate::Error;
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
@@ -88,6 +89,7 @@ pub struct Connection {
     component_id: u8,
     sequence: u8,
     stats: LinkStats,
+    tlog: Option<Tlog>,
 }
 
 impl std::fmt::Debug for Connection {
@@ -175,7 +177,24 @@ impl Connection {
             component_id,
             sequence: 0,
             stats: LinkStats::default(),
+            tlog: None,
         })
+    }
+
+    /// Records every frame received and sent from now on in `tlog`.
+    pub fn set_tlog(&mut self, tlog: Tlog) {
+        match &mut self.transport {
+            Transport::Udp(l) => l.set_tlog(tlog),
+            Transport::Stream { .. } => self.tlog = Some(tlog),
+        }
+    }
+
+    /// Stops recording and closes the `.tlog` (flushed), returning its record count.
+    pub fn close_tlog(&mut self) -> Result<Option<u64>, Error> {
+        match &mut self.transport {
+            Transport::Udp(l) => l.close_tlog(),
+            Transport::Stream { .. } => self.tlog.take().map(Tlog::close).transpose(),
+        }
     }
 
     /// Counters.
@@ -216,12 +235,16 @@ impl Connection {
                     match decoder.read_any_message::<MavMessage>() {
                         Ok((header, message)) => {
                             self.stats.frames_in += 1;
-                            out.push(Received {
+                            let r = Received {
                                 header,
                                 version: MavlinkVersion::V2,
                                 message,
                                 from: *peer,
-                            });
+                            };
+                            if let Some(t) = &self.tlog {
+                                record_received(t, &r);
+                            }
+                            out.push(r);
                         }
                         Err(mavlink::error::MessageReadError::Parse(_)) => {
                             self.stats.bad_frames += 1
@@ -250,6 +273,9 @@ impl Connection {
                 self.sequence = self.sequence.wrapping_add(1);
                 let mut frame = Vec::with_capacity(300);
                 let _ = mavlink::write_v2_msg(&mut frame, header, message);
+                if let Some(t) = &self.tlog {
+                    t.record(&frame);
+                }
                 writer
                     .write_all(&frame)
                     .await

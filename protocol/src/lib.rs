@@ -11,6 +11,7 @@
 //! - [`peer`]: what a non-autopilot peer sends: its HEARTBEAT, COMMAND_LONG.
 //! - [`setpoint`]: validated setpoints and their MAVLink messages.
 //! - [`state`]: the vehicle state a controller reads (from ODOMETRY), in the paper's frames.
+//! - [`tlog`]: `.tlog` recording (both directions, written off the control loop).
 //! - [`units`]: unit conversions of the wire (rotor speeds in rpm).
 
 pub mod airframe;
@@ -22,6 +23,7 @@ pub mod model;
 pub mod peer;
 pub mod setpoint;
 pub mod state;
+pub mod tlog;
 pub mod units;
 
 pub use mavlink;

@@ -6,6 +6,7 @@
 //! Reads MAVLink 1 and 2, sends MAVLink 2. A bad datagram is counted and dropped; receiving
 //! never fails.
 
+use crate::tlog::Tlog;
 use crate::Error;
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
@@ -88,6 +89,16 @@ pub struct Received {
     pub from: SocketAddr,
 }
 
+/// Records a received frame: re-encoded from its header and message, which gives the bytes that
+/// arrived for every frame this crate decodes (MAVLink 1 or 2, unsigned, extension fields
+/// truncated as the sender did when they are zero).
+pub fn record_received(tlog: &Tlog, r: &Received) {
+    let mut frame = Vec::with_capacity(300);
+    if mavlink::write_versioned_msg(&mut frame, r.version, r.header, &r.message).is_ok() {
+        tlog.record(&frame);
+    }
+}
+
 /// A UDP MAVLink endpoint with a peer table.
 #[derive(Debug)]
 pub struct Link {
@@ -97,6 +108,7 @@ pub struct Link {
     sequence: u8,
     stats: LinkStats,
     rx: Vec<u8>,
+    tlog: Option<Tlog>,
 }
 
 impl Link {
@@ -118,6 +130,7 @@ impl Link {
             sequence: 0,
             stats: LinkStats::default(),
             rx: vec![0; MAX_DATAGRAM],
+            tlog: None,
         })
     }
 
@@ -129,6 +142,16 @@ impl Link {
     /// Counters.
     pub fn stats(&self) -> LinkStats {
         self.stats
+    }
+
+    /// Records every frame received and sent from now on in `tlog`.
+    pub fn set_tlog(&mut self, tlog: Tlog) {
+        self.tlog = Some(tlog);
+    }
+
+    /// Stops recording and closes the `.tlog` (flushed), returning its record count.
+    pub fn close_tlog(&mut self) -> Result<Option<u64>, Error> {
+        self.tlog.take().map(Tlog::close).transpose()
     }
 
     /// Peers heard from so far.
@@ -201,6 +224,11 @@ impl Link {
                 r.version = MavlinkVersion::V1;
             }
         }
+        if let Some(t) = &self.tlog {
+            for r in &out {
+                record_received(t, r);
+            }
+        }
         out
     }
 
@@ -240,6 +268,9 @@ impl Link {
         let mut buf = Vec::with_capacity(300);
         // Writing to a Vec cannot fail.
         let _ = mavlink::write_v2_msg(&mut buf, header, message);
+        if let Some(t) = &self.tlog {
+            t.record(&buf);
+        }
         buf
     }
 

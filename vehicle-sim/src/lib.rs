@@ -59,6 +59,8 @@ pub struct Config {
     pub lockstep: bool,
     /// Home position (the local origin).
     pub home: Home,
+    /// Record every frame received and sent to this `.tlog`.
+    pub tlog: Option<std::path::PathBuf>,
 }
 
 impl Config {
@@ -77,6 +79,7 @@ impl Config {
             settings: Settings::default(),
             lockstep: false,
             home: Home::default(),
+            tlog: None,
         }
     }
 

@@ -45,6 +45,9 @@ struct Args {
     /// Home position: LAT,LON,ALT (deg, deg, m AMSL).
     #[arg(long, value_parser = parse_home)]
     home: Option<Home>,
+    /// Record every frame received and sent to this .tlog (pymavlink, MAVExplorer, QGC replay).
+    #[arg(long)]
+    tlog: Option<PathBuf>,
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -64,10 +67,12 @@ fn parse_home(s: &str) -> Result<Home, String> {
 
 #[tokio::main]
 async fn main() -> Result<()> {
+    use std::io::IsTerminal;
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .init();
     let args = Args::parse();
@@ -91,6 +96,7 @@ async fn main() -> Result<()> {
     config.settings.simulation.physics_hz = args.physics_hz;
     config.settings.simulation.lockstep_dt = args.lockstep_dt;
     config.lockstep = args.lockstep;
+    config.tlog = args.tlog;
     let summary = vehicle_sim::run(config, async {
         let _ = tokio::signal::ctrl_c().await;
     })

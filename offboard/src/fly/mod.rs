@@ -34,6 +34,16 @@ pub enum SetpointKind {
     Attitude,
 }
 
+impl SetpointKind {
+    /// `rotor-speed` or `attitude`, as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            SetpointKind::RotorSpeed => "rotor-speed",
+            SetpointKind::Attitude => "attitude",
+        }
+    }
+}
+
 /// Everything `fly` needs.
 #[derive(Debug, Clone)]
 pub struct FlyConfig {
@@ -59,6 +69,8 @@ pub struct FlyConfig {
     pub climb_rate: f64,
     /// Hover after the climb before the trajectory starts, s.
     pub settle: f64,
+    /// Record every frame received and sent to this `.tlog`.
+    pub tlog: Option<std::path::PathBuf>,
 }
 
 impl FlyConfig {
@@ -76,6 +88,7 @@ impl FlyConfig {
             telemetry_timeout: Duration::from_millis(500),
             climb_rate: 1.0,
             settle: 6.0,
+            tlog: None,
         }
     }
 }
@@ -178,6 +191,7 @@ pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightRepor
         report.landed = session.land_and_wait_for_disarm().await?;
     }
     report.wall_s = session.wall_s();
+    session.close_tlog()?;
     match outcome {
         Outcome::Interrupted => Err(FlyError::Interrupted {
             landed: report.landed,

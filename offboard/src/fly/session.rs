@@ -80,7 +80,12 @@ impl Session {
     pub async fn open(config: &FlyConfig) -> Result<Self, FlyError> {
         let wall0 = Instant::now();
         config.controller.validate()?;
-        let mut client = Client::connect(&config.address, config.heartbeat_timeout).await?;
+        let tlog = config
+            .tlog
+            .as_deref()
+            .map(protocol::tlog::Tlog::create)
+            .transpose()?;
+        let mut client = Client::connect(&config.address, config.heartbeat_timeout, tlog).await?;
         let target = (client.system_id, client.component_id);
         let airframe = match &config.airframe {
             Some(a) => a.clone(),
@@ -303,13 +308,10 @@ impl Session {
         divergence: Option<(f64, Divergence)>,
         origin: Vector3<f64>,
     ) -> FlightReport {
-        let name = match self.config.setpoint {
-            SetpointKind::RotorSpeed => "fly-rotor-speed",
-            SetpointKind::Attitude => "fly-attitude",
-        };
+        let name = format!("fly-{}", self.config.setpoint.name());
         FlightReport {
             figures: Figures::compute(
-                name,
+                &name,
                 &self.samples,
                 self.config.controller.h,
                 divergence.map(|d| d.0),
@@ -321,6 +323,11 @@ impl Session {
             wall_s: 0.0,
             landed: false,
         }
+    }
+
+    /// Ends the recording: the `.tlog` written and closed.
+    pub fn close_tlog(&mut self) -> Result<Option<u64>, FlyError> {
+        self.client.close_tlog()
     }
 
     /// Wall time since the session opened, s.

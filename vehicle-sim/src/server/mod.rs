@@ -97,6 +97,10 @@ impl Server {
             max_peers: MAX_PEERS,
         })
         .await?;
+        let mut link = link;
+        if let Some(path) = &config.tlog {
+            link.set_tlog(protocol::tlog::Tlog::create(path)?);
+        }
         let mut settings = config.settings.clone();
         settings.simulation.lockstep = config.lockstep;
         let vehicle = Vehicle::new(settings);
@@ -163,6 +167,11 @@ impl Server {
             self.flush_events();
         }
         tracing::info!("shutting down at t = {:.3} s", self.vehicle.time());
+        match self.link.close_tlog() {
+            Ok(Some(n)) => tracing::info!("tlog: {n} frames written"),
+            Ok(None) => {}
+            Err(e) => tracing::warn!("{e}"),
+        }
         Ok(Summary {
             sim_time: self.vehicle.time(),
             link: self.link.stats(),
