@@ -19,6 +19,9 @@ use std::time::Duration;
     about = "Zuo's PD + TD quadrotor controller over MAVLink, and the paper's Section 5"
 )]
 struct Cli {
+    /// More log lines on stderr: -v info, -vv debug (RUST_LOG overrides; default: warnings).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
     #[command(subcommand)]
     job: Job,
 }
@@ -189,13 +192,20 @@ struct ReproduceArgs {
 }
 
 fn main() -> ExitCode {
+    use std::io::IsTerminal;
+    let cli = Cli::parse();
+    let level = match cli.verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| level.into()),
         )
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
     let result = match cli.job {
         #[cfg(feature = "sim")]
         Job::Reproduce(args) => run_reproduce(args).map(|_| ExitCode::SUCCESS),
@@ -243,6 +253,7 @@ fn fly_config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
     }
     c.airframe = a.airframe.as_deref().map(Airframe::load).transpose()?;
     c.tlog = a.tlog.clone();
+    c.console = offboard::fly::console::Console::Phases;
     Ok(c)
 }
 
@@ -273,6 +284,7 @@ async fn run_demo(args: DemoArgs) -> Result<ExitCode> {
     let mut flights = Vec::new();
     for kind in kinds {
         let mut config = FlyConfig::new(Address::UdpOut("127.0.0.1:9".parse()?));
+        config.console = offboard::fly::console::Console::Phases;
         config.setpoint = kind;
         config.lockstep = !args.realtime;
         config.duration = args.duration;
@@ -288,13 +300,8 @@ async fn run_demo(args: DemoArgs) -> Result<ExitCode> {
                 .join(format!("fly-{}-{clock}.tlog", kind.name())),
         );
         eprintln!(
-            "demo: vehicle-sim + offboard over loopback UDP, {:?} setpoints, {}",
-            kind,
-            if config.lockstep {
-                "lockstep"
-            } else {
-                "real time"
-            }
+            "demo: vehicle-sim + offboard over loopback UDP, {} setpoints, {clock}",
+            kind.name()
         );
         let report = offboard::demo::fly_against_sim(config.clone(), ctrl_c()).await?;
         flights.push((config, report));

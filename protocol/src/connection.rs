@@ -73,7 +73,8 @@ impl std::fmt::Display for Address {
 }
 
 enum Transport {
-    Udp(Link),
+    // Boxed: a Link holds its receive buffer state inline; one per connection.
+    Udp(Box<Link>),
     Stream {
         reader: Box<dyn tokio::io::AsyncRead + Unpin + Send>,
         writer: Box<dyn tokio::io::AsyncWrite + Unpin + Send>,
@@ -102,7 +103,7 @@ impl Connection {
     /// Opens a connection as `system_id`/`component_id`.
     pub async fn open(address: &Address, system_id: u8, component_id: u8) -> Result<Self, Error> {
         let transport = match address {
-            Address::UdpIn(a) => Transport::Udp(
+            Address::UdpIn(a) => Transport::Udp(Box::new(
                 Link::bind(LinkConfig {
                     bind: *a,
                     remotes: vec![],
@@ -111,14 +112,14 @@ impl Connection {
                     max_peers: 8,
                 })
                 .await?,
-            ),
+            )),
             Address::UdpOut(a) => {
                 let bind: SocketAddr = if a.is_ipv4() {
                     "0.0.0.0:0".parse().unwrap()
                 } else {
                     "[::]:0".parse().unwrap()
                 };
-                Transport::Udp(
+                Transport::Udp(Box::new(
                     Link::bind(LinkConfig {
                         bind,
                         remotes: vec![*a],
@@ -127,7 +128,7 @@ impl Connection {
                         max_peers: 8,
                     })
                     .await?,
-                )
+                ))
             }
             Address::TcpOut(a) => {
                 let s = tokio::net::TcpStream::connect(a)

@@ -96,6 +96,58 @@ class Native:
     async def close(self):
         self.m.destroy()
 
+    # Missions, return to launch, GPS, battery.
+    def _items(self, points, speed):
+        from mavsdk.plugins.mission import MissionItem
+
+        return [
+            MissionItem(
+                latitude_deg=lat, longitude_deg=lon, relative_altitude_m=alt, speed_m_s=speed,
+                is_fly_through=True, gimbal_pitch_deg=float("nan"), gimbal_yaw_deg=float("nan"),
+                camera_action=MissionItem.CameraAction.NONE, loiter_time_s=float("nan"),
+                camera_photo_interval_s=float("nan"), acceptance_radius_m=0.5, yaw_deg=float("nan"),
+                camera_photo_distance_m=float("nan"), vehicle_action=MissionItem.VehicleAction.NONE,
+            )
+            for lat, lon, alt in points
+        ]
+
+    async def upload_mission(self, points, speed):
+        from mavsdk.asyncio.plugins.mission import MissionAsync
+        from mavsdk.plugins.mission import MissionPlan
+
+        self.mission = MissionAsync(self.system)
+        await self.mission.upload_mission(MissionPlan(self._items(points, speed)))
+
+    async def download_mission(self):
+        plan = await self.mission.download_mission()
+        return [(i.latitude_deg, i.longitude_deg, i.relative_altitude_m) for i in plan.mission_items]
+
+    async def start_mission(self):
+        await self.mission.start_mission()
+
+    async def mission_finished(self):
+        return await self.mission.is_mission_finished()
+
+    async def mission_progress(self):
+        p = await self.mission.mission_progress()
+        return (p.current, p.total)
+
+    async def set_rtl_altitude(self, metres):
+        await self.act.set_return_to_launch_altitude(metres)
+
+    async def return_to_launch(self):
+        await self.act.return_to_launch()
+
+    async def gps_info(self):
+        g = await self.tel.gps_info()
+        from mavsdk.plugins.telemetry import FixType
+
+        return (g.num_satellites, FixType(int(g.fix_type)).name)
+
+    async def battery(self):
+        b = await self.tel.battery()
+        return (b.voltage_v, b.remaining_percent)
+
 
 class Grpc:
     """`mavsdk-grpc`: System(port=...).connect(system_address=...), async generators."""
@@ -171,6 +223,46 @@ class Grpc:
     async def close(self):
         # Stops the bundled mavsdk_server.
         self.drone.__del__()
+
+    # Missions, return to launch, GPS, battery.
+    async def upload_mission(self, points, speed):
+        from mavsdk_grpc.mission import MissionItem, MissionPlan
+
+        nan = float("nan")
+        items = [
+            MissionItem(lat, lon, alt, speed, True, nan, nan, MissionItem.CameraAction.NONE, nan, nan,
+                        0.5, nan, nan, MissionItem.VehicleAction.NONE)
+            for lat, lon, alt in points
+        ]
+        await self.drone.mission.upload_mission(MissionPlan(items))
+
+    async def download_mission(self):
+        plan = await self.drone.mission.download_mission()
+        return [(i.latitude_deg, i.longitude_deg, i.relative_altitude_m) for i in plan.mission_items]
+
+    async def start_mission(self):
+        await self.drone.mission.start_mission()
+
+    async def mission_finished(self):
+        return await self.drone.mission.is_mission_finished()
+
+    async def mission_progress(self):
+        p = await self._first(self.drone.mission.mission_progress())
+        return (p.current, p.total)
+
+    async def set_rtl_altitude(self, metres):
+        await self.drone.action.set_return_to_launch_altitude(metres)
+
+    async def return_to_launch(self):
+        await self.drone.action.return_to_launch()
+
+    async def gps_info(self):
+        g = await self._first(self.drone.telemetry.gps_info())
+        return (g.num_satellites, g.fix_type.name)
+
+    async def battery(self):
+        b = await self._first(self.drone.telemetry.battery())
+        return (b.voltage_v, b.remaining_percent)
 
 
 def distance(a, b):

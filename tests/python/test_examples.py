@@ -10,7 +10,7 @@ from conftest import ROOT
 
 @pytest.mark.parametrize(
     "script, how",
-    [("pymavlink_hover.py", "connect"), ("mavsdk_offboard_square.py", "listen"), ("mavsdk_offboard_attitude.py", "listen")],
+    [("pymavlink_hover.py", "connect"), ("mavsdk_offboard_square.py", "listen"), ("mavsdk_offboard_attitude.py", "listen"), ("mavsdk_mission.py", "listen")],
 )
 def test_example_runs(vehicle, script, how):
     arg = ["--connect", f"udpout:127.0.0.1:{vehicle.port}"] if how == "connect" else ["--listen", f"udpin://127.0.0.1:{vehicle.client_port}"]

@@ -1,6 +1,7 @@
 """MAVProxy, driven without a terminal: it connects, names the PX4 modes, downloads the
 parameters (after its MAVFTP attempt is NAKed), arms and switches mode; its .tlog reads back."""
 
+import re
 import subprocess
 import sys
 import time
@@ -41,7 +42,8 @@ def test_mavproxy_connects_names_modes_arms_and_switches(vehicle, tmp_path):
             proc.kill()
     assert "Detected vehicle 1:1" in out, out[-2000:]
     assert "Available modes:" in out and "OFFBOARD" in out and "LOITER" in out and "TAKEOFF" in out, out[-2000:]
-    assert "Received 52 parameters" in out, out[-2000:]
+    received = re.search(r"Received (\d+) parameters", out)
+    assert received, out[-2000:]
     assert "ARMED" in out, out[-2000:]
     assert "POSCTL>" in out and "LAND>" in out, "the prompt names the modes it switched to"
     assert "DO_SET_MODE: ACCEPTED" in out, out[-2000:]
@@ -58,3 +60,7 @@ def test_mavproxy_connects_names_modes_arms_and_switches(vehicle, tmp_path):
             armed |= bool(m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
     assert {"LOITER", "POSCTL", "LAND"} <= modes, modes
     assert armed
+    # All of them: as many as the vehicle says it has.
+    log = mavutil.mavlink_connection(str(tlog))
+    p = log.recv_match(type="PARAM_VALUE")
+    assert p is not None and int(received.group(1)) == p.param_count, (received.group(0), p)

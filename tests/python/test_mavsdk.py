@@ -98,7 +98,7 @@ def test_mavsdk_sees_the_messages_px4_sends(vehicle):
     s = m.recv_match(type="SYS_STATUS", blocking=True, timeout=5)
     need = mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavutil.mavlink.MAV_SYS_STATUS_PREARM_CHECK | mavutil.mavlink.MAV_SYS_STATUS_SENSOR_GPS
     assert s.onboard_control_sensors_health & need == need
-    for msg_id in (331, 32, 30, 24, 147):  # the last two are not produced: DENIED, still an ACK
+    for msg_id in (331, 32, 30, 24, 231):  # the last is not produced: DENIED, still an ACK
         m.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 20000, 0, 0, 0, 0, 0)
         ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
         assert ack is not None and ack.command == mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL

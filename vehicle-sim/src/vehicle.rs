@@ -469,8 +469,8 @@ impl Vehicle {
         let a = &self.plant.airframe;
         let (m, g, t_max) = (a.mass, a.gravity, a.max_thrust());
         let s = self.plant.state;
-        let target = match self.mode {
-            FlightMode::Offboard => match self.setpoint {
+        let target = if self.mode == FlightMode::Offboard {
+            match self.setpoint {
                 Some(Setpoint::Rotors(r)) => {
                     self.attitude_target = None;
                     return Vector4::from(r.normalized) * a.rotor_speed_max;
@@ -486,46 +486,13 @@ impl Vehicle {
                         .update(&s.position, &s.velocity, &pt, m, g, t_max, dt)
                 }
                 None => return self.idle(),
-            },
-            FlightMode::Loiter | FlightMode::Position => {
-                if self.landed {
-                    return self.ground_idle();
-                }
-                let t = self.hold_target();
-                self.position
-                    .update(&s.position, &s.velocity, &t, m, g, t_max, dt)
             }
-            FlightMode::Takeoff => {
-                let mut t = self.hold_target();
-                t.position[2] = Some(self.takeoff_altitude);
-                t.climb_rate_max = Some(self.settings.navigation.takeoff_speed);
-                if (s.position.z - self.takeoff_altitude).abs() < 0.1 && !self.landed {
-                    self.text(
-                        MavSeverity::MAV_SEVERITY_INFO,
-                        format!("Takeoff to {:.1} m complete", self.takeoff_altitude),
-                    );
-                    self.switch(FlightMode::Loiter);
-                    // Hold the takeoff point itself, not where the climb was when it got close.
-                    self.hold.z = self.takeoff_altitude;
-                }
-                self.position
-                    .update(&s.position, &s.velocity, &t, m, g, t_max, dt)
-            }
-            FlightMode::Mission | FlightMode::ReturnToLaunch => match self.guidance() {
+        } else {
+            match self.navigation_target() {
                 Some(t) => self
                     .position
                     .update(&s.position, &s.velocity, &t, m, g, t_max, dt),
                 None => return self.ground_idle(),
-            },
-            FlightMode::Land => {
-                if self.landed {
-                    return self.ground_idle();
-                }
-                let mut t = self.hold_target();
-                t.position[2] = None;
-                t.velocity[2] = Some(-self.settings.navigation.land_speed);
-                self.position
-                    .update(&s.position, &s.velocity, &t, m, g, t_max, dt)
             }
         };
         self.attitude_target = Some(target);
@@ -545,6 +512,40 @@ impl Vehicle {
                 torque,
             },
         )
+    }
+
+    /// The position target of the autonomous modes (`None`: idle on the ground).
+    fn navigation_target(&mut self) -> Option<PositionTarget> {
+        let z = self.plant.state.position.z;
+        match self.mode {
+            FlightMode::Loiter | FlightMode::Position => (!self.landed).then(|| self.hold_target()),
+            FlightMode::Takeoff => {
+                let mut t = self.hold_target();
+                t.position[2] = Some(self.takeoff_altitude);
+                t.climb_rate_max = Some(self.settings.navigation.takeoff_speed);
+                if (z - self.takeoff_altitude).abs() < 0.1 && !self.landed {
+                    self.text(
+                        MavSeverity::MAV_SEVERITY_INFO,
+                        format!("Takeoff to {:.1} m complete", self.takeoff_altitude),
+                    );
+                    self.switch(FlightMode::Loiter);
+                    // Hold the takeoff point itself, not where the climb was when it got close.
+                    self.hold.z = self.takeoff_altitude;
+                }
+                Some(t)
+            }
+            FlightMode::Mission | FlightMode::ReturnToLaunch => self.guidance(),
+            FlightMode::Land => {
+                if self.landed {
+                    return None;
+                }
+                let mut t = self.hold_target();
+                t.position[2] = None;
+                t.velocity[2] = Some(-self.settings.navigation.land_speed);
+                Some(t)
+            }
+            FlightMode::Offboard => None,
+        }
     }
 
     /// The position target of a mission or return to launch (`None`: idle on the ground), and

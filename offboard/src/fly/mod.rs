@@ -8,7 +8,9 @@
 //! - [`session`]: the flight session, one method per phase.
 //! - [`stepper`]: the loop's clock (lockstep or real time) and its jitter.
 //! - [`setpoints`]: controller output -> validated setpoint message.
+//! - [`console`]: phase lines and real-time progress on stderr, for people.
 
+pub mod console;
 pub mod session;
 pub mod setpoints;
 mod stepper;
@@ -71,6 +73,8 @@ pub struct FlyConfig {
     pub settle: f64,
     /// Record every frame received and sent to this `.tlog`.
     pub tlog: Option<std::path::PathBuf>,
+    /// Phase lines and progress on stderr (the binary), or nothing (the default).
+    pub console: console::Console,
 }
 
 impl FlyConfig {
@@ -89,6 +93,7 @@ impl FlyConfig {
             climb_rate: 1.0,
             settle: 6.0,
             tlog: None,
+            console: console::Console::Quiet,
         }
     }
 }
@@ -180,26 +185,14 @@ pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightRepor
             .follow(&rectangle, duration, Scoring::Scored, shutdown.as_mut())
             .await?;
     }
-    let diverged = match outcome {
-        Outcome::Diverged(t, why) => Some((t, why)),
-        Outcome::Completed | Outcome::Interrupted => None,
+    let mut report = session.score(outcome.divergence(), rectangle.offset);
+    report.landed = match outcome.divergence() {
+        Some((t, why)) => {
+            session.hand_over_to_loiter(t, why).await;
+            false
+        }
+        None => session.land_and_wait_for_disarm().await?,
     };
-    let mut report = session.score(diverged, rectangle.offset);
-    if let Some((t, why)) = diverged {
-        session.hand_over_to_loiter(t, why).await;
-    } else {
-        report.landed = session.land_and_wait_for_disarm().await?;
-    }
-    report.wall_s = session.wall_s();
-    session.close_tlog()?;
-    match outcome {
-        Outcome::Interrupted => Err(FlyError::Interrupted {
-            landed: report.landed,
-        }),
-        Outcome::Completed if !report.landed => Err(FlyError::Refused {
-            what: "landing".into(),
-            reason: "not disarmed within 60 s of LAND".into(),
-        }),
-        _ => Ok(report),
-    }
+    session.finish(&mut report)?;
+    outcome.result(report)
 }

@@ -1,6 +1,7 @@
 //! A flight session: the client, the clock, the controller, the target and the last state, with
 //! one method per phase of a flight. Each returns a typed outcome; [`super::fly`] lists them.
 
+use super::console::Speaker;
 use super::setpoints::{self, Target};
 use super::stepper::Stepper;
 use super::{FlightReport, FlyConfig, SetpointKind};
@@ -47,6 +48,30 @@ pub enum Outcome {
     Diverged(f64, Divergence),
 }
 
+impl Outcome {
+    /// When and why the flight diverged, if it did.
+    pub fn divergence(&self) -> Option<(f64, Divergence)> {
+        match *self {
+            Outcome::Diverged(t, why) => Some((t, why)),
+            Outcome::Completed | Outcome::Interrupted => None,
+        }
+    }
+
+    /// The flight's result once it is over: Ctrl-C and a landing that never ended are errors.
+    pub fn result(self, report: FlightReport) -> Result<FlightReport, FlyError> {
+        match self {
+            Outcome::Interrupted => Err(FlyError::Interrupted {
+                landed: report.landed,
+            }),
+            Outcome::Completed if !report.landed => Err(FlyError::Refused {
+                what: "landing".into(),
+                reason: format!("not disarmed within {LAND_TIMEOUT_SIM} s of LAND"),
+            }),
+            _ => Ok(report),
+        }
+    }
+}
+
 /// What one control period decided.
 // Lives on the stack for one period; boxing the message would allocate every period.
 #[allow(clippy::large_enum_variant)]
@@ -72,6 +97,7 @@ pub struct Session {
     phase_start: f64,
     samples: Vec<Sample>,
     wall0: Instant,
+    speaker: Speaker,
 }
 
 impl Session {
@@ -85,19 +111,26 @@ impl Session {
             .as_deref()
             .map(protocol::tlog::Tlog::create)
             .transpose()?;
+        let mut speaker = Speaker::new(config.console);
         let mut client = Client::connect(&config.address, config.heartbeat_timeout, tlog).await?;
         let target = (client.system_id, client.component_id);
-        let airframe = match &config.airframe {
-            Some(a) => a.clone(),
-            None => client.read_airframe().await?,
+        speaker.phase(&format!(
+            "vehicle: system {} at {}",
+            target.0, config.address
+        ));
+        let (airframe, source) = match &config.airframe {
+            Some(a) => (a.clone(), "given"),
+            None => (client.read_airframe().await?, "read from the vehicle"),
         };
-        tracing::info!(
-            "airframe: m {} kg, b {:e}, k {:e}, w_max {} rad/s",
-            airframe.mass,
-            airframe.thrust_coefficient,
-            airframe.drag_torque_coefficient,
-            airframe.rotor_speed_max
-        );
+        // Parameters travel as f32: shown with the precision they carry.
+        let a = &airframe;
+        speaker.phase(&format!(
+            "airframe ({source}): m {} kg, b {:e}, k {:e}, w_max {} rad/s",
+            a.mass as f32,
+            a.thrust_coefficient as f32,
+            a.drag_torque_coefficient as f32,
+            a.rotor_speed_max as f32
+        ));
         let h = Duration::from_secs_f64(config.controller.h);
         if !config.lockstep {
             client.request_interval(ODOMETRY_DATA::ID, h).await?;
@@ -124,6 +157,7 @@ impl Session {
             phase_start: 0.0,
             samples: Vec::new(),
             wall0,
+            speaker,
         })
     }
 
@@ -155,6 +189,15 @@ impl Session {
         let idle = self.idle(0.0);
         self.state = Some(self.stepper.step(&mut self.client, &idle).await?);
         self.client.set_mode(FlightMode::Offboard).await?;
+        self.speaker.phase(&format!(
+            "armed, OFFBOARD ({} setpoints, {})",
+            self.config.setpoint.name(),
+            if self.config.lockstep {
+                "lockstep"
+            } else {
+                "real time"
+            }
+        ));
         self.offboard_since = Some(Instant::now());
         self.phase_start = self.state().time;
         Ok(())
@@ -188,8 +231,13 @@ impl Session {
         mut shutdown: Pin<&mut impl Future>,
     ) -> Result<Outcome, FlyError> {
         let h = self.config.controller.h;
+        self.speaker
+            .phase(&format!("{}: {duration} s", trajectory.name()));
         for k in 0..(duration / h).round() as usize {
             let t = k as f64 * h;
+            if !self.config.lockstep {
+                self.speaker.progress(trajectory.name(), t, duration);
+            }
             let msg = match self.control(t, trajectory.sample(t), scoring)? {
                 Step::Send(msg) => msg,
                 Step::Stop(why) => return Ok(Outcome::Diverged(t, why)),
@@ -282,6 +330,7 @@ impl Session {
     /// streaming so lockstep time advances (the vehicle ignores it outside OFFBOARD). Returns
     /// whether it disarmed in time.
     pub async fn land_and_wait_for_disarm(&mut self) -> Result<bool, FlyError> {
+        self.speaker.phase("landing");
         self.client
             .require("landing", MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])
             .await?;
@@ -289,6 +338,7 @@ impl Session {
         let wall_deadline = Instant::now() + LAND_TIMEOUT_WALL;
         while self.state().time < land_deadline && Instant::now() < wall_deadline {
             if !self.client.armed() {
+                self.speaker.phase("landed and disarmed");
                 return Ok(true);
             }
             let setpoint = self.last_setpoint.clone();
@@ -325,14 +375,11 @@ impl Session {
         }
     }
 
-    /// Ends the recording: the `.tlog` written and closed.
-    pub fn close_tlog(&mut self) -> Result<Option<u64>, FlyError> {
-        self.client.close_tlog()
-    }
-
-    /// Wall time since the session opened, s.
-    pub fn wall_s(&self) -> f64 {
-        self.wall0.elapsed().as_secs_f64()
+    /// The end of the flight: its wall time into `report`, the `.tlog` written and closed.
+    pub fn finish(&mut self, report: &mut FlightReport) -> Result<(), FlyError> {
+        report.wall_s = self.wall0.elapsed().as_secs_f64();
+        self.client.close_tlog()?;
+        Ok(())
     }
 
     fn idle(&self, t: f64) -> MavMessage {

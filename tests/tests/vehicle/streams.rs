@@ -19,9 +19,7 @@ async fn a_50_hz_stream_delivers_50_per_second_and_intervals_change() -> Result<
     let n = g.count(LOCAL_POSITION_NED_DATA::ID, 3.0).await;
     assert!((27..=33).contains(&n), "10 Hz: {n} in 3 s");
     // A message we cannot produce: DENIED, still an ACK.
-    let r = g
-        .set_message_interval(GPS_RAW_INT_DATA::ID, 100_000.0)
-        .await?;
+    let r = g.set_message_interval(WIND_COV_DATA::ID, 100_000.0).await?;
     assert_eq!(r, MavResult::MAV_RESULT_DENIED);
     // REQUEST_MESSAGE: AUTOPILOT_VERSION once.
     let r = g.request_message(AUTOPILOT_VERSION_DATA::ID).await?;

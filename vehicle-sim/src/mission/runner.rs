@@ -256,86 +256,102 @@ impl Runner {
         if self.phase == Phase::Start {
             self.phase = Phase::Go { anchor: s.position };
         }
-        let go = |position, yaw| Target::Position {
-            position,
-            xy_speed: self.cruise,
-            climb_rate: None,
-            yaw,
-        };
-        match (step, self.phase) {
-            (Step::ChangeSpeed { speed }, _) => {
+        match step {
+            Step::ChangeSpeed { speed } => {
                 if let Some(v) = speed {
                     self.cruise = v;
                 }
                 None
             }
-            (Step::Takeoff { altitude }, Phase::Go { anchor }) => (s.position.z
-                < altitude - ALTITUDE_TOLERANCE)
-                .then(|| climb(anchor, altitude, s.takeoff_speed)),
-            (
-                Step::Waypoint {
-                    position,
-                    hold,
-                    acceptance,
-                    yaw,
-                },
-                Phase::Go { .. },
-            ) => {
-                if (position - s.position).norm() > acceptance {
-                    return Some(go(position, yaw));
-                }
-                self.phase = Phase::Hold {
-                    position,
-                    until: s.time + hold,
+            Step::Takeoff { altitude } => {
+                let Phase::Go { anchor } = self.phase else {
+                    return self.restart(s);
                 };
-                self.report(progress);
-                self.fly(step, s, progress)
+                (s.position.z < altitude - ALTITUDE_TOLERANCE)
+                    .then(|| climb(anchor, altitude, s.takeoff_speed))
             }
-            (Step::LoiterTime { position, seconds }, Phase::Go { anchor }) => {
-                let at = position.unwrap_or(anchor);
-                if (at - s.position).norm() > DEFAULT_ACCEPTANCE {
-                    return Some(go(at, None));
+            Step::Waypoint {
+                position,
+                hold,
+                acceptance,
+                yaw,
+            } => self.go_and_hold(Some(position), acceptance, hold, yaw, s, progress),
+            Step::LoiterTime { position, seconds } => {
+                self.go_and_hold(position, DEFAULT_ACCEPTANCE, seconds, None, s, progress)
+            }
+            Step::Land { position } => self.land(position, s),
+            Step::ReturnToLaunch => {
+                if let Phase::Go { .. } = self.phase {
+                    self.phase = Phase::Returning(Rtl::default());
                 }
-                self.phase = Phase::Hold {
-                    position: at,
-                    until: s.time + seconds,
+                let Phase::Returning(mut rtl) = self.phase else {
+                    return self.restart(s);
                 };
-                self.report(progress);
-                self.fly(step, s, progress)
-            }
-            (Step::Waypoint { yaw, .. }, Phase::Hold { position, until }) => {
-                (s.time < until).then(|| go(position, yaw))
-            }
-            (Step::LoiterTime { .. }, Phase::Hold { position, until }) => {
-                (s.time < until).then(|| go(position, None))
-            }
-            (Step::Land { position }, Phase::Go { anchor }) => {
-                let xy = position.unwrap_or(anchor);
-                let above = Vector3::new(xy.x, xy.y, s.position.z);
-                if (above - s.position).norm() > DEFAULT_ACCEPTANCE {
-                    return Some(go(above, None));
-                }
-                self.phase = Phase::Landing { x: xy.x, y: xy.y };
-                self.fly(step, s, progress)
-            }
-            (Step::Land { .. }, Phase::Landing { x, y }) => {
-                (!s.landed).then_some(Target::Descend { x, y })
-            }
-            (Step::ReturnToLaunch, Phase::Go { .. }) => {
-                self.phase = Phase::Returning(Rtl::default());
-                self.fly(step, s, progress)
-            }
-            (Step::ReturnToLaunch, Phase::Returning(mut rtl)) => {
                 let (target, home) = rtl.update(s, self.cruise);
                 self.phase = Phase::Returning(rtl);
                 (!home).then_some(target)
             }
-            // A phase that does not belong to this item (cannot happen): start it afresh.
-            _ => {
-                self.phase = Phase::Start;
-                Some(go(s.position, None))
-            }
         }
+    }
+
+    /// Fly to `position` (or hold where the item began), reached within `acceptance` m, then
+    /// hold `seconds` there.
+    fn go_and_hold(
+        &mut self,
+        position: Option<Vector3<f64>>,
+        acceptance: f64,
+        seconds: f64,
+        yaw: Option<f64>,
+        s: &Situation,
+        progress: &mut Vec<Progress>,
+    ) -> Option<Target> {
+        if let Phase::Go { anchor } = self.phase {
+            let at = position.unwrap_or(anchor);
+            if (at - s.position).norm() > acceptance {
+                return Some(self.go(at, yaw));
+            }
+            self.phase = Phase::Hold {
+                position: at,
+                until: s.time + seconds,
+            };
+            self.report(progress);
+        }
+        match self.phase {
+            Phase::Hold { position, until } => (s.time < until).then(|| self.go(position, yaw)),
+            _ => self.restart(s),
+        }
+    }
+
+    /// Fly over the landing point at the present altitude, then descend until on the ground.
+    fn land(&mut self, position: Option<Vector3<f64>>, s: &Situation) -> Option<Target> {
+        if let Phase::Go { anchor } = self.phase {
+            let xy = position.unwrap_or(anchor);
+            let above = Vector3::new(xy.x, xy.y, s.position.z);
+            if (above - s.position).norm() > DEFAULT_ACCEPTANCE {
+                return Some(self.go(above, None));
+            }
+            self.phase = Phase::Landing { x: xy.x, y: xy.y };
+        }
+        match self.phase {
+            Phase::Landing { x, y } => (!s.landed).then_some(Target::Descend { x, y }),
+            _ => self.restart(s),
+        }
+    }
+
+    /// Go to `position` at the cruise speed.
+    fn go(&self, position: Vector3<f64>, yaw: Option<f64>) -> Target {
+        Target::Position {
+            position,
+            xy_speed: self.cruise,
+            climb_rate: None,
+            yaw,
+        }
+    }
+
+    /// A phase that does not belong to the item (cannot happen): start it afresh, holding.
+    fn restart(&mut self, s: &Situation) -> Option<Target> {
+        self.phase = Phase::Start;
+        Some(self.go(s.position, None))
     }
 
     /// MISSION_ITEM_REACHED for the current item, once.
