@@ -5,6 +5,7 @@ import os
 import signal
 import socket
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -73,6 +74,26 @@ class Vehicle:
                 self.proc.wait(timeout=5)
         self._log.close()
         return self.proc.returncode
+
+
+def run_mavproxy(vehicle, workdir, script, extra=()):
+    """Runs MAVProxy headless against `vehicle`, typing `script` ((seconds to wait, command),
+    ...) on its standard input; returns everything it printed."""
+    tool = str(Path(sys.executable).with_name("mavproxy.py"))
+    proc = subprocess.Popen(
+        [tool, f"--master=udpout:127.0.0.1:{vehicle.port}", f"--state-basedir={workdir}", *extra],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=workdir,
+    )
+    try:
+        for wait, cmd in script:
+            time.sleep(wait)
+            proc.stdin.write(cmd + "\n")
+            proc.stdin.flush()
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return out
 
 
 @pytest.fixture

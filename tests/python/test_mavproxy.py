@@ -2,44 +2,22 @@
 parameters (after its MAVFTP attempt is NAKed), arms and switches mode; its .tlog reads back."""
 
 import re
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 from pymavlink import mavutil
 
-
-def mavproxy():
-    return str(Path(sys.executable).with_name("mavproxy.py"))
-
+from conftest import run_mavproxy
 
 def test_mavproxy_connects_names_modes_arms_and_switches(vehicle, tmp_path):
     tlog = tmp_path / "flight.tlog"
-    proc = subprocess.Popen(
-        [mavproxy(), f"--master=udpout:127.0.0.1:{vehicle.port}", f"--state-basedir={tmp_path}", f"--logfile={tlog}"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-    )
-    # MAVProxy 1.8.75's `mode NAME` hands pymavlink's PX4 mode tuple to set_mode and fails
-    # before sending anything (with any PX4 vehicle); its `long` command sends the same
-    # DO_SET_MODE a PX4 user types: base mode, main, sub.
     script = [
-        (1.5, "mode"),
+        (3.0, "mode"),  # after MAVProxy has found the vehicle, even on a loaded machine
         (2.5, "arm throttle"),
         (2.0, "long DO_SET_MODE 81 3 0"),  # POSCTL
         (1.5, "long DO_SET_MODE 29 4 6"),  # AUTO.LAND
         (1.5, "status"),
         (0.5, "exit"),
     ]
-    try:
-        for wait, cmd in script:
-            time.sleep(wait)
-            proc.stdin.write(cmd + "\n")
-            proc.stdin.flush()
-        out, _ = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    out = run_mavproxy(vehicle, tmp_path, script, extra=(f"--logfile={tlog}",))
     assert "Detected vehicle 1:1" in out, out[-2000:]
     assert "Available modes:" in out and "OFFBOARD" in out and "LOITER" in out and "TAKEOFF" in out, out[-2000:]
     received = re.search(r"Received (\d+) parameters", out)

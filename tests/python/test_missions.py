@@ -4,14 +4,11 @@ uploads and downloads one with the raw mission protocol; MAVProxy loads a QGC WP
 
 import asyncio
 import math
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
 
+from conftest import run_mavproxy
 from mavsdk_adapters import Grpc, Native, distance, wait_until
 
 HOME = (47.397742, 8.545594, 488.0)  # vehicle-sim's default home (PX4 SITL's)
@@ -144,20 +141,7 @@ def test_mavproxy_wp_load_of_a_qgc_wpl_file(vehicle, tmp_path):
         rows.append(f"{i + 2}\t0\t3\t16\t0\t0.5\t0\t0\t{lat:.7f}\t{lon:.7f}\t3.0\t1")
     plan = tmp_path / "square.waypoints"
     plan.write_text("\n".join(rows) + "\n")
-    mavproxy = str(Path(sys.executable).with_name("mavproxy.py"))
-    proc = subprocess.Popen(
-        [mavproxy, f"--master=udpout:127.0.0.1:{vehicle.port}", f"--state-basedir={tmp_path}"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-    )
-    try:
-        for wait, cmd in [(3.0, f"wp load {plan}"), (3.0, "wp list"), (3.0, "exit")]:
-            time.sleep(wait)
-            proc.stdin.write(cmd + "\n")
-            proc.stdin.flush()
-        out, _ = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    out = run_mavproxy(vehicle, tmp_path, [(3.0, f"wp load {plan}"), (3.0, "wp list"), (3.0, "exit")])
     assert "Sent all 5 waypoints" in out, out[-2000:]
     assert "MISSION_ACK: TYPE_MISSION: ACCEPTED" in out, out[-2000:]
     assert "Saved 5 waypoints" in out, "wp list downloaded all five: " + out[-2000:]

@@ -416,6 +416,17 @@ pub fn attitude_target(roll: f64, pitch: f64, yaw: f64, thrust: f32) -> MavMessa
     })
 }
 
+/// PARAM_SET of a REAL32 parameter on system 1.
+pub fn param_set(name: &str, value: f32) -> MavMessage {
+    MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: value,
+        target_system: 1,
+        target_component: 1,
+        param_id: name.into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    })
+}
+
 /// MISSION_COUNT of a plain mission to system 1.
 pub fn mission_count(count: u16) -> MavMessage {
     MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {

@@ -6,16 +6,6 @@ use mavlink::dialects::common::*;
 use protocol::mode::FlightMode;
 use tests::*;
 
-fn param_set(name: &str, value: f32) -> MavMessage {
-    MavMessage::PARAM_SET(PARAM_SET_DATA {
-        param_value: value,
-        target_system: 1,
-        target_component: 1,
-        param_id: name.into(),
-        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-    })
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn gps_fix_agrees_with_the_global_position_and_the_battery_is_full() -> Result<()> {
     let (v, mut g) = vehicle_and_gcs().await?;

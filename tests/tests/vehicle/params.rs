@@ -63,15 +63,7 @@ async fn parameter_list_read_and_set() -> Result<()> {
     let mass = seen.values().find(|(n, _)| n == "SIM_MASS").unwrap().1;
     assert_eq!(mass, Airframe::table1().mass as f32);
 
-    let set = |name: &str, value: f32| {
-        MavMessage::PARAM_SET(PARAM_SET_DATA {
-            param_value: value,
-            target_system: 1,
-            target_component: 1,
-            param_id: name.into(),
-            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-        })
-    };
+    let set = param_set;
     let value_of = |name: &'static str| {
         move |m: &MavMessage| match m {
             MavMessage::PARAM_VALUE(p)

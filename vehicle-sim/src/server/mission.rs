@@ -6,6 +6,7 @@ use super::Server;
 use crate::mission::transfer::{ack, Out, Partner};
 use crate::mission::{step_of, Mission};
 use mavlink::dialects::common::*;
+use mavlink::MessageData;
 use protocol::link::Received;
 use protocol::mode::FlightMode;
 use std::time::Instant;
@@ -220,5 +221,3 @@ pub fn mission_state(mode: FlightMode, len: usize, current: usize, complete: boo
         MissionState::MISSION_STATE_PAUSED
     }
 }
-
-use mavlink::MessageData;
