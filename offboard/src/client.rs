@@ -91,7 +91,7 @@ impl Client {
                             if h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
                                 && c.system_id == 0
                             {
-                                c.system_id = (r.header.system_id & 0xff) as u8;
+                                c.system_id = r.sender().0;
                                 c.component_id = r.header.component_id;
                                 tracing::info!(
                                     "vehicle: system {} component {} ({:?}) at {}",
@@ -135,8 +135,7 @@ impl Client {
     }
 
     fn absorb(&mut self, r: Received) {
-        let from_vehicle =
-            self.system_id == 0 || (r.header.system_id & 0xff) as u8 == self.system_id;
+        let from_vehicle = self.system_id == 0 || r.sender().0 == self.system_id;
         if !from_vehicle {
             return;
         }

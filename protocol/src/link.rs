@@ -99,6 +99,16 @@ pub fn record_received(tlog: &Tlog, r: &Received) {
     }
 }
 
+impl Received {
+    /// The sender's system and component id (MAVLink system ids are one byte on the wire).
+    pub fn sender(&self) -> (u8, u8) {
+        (
+            (self.header.system_id & 0xff) as u8,
+            self.header.component_id,
+        )
+    }
+}
+
 /// A UDP MAVLink endpoint with a peer table.
 #[derive(Debug)]
 pub struct Link {
@@ -215,7 +225,7 @@ impl Link {
             self.stats.bad_datagrams += 1;
         } else {
             self.stats.frames_in += out.len() as u64;
-            let system_id = (out[0].header.system_id & 0xff) as u8;
+            let system_id = out[0].sender().0;
             self.note_peer(from, system_id, now);
         }
         // MAVLink 1 frames start with 0xFE; mark them.

@@ -111,11 +111,6 @@ impl Transfer {
         }
     }
 
-    /// An upload is under way.
-    pub fn is_receiving(&self) -> bool {
-        matches!(self.state, State::Receiving { .. })
-    }
-
     /// MISSION_COUNT: start an upload of `count` items.
     pub fn count(
         &mut self,
@@ -412,7 +407,7 @@ mod tests {
             acked(&out),
             Some(MavMissionResult::MAV_MISSION_OPERATION_CANCELLED)
         );
-        assert!(!t.is_receiving());
+        assert_eq!(t.partner(), None, "the transfer is over");
     }
 
     #[test]

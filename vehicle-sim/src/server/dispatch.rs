@@ -123,11 +123,6 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
     }
 }
 
-/// The system and component id of a frame's sender.
-fn sender(r: &Received) -> (u8, u8) {
-    ((r.header.system_id & 0xff) as u8, r.header.component_id)
-}
-
 fn command(us: Identity, target_system: u8, target_component: u8, raw: RawCommand) -> Parsed {
     addressed(us, target_system, target_component, Request::Command(raw))
 }
@@ -158,7 +153,7 @@ impl Server {
     fn apply(&mut self, request: Request, r: &Received) {
         match request {
             Request::Setpoint(kind, s) => self.on_setpoint(kind, s),
-            Request::Command(c) => self.handle_command(c, r.from, sender(r)),
+            Request::Command(c) => self.handle_command(c, r.from, r.sender()),
             Request::SetMode { custom_mode } => match FlightMode::from_custom_mode(custom_mode) {
                 Some(mode) => {
                     if let Err(e) = self.vehicle.set_mode(mode) {
@@ -172,7 +167,7 @@ impl Server {
             },
             Request::Param(p) => self.handle_param(p, r.from),
             Request::TimeSync { ts1 } => {
-                let (target_system, target_component) = sender(r);
+                let (target_system, target_component) = r.sender();
                 let reply = TIMESYNC_DATA {
                     tc1: (self.vehicle.time() * 1e9) as i64,
                     ts1,
@@ -182,8 +177,8 @@ impl Server {
                 self.link.send_to(r.from, &MavMessage::TIMESYNC(reply));
             }
             Request::Ftp(m) => {
-                let sender = sender(r);
-                let reply = ftp::nak(&m, sender.0, sender.1);
+                let (system, component) = r.sender();
+                let reply = ftp::nak(&m, system, component);
                 self.link
                     .send_to(r.from, &MavMessage::FILE_TRANSFER_PROTOCOL(reply));
             }

@@ -100,10 +100,11 @@ impl MissionRequest {
 }
 
 fn partner_of(r: &Received) -> Partner {
+    let (system_id, component_id) = r.sender();
     Partner {
         addr: r.from,
-        system_id: (r.header.system_id & 0xff) as u8,
-        component_id: r.header.component_id,
+        system_id,
+        component_id,
     }
 }
 
