@@ -4,7 +4,7 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::{UnitQuaternion, Vector3};
 use offboard::controller::{Controller, ControllerConfig};
-use offboard::reproduce::{paper_cases, simulate, Options};
+use offboard::reproduce::{paper_cases, simulate};
 use offboard::trajectory::{Rectangle, Trajectory};
 use protocol::{Airframe, VehicleState};
 
@@ -25,12 +25,11 @@ fn controller_update(c: &mut Criterion) {
 }
 
 fn proposed_case(c: &mut Criterion) {
-    let case = paper_cases()[0];
-    let opts = Options::default();
+    let case = paper_cases(&[]).unwrap().remove(0);
     let mut g = c.benchmark_group("reproduce");
     g.sample_size(20);
     g.bench_function("proposed_60s", |b| {
-        b.iter(|| simulate(black_box(&case), &opts).unwrap())
+        b.iter(|| simulate(black_box(&case)).unwrap())
     });
     g.finish();
 }
@@ -63,10 +62,35 @@ fn lockstep_flight_over_udp(c: &mut Criterion) {
     g.finish();
 }
 
+/// Sweep throughput: the paper's scenario over `controller.f` (8 cases x 60 s, 6,000 control
+/// periods and 60,000 RK4 steps each) on one thread and on one per core. Criterion reports the
+/// time of the whole sweep; cases per second are 8 over that median.
+fn sweep_throughput(c: &mut Criterion) {
+    use offboard::scenario::Source;
+    use offboard::sweep::Sweep;
+    let sweep = Sweep {
+        source: Source::paper(),
+        fixed: Vec::new(),
+        axes: vec!["controller.f=2,3,5,8,10,15,20,30".parse().unwrap()],
+    };
+    let all = sweep.indices(None);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut g = c.benchmark_group("sweep");
+    g.sample_size(10);
+    g.throughput(criterion::Throughput::Elements(all.len() as u64));
+    for (name, threads) in [("8_cases_1_thread", 1), ("8_cases_all_cores", cores)] {
+        g.bench_function(name, |b| {
+            b.iter(|| sweep.run(black_box(&all), threads, &|| {}).unwrap())
+        });
+    }
+    g.finish();
+}
+
 criterion_group!(
     benches,
     controller_update,
     proposed_case,
-    lockstep_flight_over_udp
+    lockstep_flight_over_udp,
+    sweep_throughput
 );
 criterion_main!(benches);

@@ -318,6 +318,46 @@ impl Client {
         })
     }
 
+    /// Writes a parameter (PARAM_SET, REAL32) and waits for the vehicle's PARAM_VALUE echo, as
+    /// the parameter protocol says, trying three times. Refused if the echo never comes (no such
+    /// parameter) or carries another value (out of the vehicle's range).
+    pub async fn write_param(&mut self, name: &str, value: f32) -> Result<(), FlyError> {
+        for _ in 0..3 {
+            self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+                param_value: value,
+                target_system: self.system_id,
+                target_component: self.component_id,
+                param_id: name.into(),
+                param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+            }))
+            .await?;
+            let echo = self
+                .wait_inbox(Duration::from_secs(1), |m| match m {
+                    MavMessage::PARAM_VALUE(p)
+                        if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
+                    {
+                        Some(p.param_value)
+                    }
+                    _ => None,
+                })
+                .await;
+            match echo {
+                Some(v) if v == value => return Ok(()),
+                Some(v) => {
+                    return Err(FlyError::Refused {
+                        what: format!("PARAM_SET {name} = {value}"),
+                        reason: format!("the vehicle kept {v}"),
+                    })
+                }
+                None => {}
+            }
+        }
+        Err(FlyError::Refused {
+            what: format!("PARAM_SET {name} = {value}"),
+            reason: "no PARAM_VALUE answer (the vehicle may not have this parameter)".into(),
+        })
+    }
+
     /// The airframe as the vehicle publishes it (vehicle-sim's SIM_* parameters).
     pub async fn read_airframe(&mut self) -> Result<Airframe, FlyError> {
         let mut a = Airframe::table1();

@@ -16,7 +16,7 @@ use protocol::{Airframe, VehicleState};
 use serde::Serialize;
 
 /// Which attitude law closes the inner loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum ControllerKind {
     /// The paper's proposal: law (22) with the TD (21).
@@ -31,6 +31,28 @@ impl ControllerKind {
         match self {
             ControllerKind::Td => "law (22) + TD",
             ControllerKind::Timescale => "law (20), algorithm A",
+        }
+    }
+}
+
+/// What the controller does where the paper's formulas leave the physical region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Saturation {
+    /// The paper read literally: no floor on `U3 + g` in (14)/(17), no floor on `T` (13), rotor
+    /// speed squared clamped at 0 in the mixer inverse but no upper limit (the paper has none).
+    Paper,
+    /// Guards that keep a diverging run defined: `U3 + g >= 0.1 g`, `T >= 0`, rotor speeds
+    /// `<= w_max`. The stable cases never reach them, so they fly identically in both modes.
+    Guarded,
+}
+
+impl Saturation {
+    /// `paper` or `guarded`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Saturation::Paper => "paper",
+            Saturation::Guarded => "guarded",
         }
     }
 }
@@ -52,6 +74,8 @@ pub struct ControllerConfig {
     pub f: f64,
     /// Sampling time `h`, s.
     pub h: f64,
+    /// Guards outside the paper's region, or none.
+    pub saturation: Saturation,
 }
 
 impl ControllerConfig {
@@ -65,6 +89,7 @@ impl ControllerConfig {
             k4: [1.0; 3],
             f: 10.0,
             h: 0.01,
+            saturation: Saturation::Guarded,
         }
     }
 
@@ -96,7 +121,12 @@ impl ControllerConfig {
 
     /// The law and its attitude gains in words (the TD's `f` where it is used).
     pub fn describe(&self) -> String {
-        let gains = format!("K3 = {}, K4 = {}", self.k3[0], self.k4[0]);
+        let gains = format!(
+            "K3 = {}, K4 = {}, {} saturation",
+            self.k3[0],
+            self.k4[0],
+            self.saturation.name()
+        );
         match self.kind {
             ControllerKind::Td => format!("{}, {gains}, f = {}", self.kind.law(), self.f),
             ControllerKind::Timescale => format!("{}, {gains}", self.kind.law()),
@@ -111,23 +141,24 @@ impl ControllerConfig {
             ("k3", self.k3),
             ("k4", self.k4),
         ] {
-            if g.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-                return Err(Error::Config(format!(
-                    "{name} must be finite and positive, got {g:?}"
-                )));
+            if g.iter().any(|x| !(x.is_finite() && *x > 0.0 && *x <= 1e6)) {
+                return Err(Error::invalid(
+                    name,
+                    format!("must be finite, > 0 and <= 1e6, got {g:?}"),
+                ));
             }
         }
-        if !(self.f.is_finite() && self.f >= 1.0) {
-            return Err(Error::Config(format!(
-                "f must be finite and >= 1, got {}",
-                self.f
-            )));
+        if !(self.f.is_finite() && self.f >= 1.0 && self.f <= 1e4) {
+            return Err(Error::invalid(
+                "f",
+                format!("must be finite and in [1, 1e4], got {}", self.f),
+            ));
         }
-        if !(self.h.is_finite() && self.h > 0.0 && self.h <= 0.1) {
-            return Err(Error::Config(format!(
-                "h must be in (0, 0.1] s, got {}",
-                self.h
-            )));
+        if !(self.h.is_finite() && self.h >= 1e-4 && self.h <= 0.1) {
+            return Err(Error::invalid(
+                "h",
+                format!("must be in [1e-4, 0.1] s, got {}", self.h),
+            ));
         }
         Ok(())
     }
@@ -148,7 +179,8 @@ pub struct Output {
     pub thrust: f64,
     /// `tau_a` (22) or (20), N m, FLU.
     pub torque: Vector3<f64>,
-    /// Rotor speeds from the mixer inverse, rad/s, in `[0, w_max]`.
+    /// Rotor speeds from the mixer inverse, rad/s, in `[0, w_max]` (`[0, inf)` for
+    /// [`Saturation::Paper`]).
     pub rotor_speeds: Vector4<f64>,
 }
 
@@ -211,7 +243,13 @@ impl Controller {
                 inertia: airframe.inertia.into(),
                 rotor_inertia: airframe.rotor_inertia,
             },
-            mixer: Mixer::new(airframe),
+            mixer: Mixer {
+                w_max: match config.saturation {
+                    Saturation::Guarded => airframe.rotor_speed_max,
+                    Saturation::Paper => f64::INFINITY,
+                },
+                ..Mixer::new(airframe)
+            },
             mass: airframe.mass,
             gravity: airframe.gravity,
             last_rotor_speeds: Vector4::repeat(airframe.hover_rotor_speed()),
@@ -231,13 +269,7 @@ impl Controller {
     /// One sample of the whole law. Fails, changing nothing, on a non-finite state or reference,
     /// and never returns a non-finite command.
     pub fn update(&mut self, state: &VehicleState, r: &Reference) -> Result<Output, Error> {
-        let reference_ok = r
-            .position
-            .iter()
-            .chain(r.velocity.iter())
-            .chain(r.acceleration.iter())
-            .all(|x| x.is_finite())
-            && r.yaw.is_finite();
+        let reference_ok = r.is_finite();
         if !state.is_finite() {
             return Err(Error::NonFinite("vehicle state"));
         }
@@ -249,13 +281,17 @@ impl Controller {
         let mut u = self
             .position
             .acceleration(r, &state.position, &state.velocity);
-        // (14)/(17) need U3 + g > 0 (thrust up); the paper never leaves that region. Keep a
-        // floor of 0.1 g so the commands stay defined if a diverging run does.
-        u.z = u.z.max(-0.9 * self.gravity);
+        let guarded = self.config.saturation == Saturation::Guarded;
+        // (14)/(17) need U3 + g > 0 (thrust up); the paper never leaves that region. Guarded,
+        // keep a floor of 0.1 g so the commands stay defined if a diverging run does.
+        if guarded {
+            u.z = u.z.max(-0.9 * self.gravity);
+        }
         let (phi_c, theta_c) = attitude_command(&u, r.yaw, self.gravity);
         let euler_command = Vector3::new(phi_c, theta_c, r.yaw);
-        // (13)
-        let thrust = thrust(&u, &state.attitude, self.mass, self.gravity).max(0.0);
+        // (13); guarded, a rotor cannot pull down.
+        let thrust = thrust(&u, &state.attitude, self.mass, self.gravity);
+        let thrust = if guarded { thrust.max(0.0) } else { thrust };
         // (21), per channel; the yaw channel runs on the unwrapped command.
         let mut td = self.td;
         let (_, x2, x3) = td.update(&euler_command);
@@ -268,7 +304,7 @@ impl Controller {
             command_rate: x2,
             command_accel: x3,
         });
-        // (5)/(7) inverted, with sqrt(max(w^2, 0)) and the rotor limit.
+        // (5)/(7) inverted, with sqrt(max(w^2, 0)) and (guarded) the rotor limit.
         let rotor_speeds = self.mixer.rotor_speeds(&Wrench { thrust, torque });
         let cmd = Output {
             acceleration: u,
@@ -335,12 +371,7 @@ mod tests {
     use super::*;
 
     fn hover_ref(z: f64) -> Reference {
-        Reference {
-            position: Vector3::new(0.0, 0.0, z),
-            velocity: Vector3::zeros(),
-            acceleration: Vector3::zeros(),
-            yaw: 0.0,
-        }
+        Reference::hold(Vector3::new(0.0, 0.0, z), 0.0)
     }
 
     #[test]

@@ -23,6 +23,9 @@ pub mod plot;
 pub mod report;
 #[cfg(feature = "sim")]
 pub mod reproduce;
+pub mod scenario;
+#[cfg(feature = "sim")]
+pub mod sweep;
 pub mod trajectory;
 
 pub use controller::{Controller, ControllerConfig, ControllerKind};
@@ -33,12 +36,33 @@ pub enum Error {
     /// A configuration value is unusable.
     #[error("configuration: {0}")]
     Config(String),
+    /// One named setting is out of range: `key` as a scenario file spells it.
+    #[error("{key}: {reason}")]
+    Invalid {
+        /// The key, e.g. `f` or `controller.f`.
+        key: String,
+        /// Why, with the value.
+        reason: String,
+    },
+    /// A scenario file is unusable (its file, line and key are in the error).
+    #[error(transparent)]
+    Scenario(#[from] scenario::ScenarioError),
     /// A value that must be finite is not; nothing was changed or sent.
     #[error("non-finite {0}")]
     NonFinite(&'static str),
     /// Writing a report, CSV or plot failed.
     #[error("report: {0}")]
     Report(String),
+}
+
+impl Error {
+    /// An [`Error::Invalid`].
+    pub fn invalid(key: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::Invalid {
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
 }
 
 /// Exit code of a flight handed to the vehicle's failsafe after divergence (the flight itself

@@ -3,8 +3,9 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
-use offboard::controller::{ControllerConfig, ControllerKind};
+use offboard::controller::{ControllerKind, Saturation};
 use offboard::fly::{FlightReport, FlightSummary, Flights, FlyConfig, SetpointKind};
+use offboard::scenario::{Override, Source};
 use offboard::{plot, report, FlyError, EXIT_DIVERGED};
 use protocol::connection::Address;
 use protocol::Airframe;
@@ -34,16 +35,32 @@ enum Job {
     Demo(DemoArgs),
     /// Fly a vehicle over MAVLink (vehicle-sim, or a real autopilot link).
     Fly(FlyArgs),
-    /// Reproduce Section 5 in one process: proposed (law 22), algorithm-a, algorithm-a-proposed-gains.
+    /// Reproduce Section 5 in one process (proposed, algorithm-a, algorithm-a-proposed-gains),
+    /// or run one scenario file.
     #[cfg(feature = "sim")]
     Reproduce(ReproduceArgs),
+    /// Run a scenario over a grid of key values (--vary) across all cores; tables, JSON, CSV,
+    /// plots. `sweep merge FILES...` joins the JSON of --shard parts.
+    #[cfg(feature = "sim")]
+    Sweep(SweepArgs),
+}
+
+/// The scenario and the keys the command line changes in it.
+#[derive(Args, Debug, Clone, Default)]
+struct ScenarioArgs {
+    /// Scenario TOML (see scenarios/); its keys are overridden by the flags below.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Set any scenario key: --set controller.f=3 --set trajectory.radius=4 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<Override>,
 }
 
 #[derive(Args, Debug, Clone)]
 struct Gains {
-    /// Controller: td (law 22 with the TD) or timescale (algorithm A, law 20).
-    #[arg(long, value_enum, default_value_t = ControllerKind::Td)]
-    controller: ControllerKind,
+    /// Controller: td (law 22 with the TD; the default) or timescale (algorithm A, law 20).
+    #[arg(long, value_enum)]
+    controller: Option<ControllerKind>,
     /// K1 diagonal: one value or three comma-separated (default 2).
     #[arg(long, value_parser = parse_gain)]
     k1: Option<[f64; 3]>,
@@ -60,35 +77,61 @@ struct Gains {
     #[arg(long)]
     f: Option<f64>,
     /// Control rate, Hz (default 100: h = 0.01 s).
-    #[arg(long, default_value_t = 100.0)]
-    rate: f64,
+    #[arg(long)]
+    rate: Option<f64>,
+    /// paper: the formulas as written (no floor on U3 + g or T, no rotor limit); guarded:
+    /// U3 + g >= 0.1 g, T >= 0, w <= w_max.
+    #[arg(long, value_enum)]
+    saturation: Option<Saturation>,
 }
 
 impl Gains {
-    fn config(&self) -> Result<ControllerConfig> {
-        let mut c = ControllerConfig::for_kind(self.controller);
-        if let Some(k) = self.k1 {
-            c.k1 = k;
+    /// The flags given, as scenario overrides (`controller.*`).
+    fn overrides(&self) -> Result<Vec<Override>> {
+        let mut o = Vec::new();
+        if let Some(k) = self.controller {
+            o.push(Override::new("controller.law", kind_name(k)));
         }
-        if let Some(k) = self.k2 {
-            c.k2 = k;
-        }
-        if let Some(k) = self.k3 {
-            c.k3 = k;
-        }
-        if let Some(k) = self.k4 {
-            c.k4 = k;
+        for (key, gain) in [
+            ("k1", self.k1),
+            ("k2", self.k2),
+            ("k3", self.k3),
+            ("k4", self.k4),
+        ] {
+            if let Some(g) = gain {
+                let v = toml::Value::Array(g.iter().map(|x| toml::Value::Float(*x)).collect());
+                o.push(Override::new(format!("controller.{key}"), v));
+            }
         }
         if let Some(f) = self.f {
-            c.f = f;
+            o.push(Override::new("controller.f", f));
         }
-        if !(self.rate.is_finite() && self.rate >= 10.0 && self.rate <= 1000.0) {
-            bail!("--rate must be in [10, 1000] Hz, got {}", self.rate);
+        if let Some(rate) = self.rate {
+            if !(rate.is_finite() && (10.0..=1000.0).contains(&rate)) {
+                bail!("--rate must be in [10, 1000] Hz, got {rate}");
+            }
+            o.push(Override::new("controller.h", 1.0 / rate));
         }
-        c.h = 1.0 / self.rate;
-        c.validate()?;
-        Ok(c)
+        if let Some(sat) = self.saturation {
+            o.push(Override::new("controller.saturation", sat.name()));
+        }
+        Ok(o)
     }
+}
+
+fn kind_name(k: ControllerKind) -> &'static str {
+    match k {
+        ControllerKind::Td => "td",
+        ControllerKind::Timescale => "timescale",
+    }
+}
+
+/// The scenario file (or `default`), and the overrides: `set` after `flags`.
+fn scenario_source(args: &ScenarioArgs, default: Source) -> Result<Source> {
+    Ok(match &args.scenario {
+        Some(p) => Source::read(p)?,
+        None => default,
+    })
 }
 
 fn parse_gain(s: &str) -> Result<[f64; 3], String> {
@@ -105,12 +148,14 @@ fn parse_gain(s: &str) -> Result<[f64; 3], String> {
 
 #[derive(Args, Debug, Clone)]
 struct FlightArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// Setpoints: rotor-speed (HIL_ACTUATOR_CONTROLS) or attitude (SET_ATTITUDE_TARGET).
     #[arg(long, value_enum, default_value_t = SetpointKind::RotorSpeed)]
     setpoint: SetpointKind,
     #[command(flatten)]
     gains: Gains,
-    /// Trajectory time, s (default 60; longer flies the final 20 m step).
+    /// Trajectory time, s (default: the scenario's, 60 for the rectangle).
     #[arg(long)]
     duration: Option<f64>,
     /// Lockstep: each setpoint advances the vehicle one control period.
@@ -168,15 +213,19 @@ struct DemoArgs {
 #[cfg(feature = "sim")]
 #[derive(Args, Debug)]
 struct ReproduceArgs {
-    /// Cases to run (default: all three).
-    #[arg(long = "case", value_parser = ["proposed", "algorithm-a", "algorithm-a-proposed-gains"])]
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Without --scenario: the paper's cases to run (default: all three).
+    #[arg(long = "case", value_parser = offboard::reproduce::PAPER_CASES)]
     cases: Vec<String>,
+    #[command(flatten)]
+    gains: Gains,
     /// Simulated time, s (the paper: 60; longer flies the final 20 m step back to the origin).
-    #[arg(long, default_value_t = 60.0)]
-    duration: f64,
-    /// Plant integration rate, Hz (a whole multiple of the 100 Hz control rate).
-    #[arg(long, default_value_t = 1000.0)]
-    physics_hz: f64,
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Plant integration rate, Hz (a whole multiple of the control rate).
+    #[arg(long)]
+    physics_hz: Option<f64>,
     /// Airframe TOML (default: the paper's Table 1).
     #[arg(long)]
     airframe: Option<PathBuf>,
@@ -189,6 +238,59 @@ struct ReproduceArgs {
     /// Do not write plots or CSV.
     #[arg(long)]
     no_plots: bool,
+}
+
+#[cfg(feature = "sim")]
+#[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    merge: Option<SweepCommand>,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// A varied key: KEY=v1,v2,... or KEY=start:stop:step (repeat for a grid).
+    #[arg(long, value_name = "KEY=VALUES")]
+    vary: Vec<offboard::sweep::Axis>,
+    #[command(flatten)]
+    gains: Gains,
+    /// Simulated time of each case, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Worker threads (default: one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Run only part K of N (K from 0): the cases i with i mod N = K.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<offboard::sweep::Shard>,
+    #[command(flatten)]
+    output: SweepOutput,
+}
+
+#[cfg(feature = "sim")]
+#[derive(Args, Debug)]
+struct SweepOutput {
+    /// Print exactly one JSON object {"cases":[...]} instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Directory for sweep.csv, sweep.json and the plots (default target/sweep/<scenario>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Do not write CSV, JSON or plots.
+    #[arg(long)]
+    no_plots: bool,
+}
+
+#[cfg(feature = "sim")]
+#[derive(Subcommand, Debug)]
+enum SweepCommand {
+    /// Join the --json output of a sweep's shards into the result of one run.
+    Merge {
+        /// The shards' JSON files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        #[command(flatten)]
+        output: SweepOutput,
+    },
 }
 
 fn main() -> ExitCode {
@@ -209,6 +311,8 @@ fn main() -> ExitCode {
     let result = match cli.job {
         #[cfg(feature = "sim")]
         Job::Reproduce(args) => run_reproduce(args).map(|_| ExitCode::SUCCESS),
+        #[cfg(feature = "sim")]
+        Job::Sweep(args) => run_sweep(args).map(|_| ExitCode::SUCCESS),
         Job::Fly(args) => runtime().and_then(|rt| rt.block_on(run_fly(args))),
         #[cfg(feature = "sim")]
         Job::Demo(args) => runtime().and_then(|rt| rt.block_on(run_demo(args))),
@@ -237,20 +341,28 @@ fn exit_code(e: &anyhow::Error) -> u8 {
 }
 
 fn fly_config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
+    // Without a file, the paper's flight with the guards a real vehicle needs.
+    let source = scenario_source(
+        &a.scenario,
+        Source::from_text("<defaults>", "", Path::new(".")),
+    )?;
+    let mut overrides = a.gains.overrides()?;
+    if let Some(d) = a.duration {
+        overrides.push(Override::new("duration", d));
+    }
+    overrides.extend(a.scenario.set.iter().cloned());
+    let scenario = source.scenario(&overrides)?;
     let mut c = FlyConfig::new(address);
     c.setpoint = a.setpoint;
-    c.controller = a.gains.config()?;
-    c.duration = a.duration;
+    c.apply_scenario(
+        &scenario,
+        a.scenario.scenario.is_some() || a.duration.is_some(),
+    );
     c.lockstep = a.lockstep;
     if !(a.altitude.is_finite() && a.altitude > 0.5 && a.altitude <= 500.0) {
         bail!("--altitude must be in (0.5, 500] m, got {}", a.altitude);
     }
     c.altitude = a.altitude;
-    if let Some(d) = a.duration {
-        if !(d.is_finite() && d > 0.0 && d <= 3600.0) {
-            bail!("--duration must be in (0, 3600] s, got {d}");
-        }
-    }
     c.airframe = a.airframe.as_deref().map(Airframe::load).transpose()?;
     c.tlog = a.tlog.clone();
     c.console = offboard::fly::console::Console::Phases;
@@ -276,7 +388,7 @@ async fn run_fly(args: FlyArgs) -> Result<ExitCode> {
 
 #[cfg(feature = "sim")]
 async fn run_demo(args: DemoArgs) -> Result<ExitCode> {
-    use offboard::reproduce::{self, paper_cases, Options};
+    use offboard::reproduce::{self, paper_cases};
     let kinds = match args.setpoint {
         Some(k) => vec![k],
         None => vec![SetpointKind::RotorSpeed, SetpointKind::Attitude],
@@ -308,13 +420,8 @@ async fn run_demo(args: DemoArgs) -> Result<ExitCode> {
     }
     if !args.json {
         // The in-process reference for comparison.
-        let run = reproduce::simulate(
-            &paper_cases()[0],
-            &Options {
-                duration: args.duration.unwrap_or(60.0),
-                ..Options::default()
-            },
-        )?;
+        let duration = Override::new("duration", args.duration.unwrap_or(60.0));
+        let run = reproduce::simulate(&paper_cases(&[duration])?[0])?;
         let mut all = vec![run.figures];
         all.extend(flights.iter().map(|(_, r)| r.figures.clone()));
         println!("{}", report::table(&all));
@@ -402,34 +509,70 @@ fn flight_line(r: &FlightReport) -> String {
     )
 }
 
+/// The scenarios `reproduce` runs: the file's one, or the paper's cases (all in paper mode
+/// unless `--saturation` says otherwise).
+#[cfg(feature = "sim")]
+fn reproduce_scenarios(args: &ReproduceArgs) -> Result<Vec<offboard::scenario::Scenario>> {
+    use offboard::reproduce::{paper_case_overrides, PAPER_CASES};
+    let mut overrides = args.gains.overrides()?;
+    if let Some(d) = args.duration {
+        overrides.push(Override::new("duration", d));
+    }
+    if let Some(hz) = args.physics_hz {
+        overrides.push(Override::new("physics_hz", hz));
+    }
+    if let Some(p) = &args.airframe {
+        // Relative to where the command runs, not to the scenario file.
+        let abs = std::path::absolute(p).with_context(|| p.display().to_string())?;
+        overrides.push(Override::new("airframe", abs.display().to_string()));
+    }
+    overrides.extend(args.scenario.set.iter().cloned());
+    if args.scenario.scenario.is_some() {
+        if !args.cases.is_empty() {
+            bail!("--case picks among the paper's cases; with --scenario the file is the case");
+        }
+        let source = scenario_source(&args.scenario, Source::paper())?;
+        return Ok(vec![source.scenario(&overrides)?]);
+    }
+    let source = Source::paper();
+    PAPER_CASES
+        .iter()
+        .filter(|n| args.cases.is_empty() || args.cases.iter().any(|c| c == *n))
+        .map(|name| {
+            let mut o = paper_case_overrides(name).expect("a paper case");
+            o.extend(overrides.iter().cloned());
+            Ok(source.scenario(&o)?)
+        })
+        .collect()
+}
+
+/// One case of `reproduce --json`: the figures and the saturation mode.
+#[cfg(feature = "sim")]
+#[derive(serde::Serialize)]
+struct CaseLine {
+    #[serde(flatten)]
+    figures: report::Figures,
+    saturation: &'static str,
+}
+
 #[cfg(feature = "sim")]
 fn run_reproduce(args: ReproduceArgs) -> Result<()> {
-    use offboard::reproduce::{self, paper_cases, Options};
-    let airframe = match &args.airframe {
-        Some(p) => Airframe::load(p)?,
-        None => Airframe::table1(),
-    };
-    let opts = Options {
-        duration: args.duration,
-        physics_hz: args.physics_hz,
-        airframe,
-    };
-    let cases: Vec<_> = paper_cases()
-        .into_iter()
-        .filter(|c| args.cases.is_empty() || args.cases.iter().any(|n| n == c.name))
-        .collect();
-    if cases.is_empty() {
-        bail!("no case selected");
-    }
-    let mut figures = Vec::new();
-    for case in &cases {
-        let run = reproduce::simulate(case, &opts)?;
+    use offboard::reproduce;
+    let scenarios = reproduce_scenarios(&args)?;
+    let mut lines = Vec::new();
+    for case in &scenarios {
+        let run = reproduce::simulate(case)?;
         if let Some((t, why)) = run.divergence {
-            eprintln!("{}: diverged at t = {t:.2} s ({why})", case.name);
+            let from = run
+                .figures
+                .diverging_from_s
+                .map(|f| format!(", position error > 10 m from t = {f:.2} s"))
+                .unwrap_or_default();
+            eprintln!("{}: diverged at t = {t:.2} s ({why}){from}", case.name);
         }
         if !args.no_plots {
-            let title = format!("{} — {}", case.name, case.config.describe());
-            let (png, svg) = plot::fig3(&args.plots, case.name, &title, &run.samples)?;
+            let title = format!("{} — {}", case.name, case.controller.describe());
+            let (png, svg) = plot::fig3(&args.plots, &case.name, &title, &run.samples)?;
             let csv = args.plots.join(format!("{}.csv", case.name));
             report::write_csv(&csv, &run.samples).with_context(|| csv.display().to_string())?;
             eprintln!(
@@ -440,12 +583,173 @@ fn run_reproduce(args: ReproduceArgs) -> Result<()> {
                 csv.display()
             );
         }
-        figures.push(run.figures);
+        lines.push(CaseLine {
+            figures: run.figures,
+            saturation: run.saturation.name(),
+        });
     }
     if args.json {
-        println!("{}", report::to_json(&report::Cases { cases: &figures })?);
+        println!(
+            "{}",
+            report::to_json(&serde_json::json!({ "cases": lines }))?
+        );
     } else {
+        let figures: Vec<_> = lines.iter().map(|l| l.figures.clone()).collect();
         print!("{}", report::table(&figures));
+        let modes: Vec<_> = lines
+            .iter()
+            .map(|l| format!("{} {}", l.figures.name, l.saturation))
+            .collect();
+        println!("saturation: {}", modes.join(", "));
     }
+    Ok(())
+}
+
+#[cfg(feature = "sim")]
+fn run_sweep(args: SweepArgs) -> Result<()> {
+    use offboard::sweep::{self, Sweep};
+    use std::io::IsTerminal;
+    if let Some(SweepCommand::Merge { files, output }) = args.merge {
+        let parts = files
+            .iter()
+            .map(|f| {
+                let text = std::fs::read_to_string(f).with_context(|| f.display().to_string())?;
+                serde_json::from_str::<sweep::SweepResult>(&text)
+                    .with_context(|| format!("{}: not the JSON of `sweep --json`", f.display()))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let merged = sweep::merge(&parts)?;
+        return sweep_output(&merged, None, &output, "merged");
+    }
+    if args.vary.is_empty() {
+        bail!("give at least one --vary KEY=VALUES");
+    }
+    let source = scenario_source(&args.scenario, Source::paper())?;
+    let mut fixed = args.gains.overrides()?;
+    if let Some(d) = args.duration {
+        fixed.push(Override::new("duration", d));
+    }
+    fixed.extend(args.scenario.set.iter().cloned());
+    let name = source.scenario(&fixed)?.name;
+    let sweep = Sweep {
+        source,
+        fixed,
+        axes: args.vary.clone(),
+    };
+    sweep.check()?;
+    let indices = sweep.indices(args.shard);
+    let bar = if std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::new(indices.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} cases, {elapsed} (eta {eta})",
+        )
+        .expect("a valid template"),
+    );
+    let wall = std::time::Instant::now();
+    let result = sweep.run(&indices, args.threads, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    eprintln!(
+        "sweep: {} cases in {:.2} s on {} threads",
+        result.cases.len(),
+        wall.elapsed().as_secs_f64(),
+        if args.threads == 0 {
+            rayon::current_num_threads()
+        } else {
+            args.threads
+        }
+    );
+    sweep_output(&result, Some(&sweep.axes), &args.output, &name)
+}
+
+/// The varied keys of a (merged) result, slowest first: the fewer times a key's value changes
+/// from one case to the next, the slower it varies in the grid.
+#[cfg(feature = "sim")]
+fn grid_order(result: &offboard::sweep::SweepResult) -> Vec<String> {
+    let mut keys: Vec<String> = result
+        .cases
+        .first()
+        .map(|c| c.params.keys().cloned().collect())
+        .unwrap_or_default();
+    let changes = |k: &String| {
+        result
+            .cases
+            .windows(2)
+            .filter(|w| w[0].params.get(k) != w[1].params.get(k))
+            .count()
+    };
+    keys.sort_by_key(changes);
+    keys
+}
+
+/// Prints the sweep (table or JSON) and writes CSV, JSON and the plot under the output folder.
+#[cfg(feature = "sim")]
+fn sweep_output(
+    result: &offboard::sweep::SweepResult,
+    axes: Option<&[offboard::sweep::Axis]>,
+    output: &SweepOutput,
+    name: &str,
+) -> Result<()> {
+    use offboard::sweep;
+    if output.json {
+        println!("{}", report::to_json(result)?);
+    } else {
+        print!("{}", sweep::table(result));
+    }
+    if output.no_plots {
+        return Ok(());
+    }
+    let dir = output
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("target/sweep").join(name));
+    std::fs::create_dir_all(&dir).with_context(|| dir.display().to_string())?;
+    std::fs::write(dir.join("sweep.csv"), sweep::to_csv(result))?;
+    std::fs::write(dir.join("sweep.json"), report::to_json(result)?)?;
+    let keys: Vec<String> = match axes {
+        Some(a) => a.iter().map(|a| a.key.clone()).collect(),
+        None => grid_order(result),
+    };
+    let title = format!("sweep of {name} over {}", keys.join(" x "));
+    let value = |c: &sweep::CaseResult, k: &str| c.params.get(k).cloned().unwrap_or_default();
+    match keys.as_slice() {
+        [k] => {
+            let points: Vec<_> = result
+                .cases
+                .iter()
+                .filter_map(|c| value(c, k).as_f64().map(|x| (x, &c.figures)))
+                .collect();
+            if points.len() == result.cases.len() {
+                plot::sweep_curves(&dir, "sweep", &title, k, &points)?;
+            } else {
+                eprintln!("sweep: {k} is not numeric: no plot");
+            }
+        }
+        [kx, ky] => {
+            // Grid order: the first key slowest. The heat map puts the first key on y.
+            let distinct = |k: &str| {
+                let mut v: Vec<String> = Vec::new();
+                for c in &result.cases {
+                    let s = value(c, k).to_string().trim_matches('"').to_string();
+                    if !v.contains(&s) {
+                        v.push(s);
+                    }
+                }
+                v
+            };
+            let (ys, xs) = (distinct(kx), distinct(ky));
+            if xs.len() * ys.len() == result.cases.len() {
+                let figures: Vec<_> = result.cases.iter().map(|c| &c.figures).collect();
+                plot::sweep_heatmap(&dir, "sweep", &title, (ky, &xs), (kx, &ys), &figures)?;
+            } else {
+                eprintln!("sweep: not a full grid (a shard?): no heat map");
+            }
+        }
+        _ => eprintln!("sweep: {} keys: CSV and JSON only", keys.len()),
+    }
+    eprintln!("sweep: wrote {}/sweep.{{csv,json,png,svg}}", dir.display());
     Ok(())
 }

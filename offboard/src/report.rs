@@ -1,7 +1,7 @@
 //! Figures of a run (the keys of `reproduce --json` and `fly --json`), and its CSV time series.
 
 use nalgebra::{Vector3, Vector4};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
 
@@ -51,10 +51,11 @@ impl Sample {
 }
 
 /// The keys of [`Figures`] in `--json`, as the README documents them.
-pub const FIGURE_KEYS: [&str; 11] = [
+pub const FIGURE_KEYS: [&str; 12] = [
     "name",
     "stable",
     "diverged_at_s",
+    "diverging_from_s",
     "pos_rms_m",
     "pos_max_m",
     "overshoot_m",
@@ -65,15 +66,21 @@ pub const FIGURE_KEYS: [&str; 11] = [
     "rotor_max_rad_s",
 ];
 
+/// Position error past this marks the start of a divergence, m.
+pub const DIVERGING_POSITION_ERROR: f64 = 10.0;
+
 /// The figures of one run, as `--json` prints them.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Figures {
     /// Case or run name.
     pub name: String,
     /// No divergence over the whole duration.
     pub stable: bool,
-    /// Time of divergence, s, or `null`.
+    /// Time of divergence (the rule of [`crate::controller::divergence`]), s, or `null`.
     pub diverged_at_s: Option<f64>,
+    /// The first time the position error exceeded [`DIVERGING_POSITION_ERROR`], s, or `null`:
+    /// when a run that diverges left the track (the divergence itself comes later).
+    pub diverging_from_s: Option<f64>,
     /// RMS of `|p_c - p|`, m.
     pub pos_rms_m: f64,
     /// Largest `|p_c - p|`, m.
@@ -110,8 +117,12 @@ impl Figures {
         let mut thrust_peak: f64 = 0.0;
         let mut tilt_max: f64 = 0.0;
         let mut rotor_max: f64 = 0.0;
+        let mut diverging_from = None;
         for s in samples {
             let e = (s.position_command - s.position).norm();
+            if e > DIVERGING_POSITION_ERROR && diverging_from.is_none() {
+                diverging_from = Some(s.t);
+            }
             sq += e * e;
             pos_max = pos_max.max(e);
             let rel = s.position - origin;
@@ -134,6 +145,7 @@ impl Figures {
             name: name.to_string(),
             stable: diverged_at_s.is_none(),
             diverged_at_s,
+            diverging_from_s: diverging_from,
             pos_rms_m: (sq / n).sqrt(),
             pos_max_m: pos_max,
             overshoot_m: overshoot.max(0.0),
@@ -281,7 +293,9 @@ mod tests {
         })
         .unwrap();
         assert!(
-            line.starts_with(r#"{"cases":[{"diverged_at_s":null,"name":"x","#),
+            line.starts_with(
+                r#"{"cases":[{"diverged_at_s":null,"diverging_from_s":null,"name":"x","#
+            ),
             "{line}"
         );
         let json = serde_json::to_value(&f).unwrap();

@@ -192,3 +192,174 @@ fn reproduce_json_is_one_object_with_three_cases() {
     assert!(cases[2]["diverged_at_s"].as_f64().is_some());
     assert!(cases[0]["diverged_at_s"].is_null());
 }
+
+#[test]
+fn reproduce_runs_the_paper_literally_and_reports_both_times_of_the_divergence() {
+    let out = Command::new(offboard())
+        .args([
+            "reproduce",
+            "--json",
+            "--no-plots",
+            "--case",
+            "algorithm-a-proposed-gains",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let c = &v["cases"][0];
+    assert_eq!(c["saturation"], "paper");
+    let (from, at) = (
+        c["diverging_from_s"].as_f64().unwrap(),
+        c["diverged_at_s"].as_f64().unwrap(),
+    );
+    assert!(
+        from < at && at < 25.0,
+        "paper mode: off the track at {from} s, tilt 90 deg at {at} s"
+    );
+    assert!(
+        c["pos_rms_m"].as_f64().unwrap() > 1.0,
+        "figures up to divergence, not null"
+    );
+    let guarded = Command::new(offboard())
+        .args([
+            "reproduce",
+            "--json",
+            "--no-plots",
+            "--case",
+            "algorithm-a-proposed-gains",
+            "--saturation",
+            "guarded",
+        ])
+        .output()
+        .unwrap();
+    let g: serde_json::Value = serde_json::from_slice(&guarded.stdout).unwrap();
+    assert_eq!(g["cases"][0]["saturation"], "guarded");
+    assert!(
+        g["cases"][0]["diverged_at_s"].as_f64().unwrap() > at,
+        "the guards postpone it"
+    );
+}
+
+fn scenario_file(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("offboard-bin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn a_bad_scenario_is_refused_with_file_line_and_key_and_nothing_runs() {
+    let p = scenario_file("bad.toml", "duration = 10\n\n[controller]\nf = 0.2\n");
+    let out = Command::new(offboard())
+        .args(["reproduce", "--no-plots", "--scenario"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!("{}:4: controller.f:", p.display())),
+        "{err}"
+    );
+    assert!(
+        out.stdout.is_empty(),
+        "nothing ran: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let out = Command::new(offboard())
+        .args(["sweep", "--no-plots", "--vary", "controller.k3=1,-1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("controller.k3") && err.contains("--set"),
+        "{err}"
+    );
+}
+
+fn sweep_json(extra: &[&str]) -> String {
+    let out = Command::new(offboard())
+        .args([
+            "sweep",
+            "--json",
+            "--no-plots",
+            "--duration",
+            "10",
+            "--vary",
+            "controller.f=2,5,10,30",
+            "--vary",
+            "controller.k3=1,2",
+        ])
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn sweeps_are_the_same_on_any_thread_count_and_shards_merge_to_one_run() {
+    let one = sweep_json(&["--threads", "1"]);
+    assert_eq!(one, sweep_json(&["--threads", "3"]));
+    let v: serde_json::Value = serde_json::from_str(&one).unwrap();
+    let cases = v["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 8);
+    assert_eq!(
+        cases[7]["params"],
+        serde_json::json!({"controller.f": 30, "controller.k3": 2})
+    );
+    assert!(cases[0]["pos_rms_m"].as_f64().is_some());
+    let parts: Vec<PathBuf> = (0..3)
+        .map(|k| {
+            scenario_file(
+                &format!("part{k}.json"),
+                &sweep_json(&["--shard", &format!("{k}/3")]),
+            )
+        })
+        .collect();
+    let merged = Command::new(offboard())
+        .args(["sweep", "merge", "--json", "--no-plots"])
+        .args(&parts)
+        .output()
+        .unwrap();
+    assert!(
+        merged.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merged.stderr)
+    );
+    assert_eq!(String::from_utf8(merged.stdout).unwrap(), one);
+}
+
+#[test]
+fn every_shipped_scenario_loads_and_flies() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        n += 1;
+        let out = Command::new(offboard())
+            .args(["reproduce", "--json", "--no-plots", "--scenario"])
+            .arg(&p)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            p.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["cases"][0]["stable"], true, "{}", p.display());
+    }
+    assert!(n >= 5, "the five scenarios of the README at least: {n}");
+}

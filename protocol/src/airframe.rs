@@ -42,6 +42,46 @@ pub struct Airframe {
     /// Steady wind, ENU, m/s (acts only through `linear_drag`).
     #[serde(default)]
     pub wind: [f64; 3],
+    /// Gusts on top of the steady wind: standard deviation of each ENU component, m/s, of a
+    /// first-order Gauss-Markov process (the Dryden filter's first-order form); 0 = none.
+    #[serde(default)]
+    pub gust_std: f64,
+    /// Correlation time of the gusts, s (Dryden: length scale over airspeed, `L / V`).
+    #[serde(default = "default_gust_time_constant")]
+    pub gust_time_constant: f64,
+    /// Additive white noise on the measured state (what telemetry and a controller see).
+    #[serde(default)]
+    pub sensor_noise: SensorNoise,
+}
+
+/// Standard deviations of additive Gaussian white noise on each measured state component, drawn
+/// once per measurement (per physics step in vehicle-sim, per control sample in `reproduce`).
+/// All 0 (perfect measurement, the paper) by default.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorNoise {
+    /// Position, each ENU axis, m.
+    pub position: f64,
+    /// Velocity, each ENU axis, m/s.
+    pub velocity: f64,
+    /// Attitude, each axis of a small body-frame rotation applied to the true attitude, rad.
+    pub attitude: f64,
+    /// Body rates, each FLU axis, rad/s.
+    pub body_rates: f64,
+}
+
+impl SensorNoise {
+    /// No noise at all.
+    pub fn is_zero(&self) -> bool {
+        self.position == 0.0
+            && self.velocity == 0.0
+            && self.attitude == 0.0
+            && self.body_rates == 0.0
+    }
+}
+
+fn default_gust_time_constant() -> f64 {
+    1.0
 }
 
 fn default_name() -> String {
@@ -105,6 +145,11 @@ impl Airframe {
             ("rotor_inertia", self.rotor_inertia),
             ("motor_time_constant", self.motor_time_constant),
             ("linear_drag", self.linear_drag),
+            ("gust_std", self.gust_std),
+            ("sensor_noise.position", self.sensor_noise.position),
+            ("sensor_noise.velocity", self.sensor_noise.velocity),
+            ("sensor_noise.attitude", self.sensor_noise.attitude),
+            ("sensor_noise.body_rates", self.sensor_noise.body_rates),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -112,6 +157,12 @@ impl Airframe {
                     "{name} must be finite and >= 0, got {v}"
                 )));
             }
+        }
+        if !(self.gust_time_constant.is_finite() && self.gust_time_constant > 0.0) {
+            return Err(Error::Airframe(format!(
+                "gust_time_constant must be finite and > 0, got {}",
+                self.gust_time_constant
+            )));
         }
         if self.wind.iter().any(|w| !w.is_finite()) {
             return Err(Error::Airframe("wind must be finite".into()));
@@ -194,5 +245,26 @@ mod tests {
         assert_eq!(a.rotor_speed_max, 1000.0);
         assert_eq!(a.motor_time_constant, 0.0);
         assert_eq!(a.wind, [0.0; 3]);
+        assert_eq!(a.gust_std, 0.0);
+        assert!(a.sensor_noise.is_zero());
+    }
+
+    #[test]
+    fn sensor_noise_is_a_table_and_must_not_be_negative() {
+        let noisy = TABLE1_TOML.replace("position = 0.0 ", "position = 0.05 ");
+        let a = Airframe::from_toml(&noisy).unwrap();
+        assert_eq!(a.sensor_noise.position, 0.05);
+        assert_eq!(a.sensor_noise.velocity, 0.0);
+        let bad = TABLE1_TOML.replace("body_rates = 0.0", "rates = 0.05");
+        let e = Airframe::from_toml(&bad).unwrap_err().to_string();
+        assert!(e.contains("rates"), "{e}");
+        let bad = TABLE1_TOML.replace("attitude = 0.0", "attitude = -0.1");
+        let e = Airframe::from_toml(&bad).unwrap_err().to_string();
+        assert!(e.contains("sensor_noise.attitude"), "{e}");
+        let bad = TABLE1_TOML.replace("gust_time_constant = 1.0", "gust_time_constant = 0.0");
+        assert!(Airframe::from_toml(&bad).is_err());
+        let bad = format!("{TABLE1_TOML}\nbogus = 1\n");
+        let e = Airframe::from_toml(&bad).unwrap_err().to_string();
+        assert!(e.contains("bogus"), "{e}");
     }
 }

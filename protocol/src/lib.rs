@@ -28,7 +28,7 @@ pub mod units;
 
 pub use mavlink;
 
-pub use airframe::Airframe;
+pub use airframe::{Airframe, SensorNoise};
 pub use state::VehicleState;
 
 use std::path::PathBuf;

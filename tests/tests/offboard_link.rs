@@ -5,7 +5,7 @@ use anyhow::Result;
 use mavlink::dialects::common::*;
 use offboard::controller::ControllerConfig;
 use offboard::fly::{fly, FlyConfig, SetpointKind};
-use offboard::reproduce::{paper_cases, simulate, Options};
+use offboard::reproduce::{paper_cases, simulate};
 use offboard::FlyError;
 use protocol::connection::Address;
 use protocol::link::{Link, LinkConfig};
@@ -51,7 +51,7 @@ async fn over_the_link_matches_the_in_process_reproduction_within_2_percent() ->
     let v = lockstep_vehicle().await?;
     let r = fly_within(lockstep_config(&v, SetpointKind::RotorSpeed), 300 * S).await??;
     v.stop().await?;
-    let p = simulate(&paper_cases()[0], &Options::default())?.figures;
+    let p = simulate(&paper_cases(&[])?[0])?.figures;
     let close = |a: f64, b: f64| ((a - b) / b).abs() < 0.02;
     println!(
         "link: rms {:.5} max {:.5} tau {:?}; in-process: rms {:.5} max {:.5} tau {:?}",
@@ -312,5 +312,49 @@ async fn non_finite_telemetry_in_flight_is_never_acted_on() -> Result<()> {
         got.last().map(|c| (c.param2, c.param3)),
         Some((main as f32, sub as f32))
     );
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_scenario_flies_over_the_link_with_its_disturbances_set_on_the_vehicle() -> Result<()> {
+    use offboard::scenario::{Override, Source};
+    let file =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/windy-rectangle.toml");
+    let scenario = Source::read(&file)?.scenario(&[
+        Override::new("duration", 20.0),
+        Override::new("disturbance.control_delay", 1),
+    ])?;
+    let v = lockstep_vehicle().await?;
+    let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
+    c.apply_scenario(&scenario, true);
+    assert_eq!(c.vehicle_params.len(), 11);
+    let r = fly_within(c, 120 * S).await??;
+    assert!(r.landed && r.figures.stable);
+    assert_eq!(r.samples.len(), 2000);
+    // The PD law has no integral: 4 m/s of wind on 0.1 N s/m drag and a model 10 % light leave
+    // c w / (m_model K2) = 0.95 m downwind (east) and g (1 / 0.9 - 1) / K2 = 1.09 m of sag.
+    let late = &r.samples[1000..];
+    let mean = |f: &dyn Fn(&offboard::report::Sample) -> f64| {
+        late.iter().map(f).sum::<f64>() / late.len() as f64
+    };
+    let east = mean(&|s| s.position.x - s.position_command.x);
+    let sag = mean(&|s| s.position_command.z - s.position.z);
+    assert!((0.6..1.3).contains(&east), "downwind {east} m");
+    assert!((0.9..1.3).contains(&sag), "sag {sag} m");
+    let mut g = Gcs::connect(v.addr).await?;
+    g.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 1,
+        param_id: "SIM_WIND_E".into(),
+    }));
+    let wind = g
+        .wait_for(2 * S, |m| match m {
+            MavMessage::PARAM_VALUE(p) => Some(p.param_value),
+            _ => None,
+        })
+        .await?;
+    assert_eq!(wind, 4.0, "the scenario's wind was set on the vehicle");
+    v.stop().await?;
     Ok(())
 }

@@ -48,6 +48,9 @@ struct Args {
     /// Record every frame received and sent to this .tlog (pymavlink, MAVExplorer, QGC replay).
     #[arg(long)]
     tlog: Option<PathBuf>,
+    /// Seed of the wind gusts and the sensor noise (SIM_GUST_*, SIM_NOISE_*; both off by default).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -95,6 +98,7 @@ async fn main() -> Result<()> {
     }
     config.settings.simulation.physics_hz = args.physics_hz;
     config.settings.simulation.lockstep_dt = args.lockstep_dt;
+    config.settings.simulation.seed = args.seed;
     config.lockstep = args.lockstep;
     config.tlog = args.tlog;
     let summary = vehicle_sim::run(config, async {

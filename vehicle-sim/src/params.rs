@@ -57,6 +57,8 @@ pub struct Simulation {
     pub lockstep_dt: f64,
     /// SIM_IMPACT_SPD: touchdown at or above this vertical speed is a hard impact, m/s.
     pub hard_impact_speed: f64,
+    /// Seed of the gusts and the sensor noise (`--seed`; not a parameter).
+    pub seed: u64,
 }
 
 impl Default for Simulation {
@@ -66,6 +68,7 @@ impl Default for Simulation {
             lockstep: false,
             lockstep_dt: 0.01,
             hard_impact_speed: 3.0,
+            seed: 0,
         }
     }
 }
@@ -148,6 +151,26 @@ pub static PARAMS: &[ParamDef] = &[
     param!("SIM_WIND_E", -50.0, 50.0, |s| s.airframe.wind[0]),
     param!("SIM_WIND_N", -50.0, 50.0, |s| s.airframe.wind[1]),
     param!("SIM_WIND_U", -50.0, 50.0, |s| s.airframe.wind[2]),
+    param!("SIM_GUST_STD", 0.0, 20.0, |s| s.airframe.gust_std),
+    param!("SIM_GUST_TAU", 0.01, 100.0, |s| s
+        .airframe
+        .gust_time_constant),
+    param!("SIM_NOISE_POS", 0.0, 10.0, |s| s
+        .airframe
+        .sensor_noise
+        .position),
+    param!("SIM_NOISE_VEL", 0.0, 10.0, |s| s
+        .airframe
+        .sensor_noise
+        .velocity),
+    param!("SIM_NOISE_ATT", 0.0, 0.5, |s| s
+        .airframe
+        .sensor_noise
+        .attitude),
+    param!("SIM_NOISE_RATE", 0.0, 5.0, |s| s
+        .airframe
+        .sensor_noise
+        .body_rates),
     ParamDef {
         name: "SIM_PHYS_HZ",
         min: 100.0,

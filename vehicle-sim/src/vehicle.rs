@@ -12,12 +12,13 @@ use crate::battery::{rotor_power, Battery, Charge};
 use crate::mission::runner::{Progress, Rtl, Runner, Situation, Target};
 use crate::mission::Mission;
 use crate::params::Settings;
-use crate::plant::{Contact, Ground, Plant};
+use crate::plant::{Contact, Ground, Plant, Sensors};
 use mavlink::dialects::common::{MavLandedState, MavSeverity};
 use nalgebra::{Vector3, Vector4};
 use protocol::mode::FlightMode;
 use protocol::model::Wrench;
 use protocol::setpoint::{PositionSetpoint, Setpoint};
+use protocol::VehicleState;
 
 /// Something the server should tell the world about.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,12 +73,16 @@ pub struct Vehicle {
     progress: Vec<Progress>,
     battery: Battery,
     battery_reported: Charge,
+    sensors: Sensors,
+    measured: VehicleState,
 }
 
 impl Vehicle {
     /// A disarmed vehicle standing on the ground at the origin, in LOITER.
     pub fn new(settings: Settings) -> Self {
-        let mut plant = Plant::new(settings.airframe.clone()).with_ground();
+        let mut plant = Plant::new(settings.airframe.clone())
+            .with_ground()
+            .with_seed(settings.simulation.seed);
         plant.ground = Some(Ground {
             hard_impact_speed: settings.simulation.hard_impact_speed,
             ..Ground::default()
@@ -105,6 +110,8 @@ impl Vehicle {
             progress: Vec::new(),
             battery: Battery::full(&settings.battery),
             battery_reported: Charge::Ok,
+            sensors: Sensors::new(settings.simulation.seed),
+            measured: VehicleState::default(),
             settings,
         }
     }
@@ -117,6 +124,16 @@ impl Vehicle {
         }
         self.attitude.gains = self.settings.attitude;
         self.position.gains = self.settings.position;
+    }
+
+    /// The state as the vehicle's sensors measure it (the truth plus the airframe's
+    /// `sensor_noise`, drawn once per physics step): what every telemetry message reports.
+    pub fn measured(&self) -> VehicleState {
+        if self.plant.airframe.sensor_noise.is_zero() {
+            self.plant.state.observed(self.time())
+        } else {
+            self.measured
+        }
     }
 
     /// Simulated time, s.
@@ -224,7 +241,7 @@ impl Vehicle {
         let accel = if self.landed {
             Vector3::zeros()
         } else {
-            crate::plant::derivative(s, &s.rotor_speeds, a).velocity
+            crate::plant::derivative(s, &s.rotor_speeds, a, &self.plant.wind()).velocity
         };
         s.attitude.inverse() * (accel + Vector3::z() * a.gravity)
     }
@@ -415,6 +432,11 @@ impl Vehicle {
         self.rotor_command = cmd;
         let contact = self.plant.step(&cmd, dt);
         self.on_contact(contact);
+        let noise = self.plant.airframe.sensor_noise;
+        if !noise.is_zero() {
+            let truth = self.plant.state.observed(self.plant.time);
+            self.measured = self.sensors.measure(&truth, &noise);
+        }
         self.drain_battery(dt);
     }
 

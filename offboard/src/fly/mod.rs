@@ -17,12 +17,14 @@ mod stepper;
 
 use crate::controller::{ControllerConfig, Divergence};
 use crate::report::{Figures, Sample};
-use crate::trajectory::Trajectory;
+use crate::scenario::Scenario;
+use crate::trajectory::{Rectangle, Trajectory};
 use crate::FlyError;
 use protocol::connection::Address;
 use protocol::Airframe;
 use session::{Outcome, Scoring, Session};
 use std::future::Future;
+use std::sync::Arc;
 use std::time::Duration;
 
 /// How the offboard commands the vehicle.
@@ -75,6 +77,16 @@ pub struct FlyConfig {
     pub tlog: Option<std::path::PathBuf>,
     /// Phase lines and progress on stderr (the binary), or nothing (the default).
     pub console: console::Console,
+    /// The trajectory, flown from the top of the climb (default: the paper's rectangle).
+    pub trajectory: Arc<dyn Trajectory>,
+    /// The controller's model is the vehicle's airframe with its mass and inertia scaled by
+    /// these (1: exact; from a scenario's `mass_error` and `inertia_error`).
+    pub model_scale: (f64, f64),
+    /// Control periods between a state and the setpoint computed from it being sent.
+    pub control_delay: usize,
+    /// Parameters written to the vehicle before arming (a scenario's plant disturbances as
+    /// vehicle-sim's `SIM_*`), each confirmed by its PARAM_VALUE.
+    pub vehicle_params: Vec<(String, f32)>,
 }
 
 impl FlyConfig {
@@ -94,7 +106,54 @@ impl FlyConfig {
             settle: 6.0,
             tlog: None,
             console: console::Console::Quiet,
+            trajectory: Arc::new(Rectangle { altitude: 0.0 }),
+            model_scale: (1.0, 1.0),
+            control_delay: 0,
+            vehicle_params: Vec::new(),
         }
+    }
+
+    /// Takes a scenario's controller, trajectory, model error, control delay and (when it has
+    /// any) its plant disturbances as vehicle parameters; its duration when `duration` is set.
+    /// The vehicle's own airframe stays the plant's: the scenario's airframe is not sent.
+    pub fn apply_scenario(&mut self, s: &Scenario, duration: bool) {
+        self.controller = s.controller;
+        self.trajectory = s.trajectory.clone();
+        if duration {
+            self.duration = Some(s.duration);
+        }
+        self.model_scale = (
+            s.model.mass / s.plant.mass,
+            s.model.inertia[0] / s.plant.inertia[0],
+        );
+        self.control_delay = s.control_delay;
+        let p = &s.plant;
+        let n = &p.sensor_noise;
+        let disturbed = p.wind != [0.0; 3]
+            || p.gust_std > 0.0
+            || p.linear_drag > 0.0
+            || p.motor_time_constant > 0.0
+            || !n.is_zero();
+        self.vehicle_params = if disturbed {
+            [
+                ("SIM_WIND_E", p.wind[0]),
+                ("SIM_WIND_N", p.wind[1]),
+                ("SIM_WIND_U", p.wind[2]),
+                ("SIM_GUST_STD", p.gust_std),
+                ("SIM_GUST_TAU", p.gust_time_constant),
+                ("SIM_DRAG", p.linear_drag),
+                ("SIM_MOTOR_TAU", p.motor_time_constant),
+                ("SIM_NOISE_POS", n.position),
+                ("SIM_NOISE_VEL", n.velocity),
+                ("SIM_NOISE_ATT", n.attitude),
+                ("SIM_NOISE_RATE", n.body_rates),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v as f32))
+            .collect()
+        } else {
+            Vec::new()
+        };
     }
 }
 
@@ -126,6 +185,10 @@ pub struct FlightSummary {
     pub setpoint: SetpointKind,
     /// `td` or `timescale`.
     pub controller: crate::controller::ControllerKind,
+    /// `paper` or `guarded`.
+    pub saturation: &'static str,
+    /// The trajectory's kind.
+    pub trajectory: String,
     /// Flown in lockstep.
     pub lockstep: bool,
     /// Landed and disarmed at the end.
@@ -145,6 +208,8 @@ impl FlightSummary {
             figures: report.figures.clone(),
             setpoint: config.setpoint,
             controller: config.controller.kind,
+            saturation: config.controller.saturation.name(),
+            trajectory: config.trajectory.name().to_string(),
             lockstep: config.lockstep,
             landed: report.landed,
             wall_s: report.wall_s,
@@ -170,7 +235,7 @@ pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightRepor
     session.prime_stream().await?;
     session.arm_and_enter_offboard().await?;
     let climb = session.climb();
-    let rectangle = session.rectangle(&climb);
+    let trajectory = session.trajectory(&climb);
     let mut outcome = session
         .follow(
             &climb,
@@ -180,12 +245,12 @@ pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightRepor
         )
         .await?;
     if outcome == Outcome::Completed {
-        let duration = config.duration.unwrap_or(rectangle.duration());
+        let duration = config.duration.unwrap_or(trajectory.duration());
         outcome = session
-            .follow(&rectangle, duration, Scoring::Scored, shutdown.as_mut())
+            .follow(&trajectory, duration, Scoring::Scored, shutdown.as_mut())
             .await?;
     }
-    let mut report = session.score(outcome.divergence(), rectangle.offset);
+    let mut report = session.score(outcome.divergence(), trajectory.offset);
     report.landed = match outcome.divergence() {
         Some((t, why)) => {
             session.hand_over_to_loiter(t, why).await;

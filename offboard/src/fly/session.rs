@@ -6,9 +6,10 @@ use super::setpoints::{self, Target};
 use super::stepper::Stepper;
 use super::{FlightReport, FlyConfig, SetpointKind};
 use crate::client::Client;
+use crate::controller::Output;
 use crate::controller::{divergence, Controller, Divergence};
 use crate::report::{Figures, Sample};
-use crate::trajectory::{Climb, Rectangle, Reference, Shifted, Trajectory};
+use crate::trajectory::{Climb, Reference, Shifted, Trajectory};
 use crate::FlyError;
 use mavlink::dialects::common::{MavCmd, MavMessage, ESC_STATUS_DATA, ODOMETRY_DATA};
 use mavlink::MessageData;
@@ -16,8 +17,10 @@ use nalgebra::Vector3;
 use protocol::mode::FlightMode;
 use protocol::model::Mixer;
 use protocol::{Airframe, VehicleState};
+use std::collections::VecDeque;
 use std::future::Future;
 use std::pin::Pin;
+use std::sync::Arc;
 use std::time::Duration;
 use tokio::time::Instant;
 
@@ -98,6 +101,8 @@ pub struct Session {
     samples: Vec<Sample>,
     wall0: Instant,
     speaker: Speaker,
+    /// Outputs waiting out the control delay (the oldest is sent).
+    pipeline: VecDeque<Output>,
 }
 
 impl Session {
@@ -122,6 +127,23 @@ impl Session {
             Some(a) => (a.clone(), "given"),
             None => (client.read_airframe().await?, "read from the vehicle"),
         };
+        for (name, value) in &config.vehicle_params {
+            client.write_param(name, *value).await?;
+        }
+        if !config.vehicle_params.is_empty() {
+            speaker.phase(&format!(
+                "scenario disturbances set on the vehicle: {}",
+                config
+                    .vehicle_params
+                    .iter()
+                    .map(|(k, v)| format!("{k} = {v}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        let mut model = airframe.clone();
+        model.mass *= config.model_scale.0;
+        model.inertia = model.inertia.map(|i| i * config.model_scale.1);
         // Parameters travel as f32: shown with the precision they carry.
         let a = &airframe;
         speaker.phase(&format!(
@@ -146,7 +168,7 @@ impl Session {
                 config.controller.h,
                 config.telemetry_timeout,
             ),
-            controller: Controller::new(config.controller, &airframe)?,
+            controller: Controller::new(config.controller, &model)?,
             mixer: Mixer::new(&airframe),
             airframe,
             last_setpoint: setpoints::idle(config.setpoint, target, 0.0, config.lockstep),
@@ -158,6 +180,7 @@ impl Session {
             samples: Vec::new(),
             wall0,
             speaker,
+            pipeline: VecDeque::with_capacity(config.control_delay + 1),
         })
     }
 
@@ -213,10 +236,10 @@ impl Session {
         }
     }
 
-    /// The paper's rectangle, its origin at the top of the climb.
-    pub fn rectangle(&self, climb: &Climb) -> Shifted<Rectangle> {
+    /// The configured trajectory, its origin at the top of the climb.
+    pub fn trajectory(&self, climb: &Climb) -> Shifted<Arc<dyn Trajectory>> {
         Shifted {
-            inner: Rectangle { altitude: 0.0 },
+            inner: self.config.trajectory.clone(),
             offset: climb.from + Vector3::new(0.0, 0.0, climb.altitude),
         }
     }
@@ -288,6 +311,13 @@ impl Session {
             self.stepper.record_jitter = true;
         }
         self.check_still_ours()?;
+        // The control delay: send the output of `control_delay` periods ago (the first output
+        // until there is one that old).
+        self.pipeline.push_back(out);
+        if self.pipeline.len() > self.config.control_delay + 1 {
+            self.pipeline.pop_front();
+        }
+        let out = *self.pipeline.front().expect("one output was just queued");
         let msg = setpoints::encode(
             self.config.setpoint,
             &out,

@@ -191,7 +191,7 @@ mod tests {
             rotor_speeds: w,
             ..State::default()
         };
-        let d = derivative(&s, &w, &a);
+        let d = derivative(&s, &w, &a, &Vector3::zeros());
         let wm = euler_rate_matrix(euler.x, euler.y);
         let euler_rates = wm * omega;
         let wd = euler_rate_matrix_dot(euler.x, euler.y, euler_rates.x, euler_rates.y);

@@ -65,12 +65,7 @@ mod tests {
 
     #[test]
     fn zero_error_at_hover_is_zero_acceleration_and_weight() {
-        let r = Reference {
-            position: Vector3::new(1.0, 2.0, 3.0),
-            velocity: Vector3::zeros(),
-            acceleration: Vector3::zeros(),
-            yaw: 0.0,
-        };
+        let r = Reference::hold(Vector3::new(1.0, 2.0, 3.0), 0.0);
         let u = PositionLaw::default().acceleration(&r, &r.position, &Vector3::zeros());
         assert_eq!(u, Vector3::zeros());
         let (phi, theta) = attitude_command(&u, 0.0, 9.81);

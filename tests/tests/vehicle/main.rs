@@ -4,6 +4,7 @@
 
 mod bad_input;
 mod commands;
+mod disturbances;
 mod gps_battery;
 mod identity;
 mod lockstep;

@@ -3,7 +3,7 @@
 //! ```text
 //! p'       = v                                             (1)
 //! theta'   = W(phi, theta) Omega                           (2)  (integrated as q' = q (0,Omega)/2)
-//! m v'     = -m g e_z + T R e_z  [- c (v - wind)]           (3)
+//! m v'     = -m g e_z + T R e_z  [- c (v - wind)]           (3)  (wind: steady + gusts)
 //! I Omega' = -Omega x I Omega - G_a + tau_a                (4)
 //! T        = b sum w_i^2                                   (5)
 //! G_a      = sum I_r (Omega x e_z) (-1)^(i+1) w_i          (6)
@@ -21,13 +21,19 @@ use protocol::model::{gyroscopic_torque, Mixer};
 use protocol::Airframe;
 
 /// Eqs. (1)-(7): the state derivative under rotor-speed commands `w_cmd` (rad/s, already
-/// clamped to `[0, w_max]`). Pure: no I/O, no clock.
+/// clamped to `[0, w_max]`) in the air velocity `wind` (m/s, ENU: the steady wind plus gusts;
+/// it acts only through the linear drag). Pure: no I/O, no clock.
 ///
 /// The forces and torques come from the current rotor speeds `state.rotor_speeds`; with a motor
 /// time constant `tau_m > 0` they follow the command as `w' = (w_cmd - w) / tau_m`, otherwise
 /// they are held (the caller sets them to the command).
 #[inline]
-pub fn derivative(state: &State, w_cmd: &Vector4<f64>, a: &Airframe) -> Derivative {
+pub fn derivative(
+    state: &State,
+    w_cmd: &Vector4<f64>,
+    a: &Airframe,
+    wind: &Vector3<f64>,
+) -> Derivative {
     let w = &state.rotor_speeds;
     let wrench = Mixer::new(a).forward(w);
     let omega = &state.body_rates;
@@ -37,7 +43,6 @@ pub fn derivative(state: &State, w_cmd: &Vector4<f64>, a: &Airframe) -> Derivati
     let body_z_world = state.attitude * Vector3::z();
     let mut accel = body_z_world * (wrench.thrust / a.mass) - Vector3::z() * a.gravity;
     if a.linear_drag > 0.0 {
-        let wind = Vector3::new(a.wind[0], a.wind[1], a.wind[2]);
         accel -= (state.velocity - wind) * (a.linear_drag / a.mass);
     }
 
@@ -114,7 +119,7 @@ mod tests {
             rotor_speeds: w,
             ..State::default()
         };
-        let d = derivative(&s, &w, &a);
+        let d = derivative(&s, &w, &a, &Vector3::zeros());
         let tau = a.thrust_coefficient * a.arm_length * (w[3] * w[3] - w[1] * w[1]);
         assert!(tau > 0.0, "left rotor faster rolls right (positive roll)");
         assert!((d.body_rates.x - tau / a.inertia[0]).abs() < 1e-12);
@@ -156,7 +161,7 @@ mod tests {
             rotor_speeds: w,
             ..State::default()
         };
-        let d = derivative(&s, &w, &a);
+        let d = derivative(&s, &w, &a, &Vector3::zeros());
         // Omega = (p, 0, 0) with the CCW pair 200 rad/s faster: G_a = I_r (0, -p, 0) 200, so
         // (4) gives q' = +I_r p 200 / I_y.
         let expect_q_dot = a.rotor_inertia * 200.0 * 1.0 / a.inertia[1];
@@ -178,7 +183,7 @@ mod tests {
             rotor_speeds: w,
             ..State::default()
         };
-        let d = derivative(&s, &w, &a);
+        let d = derivative(&s, &w, &a, &Vector3::zeros());
         assert!(d.velocity.y < 0.0, "{}", d.velocity);
         assert!(d.velocity.x.abs() < 1e-12);
     }

@@ -6,18 +6,21 @@
 //!   shared model in [`protocol::model`] (`W` of eq. (2), the gyroscopic torque (6), the mixer
 //!   (5)/(7)).
 //! - [`integrator`]: fixed-step RK4 with quaternion renormalisation.
-//! - [`Plant`]: state + airframe + ground contact, stepped by a caller-owned clock.
+//! - [`disturbance`]: seeded wind gusts and sensor noise (off by default).
+//! - [`Plant`]: state + airframe + gusts + ground contact, stepped by a caller-owned clock.
 
+pub mod disturbance;
 pub mod dynamics;
 pub mod ground;
 pub mod integrator;
 pub mod state;
 
+pub use disturbance::{Gusts, Rng, Sensors};
 pub use dynamics::derivative;
 pub use ground::{Contact, Ground};
 pub use state::{Derivative, State};
 
-use nalgebra::Vector4;
+use nalgebra::{Vector3, Vector4};
 use protocol::model::{clamp_rotor_speeds, Mixer};
 use protocol::Airframe;
 
@@ -34,6 +37,8 @@ pub struct Plant {
     pub ground: Option<Ground>,
     /// Simulated time since start, s.
     pub time: f64,
+    /// The gust process (silent while the airframe's `gust_std` is 0).
+    pub gusts: Gusts,
     mixer: Mixer,
 }
 
@@ -46,6 +51,7 @@ impl Plant {
             airframe,
             ground: None,
             time: 0.0,
+            gusts: Gusts::new(0),
             mixer,
         }
     }
@@ -54,6 +60,18 @@ impl Plant {
     pub fn with_ground(mut self) -> Self {
         self.ground = Some(Ground::default());
         self
+    }
+
+    /// The same plant with its gusts drawn from `seed`.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.gusts = Gusts::new(seed);
+        self
+    }
+
+    /// The air velocity the vehicle flies in now: the steady wind plus the current gust, m/s,
+    /// ENU.
+    pub fn wind(&self) -> Vector3<f64> {
+        Vector3::from(self.airframe.wind) + self.gusts.velocity
     }
 
     /// Replaces the airframe (after a parameter write), keeping the state.
@@ -75,7 +93,11 @@ impl Plant {
             // No motor dynamics (paper, Section 5): the rotors run at their command.
             self.state.rotor_speeds = w_cmd;
         }
-        self.state = integrator::rk4(&self.state, dt, |s| derivative(s, &w_cmd, &self.airframe));
+        self.gusts.step(&self.airframe, dt);
+        let wind = self.wind();
+        self.state = integrator::rk4(&self.state, dt, |s| {
+            derivative(s, &w_cmd, &self.airframe, &wind)
+        });
         self.time += dt;
         match &mut self.ground {
             Some(g) => g.resolve(&mut self.state, &self.airframe, dt),

@@ -37,15 +37,15 @@ impl Context<'_> {
     }
     /// Position, m, NED.
     fn position_ned(&self) -> Vector3<f64> {
-        frames::enu_to_ned(&self.vehicle.plant.state.position)
+        frames::enu_to_ned(&self.vehicle.measured().position)
     }
     /// Velocity, m/s, NED.
     fn velocity_ned(&self) -> Vector3<f64> {
-        frames::enu_to_ned(&self.vehicle.plant.state.velocity)
+        frames::enu_to_ned(&self.vehicle.measured().velocity)
     }
     /// Body rates, rad/s, FRD.
     fn rates_frd(&self) -> Vector3<f64> {
-        frames::flu_to_frd(&self.vehicle.plant.state.body_rates)
+        frames::flu_to_frd(&self.vehicle.measured().body_rates)
     }
     /// Remaining battery, % (0..100).
     fn battery_percent(&self) -> i8 {
@@ -64,7 +64,7 @@ impl Context<'_> {
     }
     /// Attitude, FRD -> NED.
     fn attitude_ned(&self) -> UnitQuaternion<f64> {
-        frames::attitude_enu_flu_to_ned_frd(&self.vehicle.plant.state.attitude)
+        frames::attitude_enu_flu_to_ned_frd(&self.vehicle.measured().attitude)
     }
 }
 
@@ -334,7 +334,7 @@ fn highres_imu(c: &Context) -> MavMessage {
     let rates = c.rates_frd();
     // Earth field (gauss) near Zurich, NED, seen in the body frame.
     let mag = c.attitude_ned().inverse() * Vector3::new(0.21, 0.015, 0.42);
-    let alt = c.home.altitude + c.vehicle.plant.state.position.z;
+    let alt = c.home.altitude + c.vehicle.measured().position.z;
     let pressure = 1013.25 * (1.0f64 - 2.25577e-5 * alt).powf(5.25588);
     MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
         time_usec: c.time_us(),
@@ -421,7 +421,7 @@ fn esc_status(c: &Context) -> MavMessage {
 /// PX4's convention: pose in LOCAL_NED, twist (velocity, rates) in BODY_FRD.
 fn odometry(c: &Context) -> MavMessage {
     let v = c.vehicle;
-    MavMessage::ODOMETRY(v.plant.state.observed(v.time()).to_odometry())
+    MavMessage::ODOMETRY(v.measured().to_odometry())
 }
 
 /// The current mission item, the mission's length and state.

@@ -1,6 +1,24 @@
-//! Reference trajectories: `p_c(t)`, `p_c'(t)`, `p_c''(t)` and the commanded yaw `psi_c(t)`.
+//! Reference trajectories: `p_c(t)` and its first three derivatives, and the commanded yaw
+//! `psi_c(t)`.
 //!
-//! All in the paper's world frame (ENU, z up), SI units.
+//! All in the paper's world frame (ENU, z up), SI units. Every trajectory gives its derivatives
+//! analytically except [`csv::CsvTrajectory`] (documented numerical derivatives); the tests
+//! check each against numerical differentiation of the one below it.
+//!
+//! - here: the trait, the paper's rectangle (`fsg`), hover, the climb, a shifted trajectory;
+//! - [`curves`]: circle and figure-eight (lemniscate of Gerono);
+//! - [`waypoints`]: waypoints joined by rest-to-rest minimum-jerk segments;
+//! - [`csv`]: a time series from a CSV file;
+//! - [`spec`]: a trajectory as a scenario file names it.
+
+pub mod csv;
+pub mod curves;
+pub mod spec;
+pub mod waypoints;
+
+pub use curves::{Circle, FigureEight};
+pub use spec::TrajectorySpec;
+pub use waypoints::MinimumJerk;
 
 use nalgebra::Vector3;
 
@@ -13,8 +31,34 @@ pub struct Reference {
     pub velocity: Vector3<f64>,
     /// `p_c''`, m/s^2.
     pub acceleration: Vector3<f64>,
+    /// `p_c'''`, m/s^3 (no law of the paper uses it; reported for smoothness).
+    pub jerk: Vector3<f64>,
     /// `psi_c`, rad (ENU yaw: 0 = facing east, counter-clockwise positive).
     pub yaw: f64,
+}
+
+impl Reference {
+    /// Holding `position` (m) at `yaw` (rad): every derivative zero.
+    pub fn hold(position: Vector3<f64>, yaw: f64) -> Self {
+        Self {
+            position,
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
+            jerk: Vector3::zeros(),
+            yaw,
+        }
+    }
+
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.position
+            .iter()
+            .chain(self.velocity.iter())
+            .chain(self.acceleration.iter())
+            .chain(self.jerk.iter())
+            .all(|x| x.is_finite())
+            && self.yaw.is_finite()
+    }
 }
 
 /// A reference trajectory, a pure function of time.
@@ -68,10 +112,8 @@ impl Trajectory for Rectangle {
         let vx = fsg(t, 0.0, 20.0) - fsg(t, 40.0, 60.0);
         let vy = fsg(t, 20.0, 40.0);
         Reference {
-            position: Vector3::new(x, y, self.altitude),
             velocity: Vector3::new(vx, vy, 0.0),
-            acceleration: Vector3::zeros(),
-            yaw: 0.0,
+            ..Reference::hold(Vector3::new(x, y, self.altitude), 0.0)
         }
     }
     fn duration(&self) -> f64 {
@@ -95,12 +137,7 @@ pub struct Hover {
 
 impl Trajectory for Hover {
     fn sample(&self, _t: f64) -> Reference {
-        Reference {
-            position: self.position,
-            velocity: Vector3::zeros(),
-            acceleration: Vector3::zeros(),
-            yaw: self.yaw,
-        }
+        Reference::hold(self.position, self.yaw)
     }
     fn duration(&self) -> f64 {
         self.duration
@@ -129,10 +166,8 @@ impl Trajectory for Climb {
         let dz = (self.rate * t).min(self.altitude);
         let climbing = self.rate * t < self.altitude;
         Reference {
-            position: self.from + Vector3::new(0.0, 0.0, dz),
             velocity: Vector3::new(0.0, 0.0, if climbing { self.rate } else { 0.0 }),
-            acceleration: Vector3::zeros(),
-            yaw: 0.0,
+            ..Reference::hold(self.from + Vector3::new(0.0, 0.0, dz), 0.0)
         }
     }
     fn duration(&self) -> f64 {
@@ -140,6 +175,24 @@ impl Trajectory for Climb {
     }
     fn name(&self) -> &str {
         "climb"
+    }
+}
+
+impl std::fmt::Debug for dyn Trajectory {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} ({} s)", self.name(), self.duration())
+    }
+}
+
+impl<T: Trajectory + ?Sized> Trajectory for std::sync::Arc<T> {
+    fn sample(&self, t: f64) -> Reference {
+        (**self).sample(t)
+    }
+    fn duration(&self) -> f64 {
+        (**self).duration()
+    }
+    fn name(&self) -> &str {
+        (**self).name()
     }
 }
 
@@ -164,6 +217,41 @@ impl<T: Trajectory> Trajectory for Shifted<T> {
     }
     fn name(&self) -> &str {
         self.inner.name()
+    }
+}
+
+/// Test support: checks that each derivative of `traj` is the central difference of the one
+/// below it at the times `ts`, to `tol` (relative to 1 + the derivative's size).
+#[cfg(test)]
+pub(crate) fn assert_derivatives(traj: &dyn Trajectory, ts: &[f64], tol: f64) {
+    let h = 1e-5;
+    for &t in ts {
+        let (a, b, r) = (traj.sample(t - h), traj.sample(t + h), traj.sample(t));
+        let checks = [
+            (
+                "velocity",
+                (b.position - a.position) / (2.0 * h),
+                r.velocity,
+            ),
+            (
+                "acceleration",
+                (b.velocity - a.velocity) / (2.0 * h),
+                r.acceleration,
+            ),
+            (
+                "jerk",
+                (b.acceleration - a.acceleration) / (2.0 * h),
+                r.jerk,
+            ),
+        ];
+        for (what, numerical, analytic) in checks {
+            let err = (numerical - analytic).norm();
+            assert!(
+                err <= tol * (1.0 + analytic.norm()),
+                "{}: {what} at t = {t}: analytic {analytic:?}, numerical {numerical:?}",
+                traj.name()
+            );
+        }
     }
 }
 
@@ -226,12 +314,15 @@ mod tests {
     }
 
     #[test]
-    fn rectangle_velocity_is_the_derivative_of_position() {
+    fn rectangle_and_climb_derivatives_between_corners() {
         let r = Rectangle { altitude: 2.0 };
-        for t in [1.0, 13.3, 27.0, 44.4, 59.0] {
-            let h = 1e-6;
-            let num = (r.sample(t + h).position - r.sample(t - h).position) / (2.0 * h);
-            assert!((num - r.sample(t).velocity).norm() < 1e-6, "t = {t}");
-        }
+        assert_derivatives(&r, &[1.0, 13.3, 27.0, 44.4, 59.0, 70.0], 1e-6);
+        let c = Climb {
+            from: Vector3::zeros(),
+            altitude: 2.0,
+            rate: 1.0,
+            settle: 6.0,
+        };
+        assert_derivatives(&c, &[0.5, 1.5, 4.0], 1e-6);
     }
 }
