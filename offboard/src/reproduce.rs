@@ -297,4 +297,26 @@ mod tests {
             d0.pos_rms_m
         );
     }
+
+    #[test]
+    fn an_inertia_error_scales_the_commanded_torques() {
+        // Law (22) computes tau = I (...) + gyroscopic terms: a model with 50 % more inertia
+        // commands about 50 % more roll torque for the same manoeuvre (then flies it differently).
+        let circle = |err: f64| {
+            let text = format!(
+                "duration = 2\n[trajectory]\nkind = \"circle\"\nradius = 5\nperiod = 15\ncentre = [-5, 0]\n[disturbance]\ninertia_error = {err}\n"
+            );
+            let s = Source::from_text("c.toml", &text, std::path::Path::new("."))
+                .scenario(&[])
+                .unwrap();
+            assert!((s.model.inertia[0] - (1.0 + err) * s.plant.inertia[0]).abs() < 1e-15);
+            simulate(&s).unwrap().samples
+        };
+        let (exact, heavy) = (circle(0.0), circle(0.5));
+        let ratio = heavy[1].torque.x / exact[1].torque.x;
+        assert!(
+            (ratio - 1.5).abs() < 0.05,
+            "roll torque ratio at the first step {ratio}"
+        );
+    }
 }

@@ -73,11 +73,23 @@ impl std::str::FromStr for Axis {
             if !(0.0..MAX_AXIS as f64).contains(&n) {
                 return Err(format!("{s:?}: gives {} values (1 to {MAX_AXIS})", n + 1.0));
             }
+            // Rounded to the decimals written, so 0.1 steps give 0.3 (not 0.30000000000000004)
+            // and -0.3:0.3:0.1 passes through 0 (not 5.6e-17).
+            let decimals = [a, c]
+                .iter()
+                .map(|x| match x.trim().split_once('.') {
+                    Some((_, frac)) if frac.chars().all(|ch| ch.is_ascii_digit()) => frac.len(),
+                    Some(_) => 12,
+                    None if x.contains(['e', 'E']) => 12,
+                    None => 0,
+                })
+                .max()
+                .unwrap_or(0);
             (0..=n as usize)
                 .map(|i| {
-                    // Rounded to 12 significant digits so 0.1 steps print as 0.3, not 0.30000000000000004.
                     let x = start + i as f64 * step;
-                    toml::Value::Float(format!("{x:.12e}").parse().unwrap_or(x))
+                    let rounded: f64 = format!("{x:.decimals$}").parse().unwrap_or(x);
+                    toml::Value::Float(rounded + 0.0)
                 })
                 .collect()
         } else {
@@ -367,6 +379,14 @@ mod tests {
         );
         let a: Axis = "controller.f=0.1:0.3:0.1".parse().unwrap();
         assert_eq!(a.numbers().unwrap(), vec![0.1, 0.2, 0.3]);
+        let a: Axis = "disturbance.mass_error=-0.3:0.3:0.1".parse().unwrap();
+        assert_eq!(
+            a.numbers().unwrap()[3].to_bits(),
+            0.0f64.to_bits(),
+            "exactly +0"
+        );
+        let a: Axis = "x=1e-3:3e-3:1e-3".parse().unwrap();
+        assert_eq!(a.numbers().unwrap(), vec![0.001, 0.002, 0.003]);
         let a: Axis = "controller.law=td,timescale".parse().unwrap();
         assert_eq!(
             a.values,
