@@ -6,11 +6,12 @@
 //! - `tcpout:HOST:PORT`: connect to a TCP server.
 //! - `serial:DEV:BAUD`: a serial device (set to raw mode at BAUD with `stty`).
 
-use crate::link::{record_received, Link, LinkConfig, LinkStats, Received};
+use crate::frame::Item;
+use crate::link::{Link, LinkConfig, LinkStats, Received};
 use crate::tlog::Tlog;
 use crate::Error;
 use mavlink::dialects::common::MavMessage;
-use mavlink::{MavHeader, MavlinkVersion};
+use mavlink::MavHeader;
 use std::net::{SocketAddr, ToSocketAddrs};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
@@ -78,7 +79,7 @@ enum Transport {
     Stream {
         reader: Box<dyn tokio::io::AsyncRead + Unpin + Send>,
         writer: Box<dyn tokio::io::AsyncWrite + Unpin + Send>,
-        decoder: Box<mavlink::MavlinkReader<Feed>>,
+        decoder: crate::frame::StreamDecoder,
         peer: SocketAddr,
     },
 }
@@ -139,7 +140,7 @@ impl Connection {
                 Transport::Stream {
                     reader: Box::new(r),
                     writer: Box::new(w),
-                    decoder: Box::new(mavlink::MavlinkReader::new(Feed::default())),
+                    decoder: crate::frame::StreamDecoder::default(),
                     peer: *a,
                 }
             }
@@ -167,7 +168,7 @@ impl Connection {
                 Transport::Stream {
                     reader: Box::new(file),
                     writer: Box::new(w),
-                    decoder: Box::new(mavlink::MavlinkReader::new(Feed::default())),
+                    decoder: crate::frame::StreamDecoder::default(),
                     peer: SocketAddr::from(([0, 0, 0, 0], 0)),
                 }
             }
@@ -230,27 +231,27 @@ impl Connection {
                 if n == 0 {
                     return Err(Error::Closed);
                 }
-                decoder.get_mut().0.extend(&chunk[..n]);
+                decoder.push(&chunk[..n]);
                 let mut out = Vec::new();
-                for _ in 0..1024 {
-                    match decoder.read_any_message::<MavMessage>() {
-                        Ok((header, message)) => {
+                // Whole frames only; a partial one waits for the next read.
+                while let Some(bytes) = decoder.next_frame() {
+                    let Some(Item::Frame(f)) = crate::frame::scan_datagram(&bytes).next() else {
+                        continue;
+                    };
+                    if let Some(t) = &self.tlog {
+                        t.record(f.bytes);
+                    }
+                    match f.decode() {
+                        Ok(message) => {
                             self.stats.frames_in += 1;
-                            let r = Received {
-                                header,
-                                version: MavlinkVersion::V2,
+                            out.push(Received {
+                                header: f.header,
+                                version: f.version,
                                 message,
                                 from: *peer,
-                            };
-                            if let Some(t) = &self.tlog {
-                                record_received(t, &r);
-                            }
-                            out.push(r);
+                            });
                         }
-                        Err(mavlink::error::MessageReadError::Parse(_)) => {
-                            self.stats.bad_frames += 1
-                        }
-                        Err(_) => break, // all buffered bytes used; a partial frame waits
+                        Err(_) => self.stats.bad_frames += 1,
                     }
                 }
                 Ok(out)
@@ -285,21 +286,6 @@ impl Connection {
                 Ok(())
             }
         }
-    }
-}
-
-/// Bytes received from a stream, read by a long-lived `MavlinkReader` (which keeps partial
-/// frames between reads). Reading an empty feed reports end of input for now.
-#[derive(Default)]
-struct Feed(std::collections::VecDeque<u8>);
-
-impl std::io::Read for Feed {
-    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
-        let n = out.len().min(self.0.len());
-        for (o, b) in out.iter_mut().zip(self.0.drain(..n)) {
-            *o = b;
-        }
-        Ok(n)
     }
 }
 

@@ -2,6 +2,8 @@
 //!
 //! - [`frames`]: ENU/FLU (the paper's frames) <-> NED/FRD (MAVLink's), the only place frames are
 //!   converted.
+//! - [`frame`]: MAVLink frames out of bytes (our own scanner: nothing inside a frame that fails
+//!   its checksum is read), raw COMMAND_ACKs for commands the dialect cannot decode.
 //! - [`airframe`]: airframe parameters (paper, Table 1) with units; TOML load and validation.
 //! - [`connection`]: `udpin:`/`udpout:`/`tcpout:`/`serial:` addresses and one connection type.
 //! - [`link`]: the UDP socket, MAVLink 2 codec, peer table and bad-input counters.
@@ -16,6 +18,7 @@
 
 pub mod airframe;
 pub mod connection;
+pub mod frame;
 pub mod frames;
 pub mod link;
 pub mod mode;

@@ -3,9 +3,18 @@
 //!
 //! `mavlink`'s own `udpin` connection answers only the last peer it heard (DESIGN.md,
 //! pitfalls); here every peer that sent a valid frame is answered, plus the configured remotes.
-//! Reads MAVLink 1 and 2, sends MAVLink 2. A bad datagram is counted and dropped; receiving
-//! never fails.
+//! Reads MAVLink 1 and 2 with our own scanner ([`crate::frame`]: nothing inside a frame that
+//! fails its checksum is ever read), sends MAVLink 2. A bad datagram is counted and dropped;
+//! receiving never fails.
+//!
+//! The peer table is bounded and newcomers never push out established peers: a peer is
+//! established once it has been heard for [`ESTABLISHED_AFTER`] with at least three frames and
+//! stays so while it is heard within [`LIVELY_WITHIN`]. A newcomer to a full table takes the
+//! place of the longest-silent peer that is not established, or is not remembered (its frames are
+//! still delivered, and it is answered directly where a handler replies). A spray of spoofed
+//! sources therefore churns only among themselves.
 
+use crate::frame::{self, Item};
 use crate::tlog::Tlog;
 use crate::Error;
 use mavlink::dialects::common::MavMessage;
@@ -16,8 +25,12 @@ use tokio::net::UdpSocket;
 
 /// Largest UDP datagram we read, bytes.
 const MAX_DATAGRAM: usize = 65_536;
-/// Frames decoded from one datagram at most (a guard against pathological input).
-const MAX_FRAMES_PER_DATAGRAM: usize = 256;
+/// Items (frames, rejected frames, garbage runs) scanned in one datagram at most.
+const MAX_ITEMS_PER_DATAGRAM: usize = 512;
+/// A peer heard for this long (with three frames or more) is established, s.
+pub const ESTABLISHED_AFTER: std::time::Duration = std::time::Duration::from_secs(2);
+/// An established peer silent for longer than this may be replaced, s.
+pub const LIVELY_WITHIN: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// Where and as whom a link talks.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -59,6 +72,10 @@ pub struct LinkStats {
     pub bad_datagrams: u64,
     /// Frames with a valid CRC that failed to parse (unknown id, bad enum value).
     pub bad_frames: u64,
+    /// Whole frames skipped for a bad checksum or an id the dialect does not know.
+    pub rejected_frames: u64,
+    /// New peers not remembered because the table was full of established ones.
+    pub peers_refused: u64,
     /// Frames sent (counted once per destination).
     pub frames_out: u64,
     /// Sends that failed (buffer full, unreachable).
@@ -70,10 +87,37 @@ pub struct LinkStats {
 pub struct Peer {
     /// Its address.
     pub addr: SocketAddr,
+    /// When it was first heard.
+    pub first_heard: Instant,
     /// When it was last heard.
     pub last_heard: Instant,
+    /// Datagrams with a valid frame heard from it.
+    pub frames: u64,
     /// The system id of its last frame.
     pub system_id: u8,
+}
+
+impl Peer {
+    /// Heard for [`ESTABLISHED_AFTER`] with three frames or more, and recently.
+    pub fn is_established(&self, now: Instant) -> bool {
+        self.frames >= 3
+            && self.last_heard.duration_since(self.first_heard) >= ESTABLISHED_AFTER
+            && now.saturating_duration_since(self.last_heard) <= LIVELY_WITHIN
+    }
+}
+
+/// A COMMAND_LONG or COMMAND_INT with a valid checksum that the dialect could not decode (a
+/// command id `mavlink`'s `MavCmd` does not have): what is needed to answer it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownCommand {
+    /// Who sent it.
+    pub from: SocketAddr,
+    /// Its sender's system and component id.
+    pub sender: (u8, u8),
+    /// The command id.
+    pub command: u16,
+    /// Its target system and component.
+    pub target: (u8, u8),
 }
 
 /// One decoded frame.
@@ -87,16 +131,6 @@ pub struct Received {
     pub message: MavMessage,
     /// Where it came from.
     pub from: SocketAddr,
-}
-
-/// Records a received frame: re-encoded from its header and message, which gives the bytes that
-/// arrived for every frame this crate decodes (MAVLink 1 or 2, unsigned, extension fields
-/// truncated as the sender did when they are zero).
-pub fn record_received(tlog: &Tlog, r: &Received) {
-    let mut frame = Vec::with_capacity(300);
-    if mavlink::write_versioned_msg(&mut frame, r.version, r.header, &r.message).is_ok() {
-        tlog.record(&frame);
-    }
 }
 
 impl Received {
@@ -119,6 +153,7 @@ pub struct Link {
     stats: LinkStats,
     rx: Vec<u8>,
     tlog: Option<Tlog>,
+    unknown_commands: Vec<UnknownCommand>,
 }
 
 impl Link {
@@ -141,6 +176,7 @@ impl Link {
             stats: LinkStats::default(),
             rx: vec![0; MAX_DATAGRAM],
             tlog: None,
+            unknown_commands: Vec::new(),
         })
     }
 
@@ -162,6 +198,11 @@ impl Link {
     /// Stops recording and closes the `.tlog` (flushed), returning its record count.
     pub fn close_tlog(&mut self) -> Result<Option<u64>, Error> {
         self.tlog.take().map(Tlog::close).transpose()
+    }
+
+    /// The undecodable commands received since the last call (to be answered UNSUPPORTED).
+    pub fn take_unknown_commands(&mut self) -> Vec<UnknownCommand> {
+        std::mem::take(&mut self.unknown_commands)
     }
 
     /// Peers heard from so far.
@@ -198,46 +239,51 @@ impl Link {
     pub fn decode(&mut self, datagram: &[u8], from: SocketAddr, now: Instant) -> Vec<Received> {
         self.stats.datagrams_in += 1;
         let mut out = Vec::new();
-        let mut reader = mavlink::MavlinkReader::new(datagram);
-        for _ in 0..MAX_FRAMES_PER_DATAGRAM {
-            match reader.read_any_message::<MavMessage>() {
-                Ok((header, message)) => {
-                    if header.system_id == self.config.system_id as u32
-                        && header.component_id == self.config.component_id
-                    {
-                        continue; // our own frame reflected back
-                    }
-                    out.push(Received {
-                        header,
-                        version: MavlinkVersion::V2,
-                        message,
-                        from,
-                    });
+        let mut valid = 0u64;
+        for item in frame::scan_datagram(datagram).take(MAX_ITEMS_PER_DATAGRAM) {
+            let f = match item {
+                Item::Frame(f) => f,
+                Item::Rejected { .. } => {
+                    self.stats.rejected_frames += 1;
+                    continue;
                 }
-                Err(mavlink::error::MessageReadError::Parse(e)) => {
-                    tracing::debug!("unparsable frame from {from}: {e}");
+                Item::Garbage { .. } | Item::Incomplete => continue,
+            };
+            let sender = ((f.header.system_id & 0xff) as u8, f.header.component_id);
+            if sender == (self.config.system_id, self.config.component_id) {
+                continue; // our own frame reflected back
+            }
+            valid += 1;
+            if let Some(t) = &self.tlog {
+                t.record(f.bytes);
+            }
+            match f.decode() {
+                Ok(message) => out.push(Received {
+                    header: f.header,
+                    version: f.version,
+                    message,
+                    from,
+                }),
+                Err(e) => {
+                    tracing::debug!("undecodable frame {} from {from}: {e}", f.message_id);
                     self.stats.bad_frames += 1;
+                    if let Some((command, ts, tc)) = frame::command_of(&f) {
+                        self.unknown_commands.push(UnknownCommand {
+                            from,
+                            sender,
+                            command,
+                            target: (ts, tc),
+                        });
+                    }
                 }
-                Err(_) => break, // end of datagram
             }
         }
-        if out.is_empty() {
+        if valid == 0 {
             self.stats.bad_datagrams += 1;
         } else {
             self.stats.frames_in += out.len() as u64;
-            let system_id = out[0].sender().0;
+            let system_id = out.first().map_or(0, |r| r.sender().0);
             self.note_peer(from, system_id, now);
-        }
-        // MAVLink 1 frames start with 0xFE; mark them.
-        if datagram.first() == Some(&mavlink::MAV_STX) {
-            for r in &mut out {
-                r.version = MavlinkVersion::V1;
-            }
-        }
-        if let Some(t) = &self.tlog {
-            for r in &out {
-                record_received(t, r);
-            }
         }
         out
     }
@@ -245,36 +291,64 @@ impl Link {
     fn note_peer(&mut self, addr: SocketAddr, system_id: u8, now: Instant) {
         if let Some(p) = self.peers.iter_mut().find(|p| p.addr == addr) {
             p.last_heard = now;
-            p.system_id = system_id;
+            p.frames += 1;
+            if system_id != 0 {
+                p.system_id = system_id;
+            }
             return;
         }
         if self.peers.len() >= self.config.max_peers.max(1) {
-            if let Some(i) = self
+            let remotes = &self.config.remotes;
+            let replaceable = self
                 .peers
                 .iter()
                 .enumerate()
+                .filter(|(_, p)| !p.is_established(now) && !remotes.contains(&p.addr))
                 .min_by_key(|(_, p)| p.last_heard)
-                .map(|(i, _)| i)
-            {
-                self.peers.swap_remove(i);
+                .map(|(i, _)| i);
+            match replaceable {
+                Some(i) => {
+                    self.peers.swap_remove(i);
+                }
+                None => {
+                    self.stats.peers_refused += 1;
+                    return;
+                }
             }
         }
         tracing::info!("new peer {addr} (system {system_id})");
         self.peers.push(Peer {
             addr,
+            first_heard: now,
             last_heard: now,
+            frames: 1,
             system_id,
         });
     }
 
-    /// Encodes a message as one MAVLink 2 frame from us (advancing our sequence number).
-    pub fn encode(&mut self, message: &MavMessage) -> Vec<u8> {
+    /// The header of our next frame (advancing our sequence number).
+    pub fn next_header(&mut self) -> MavHeader {
         let header = MavHeader {
             system_id: self.config.system_id as u32,
             component_id: self.config.component_id,
             sequence: self.sequence,
         };
         self.sequence = self.sequence.wrapping_add(1);
+        header
+    }
+
+    /// Sends a frame we encoded ourselves (with [`Self::next_header`]) to one address, recorded
+    /// in the `.tlog` like any frame we send.
+    pub fn send_encoded_to(&mut self, addr: SocketAddr, frame: &[u8]) {
+        if let Some(t) = &self.tlog {
+            t.record(frame);
+        }
+        Self::send_frame(&self.socket, &mut self.stats, frame, addr);
+    }
+
+    /// Encodes a message as one MAVLink 2 frame from us (advancing our sequence number).
+    pub fn encode(&mut self, message: &MavMessage) -> Vec<u8> {
+        let header = self.next_header();
         let mut buf = Vec::with_capacity(300);
         // Writing to a Vec cannot fail.
         let _ = mavlink::write_v2_msg(&mut buf, header, message);
@@ -426,5 +500,80 @@ mod tests {
             link.peers().iter().all(|p| p.addr.port() >= 20006),
             "oldest forgotten first"
         );
+    }
+
+    #[tokio::test]
+    async fn a_spray_of_newcomers_never_evicts_an_established_peer() {
+        let mut link = Link::bind(cfg(1)).await.unwrap();
+        let mut other = Link::bind(cfg(2)).await.unwrap();
+        let frame = other.encode(&heartbeat());
+        let gcs: SocketAddr = "127.0.0.1:14550".parse().unwrap();
+        let t0 = Instant::now();
+        for s in 0..4 {
+            link.decode(&frame, gcs, t0 + Duration::from_secs(s));
+        }
+        let t = t0 + Duration::from_secs(3);
+        assert!(link.peers()[0].is_established(t));
+        for port in 0..20_000u32 {
+            let from: SocketAddr =
+                format!("127.0.0.{}:{}", 2 + port / 60_000, 1024 + port % 60_000)
+                    .parse()
+                    .unwrap();
+            link.decode(&frame, from, t + Duration::from_micros(port as u64 * 50));
+        }
+        assert_eq!(link.peers().len(), 4, "bounded");
+        assert!(
+            link.peers().iter().any(|p| p.addr == gcs),
+            "the established GCS stays"
+        );
+        // A table full of established peers refuses newcomers rather than evict one.
+        let mut full = Link::bind(LinkConfig {
+            max_peers: 1,
+            ..cfg(1)
+        })
+        .await
+        .unwrap();
+        for s in 0..4 {
+            full.decode(&frame, gcs, t0 + Duration::from_secs(s));
+        }
+        full.decode(&frame, "127.0.0.1:9999".parse().unwrap(), t);
+        assert_eq!(full.peers()[0].addr, gcs);
+        assert_eq!(full.stats().peers_refused, 1);
+        // ... until it falls silent.
+        full.decode(
+            &frame,
+            "127.0.0.1:9999".parse().unwrap(),
+            t + LIVELY_WITHIN * 2,
+        );
+        assert_eq!(full.peers()[0].addr.port(), 9999);
+    }
+
+    #[tokio::test]
+    async fn undecodable_commands_are_queued_with_their_id_and_target() {
+        let mut link = Link::bind(cfg(1)).await.unwrap();
+        let mut raw = [0u8; 33];
+        raw[28..30].copy_from_slice(&42424u16.to_le_bytes());
+        raw[30] = 1;
+        raw[31] = 1;
+        let h = MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        };
+        let from: SocketAddr = "127.0.0.1:9".parse().unwrap();
+        let got = link.decode(&crate::frame::encode_v2(h, 76, &raw), from, Instant::now());
+        assert!(got.is_empty());
+        let u = link.take_unknown_commands();
+        assert_eq!(
+            u,
+            vec![UnknownCommand {
+                from,
+                sender: (255, 190),
+                command: 42424,
+                target: (1, 1)
+            }]
+        );
+        assert!(link.take_unknown_commands().is_empty());
+        assert_eq!(link.stats().bad_frames, 1);
     }
 }

@@ -44,3 +44,59 @@ async fn survives_garbage_and_corrupted_frames() -> Result<()> {
     assert_eq!(summary.counters.setpoints_accepted, 0);
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_command_hidden_inside_a_bad_checksum_frame_is_never_obeyed() -> Result<()> {
+    use mavlink::dialects::common::*;
+    let (v, mut g) = vehicle_and_gcs().await?;
+    let arm = g.link.encode(&command_long(
+        1,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    let timesync = g.link.encode(&MavMessage::TIMESYNC(TIMESYNC_DATA {
+        tc1: 0,
+        ts1: 7,
+        target_system: 1,
+        target_component: 1,
+    }));
+    // A TUNNEL frame whose payload carries the valid frames, its checksum broken; then the same
+    // bytes on a datagram of their own after a valid HEARTBEAT (so the datagram is not all bad).
+    let mut payload = vec![0x55u8; 4];
+    payload.extend_from_slice(&arm);
+    payload.extend_from_slice(&timesync);
+    payload.resize(200, 0x55);
+    let h = mavlink::MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 9,
+    };
+    let mut carrier = protocol::frame::encode_v2(h, 385, &payload);
+    let n = carrier.len();
+    carrier[n - 2] ^= 0x5a;
+    for _ in 0..200 {
+        g.send_raw(&carrier);
+        let mut d = g.link.encode(&gcs_heartbeat());
+        d.extend_from_slice(&carrier);
+        g.send_raw(&d);
+    }
+    let answered = g
+        .wait_for(std::time::Duration::from_millis(800), |m| match m {
+            MavMessage::COMMAND_ACK(a) => Some(a.command),
+            MavMessage::TIMESYNC(t) if t.ts1 == 7 => Some(MavCmd::MAV_CMD_REQUEST_MESSAGE),
+            _ => None,
+        })
+        .await;
+    assert!(
+        answered.is_err(),
+        "nothing inside the corrupted frame was answered: {answered:?}"
+    );
+    assert!(!g
+        .heartbeat()
+        .await?
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    let s = v.stop().await?;
+    assert!(s.link.rejected_frames >= 400, "{:?}", s.link);
+    Ok(())
+}

@@ -22,6 +22,11 @@ pub struct Identity {
 }
 
 impl Identity {
+    /// Whether a message for `(system, component)` is ours to answer (0 is a broadcast).
+    pub fn addresses_us(&self, target_system: u8, target_component: u8) -> bool {
+        self.is_our_system(target_system) && self.is_our_component(target_component)
+    }
+
     fn is_our_system(&self, target_system: u8) -> bool {
         target_system == 0 || target_system == self.system_id
     }

@@ -21,6 +21,8 @@ pub mod ftp;
 pub mod messages;
 pub mod mission;
 pub mod params;
+#[cfg(test)]
+mod properties;
 pub mod setpoints;
 pub mod streams;
 
@@ -59,6 +61,8 @@ pub struct Counters {
     pub physics_steps: u64,
     /// Real-time backlogs dropped (the process was stalled past `MAX_CATCH_UP`).
     pub reanchors: u64,
+    /// Commands the dialect could not decode, answered UNSUPPORTED.
+    pub commands_unsupported: u64,
 }
 
 /// What a finished run reports.
@@ -154,6 +158,7 @@ impl Server {
                     for r in frames {
                         self.handle(r);
                     }
+                    self.answer_unknown_commands();
                 }
                 _ = tick.tick(), if !lockstep => self.real_time_tick(&mut clock, dt),
                 _ = wall_heartbeat.tick(), if lockstep => {
@@ -177,6 +182,24 @@ impl Server {
             link: self.link.stats(),
             counters: self.counters,
         })
+    }
+
+    /// A COMMAND_LONG / COMMAND_INT whose command id `mavlink`'s `MavCmd` does not know cannot be
+    /// decoded, but it is still a command for us: exactly one COMMAND_ACK UNSUPPORTED with its id,
+    /// as the command protocol and PX4 answer, built from the raw frame.
+    fn answer_unknown_commands(&mut self) {
+        let us = self.identity();
+        for u in self.link.take_unknown_commands() {
+            if !us.addresses_us(u.target.0, u.target.1) {
+                continue;
+            }
+            tracing::info!("command {} from {:?}: unsupported", u.command, u.sender);
+            let unsupported = mavlink::dialects::common::MavResult::MAV_RESULT_UNSUPPORTED as u8;
+            let header = self.link.next_header();
+            let ack = protocol::frame::command_ack(header, u.command, unsupported, u.sender);
+            self.link.send_encoded_to(u.from, &ack);
+            self.counters.commands_unsupported += 1;
+        }
     }
 
     /// Steps until simulated time has caught up with the steady clock (no drift), then sends
