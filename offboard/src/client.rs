@@ -39,7 +39,21 @@ pub struct Client {
     texts: VecDeque<(Instant, String)>,
     inbox: VecDeque<MavMessage>,
     last_heartbeat_sent: Option<Instant>,
+    /// A setpoint kept streaming every period while a command or parameter waits for its
+    /// answer, so the vehicle's OFFBOARD stream stays live through the round trip.
+    pub stream: Option<(MavMessage, Duration)>,
+    stream_sent: Option<Instant>,
 }
+
+/// Command attempts (COMMAND_LONG resent with `confirmation` counting up, as the command protocol
+/// says) and the wait for each ACK.
+pub const COMMAND_ATTEMPTS: u8 = 5;
+/// The wait for one COMMAND_ACK.
+pub const COMMAND_TIMEOUT: Duration = Duration::from_millis(1000);
+/// Parameter read / write attempts, and the wait for each PARAM_VALUE.
+pub const PARAM_ATTEMPTS: usize = 5;
+/// The wait for one PARAM_VALUE.
+pub const PARAM_TIMEOUT: Duration = Duration::from_millis(700);
 
 impl std::fmt::Debug for Client {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -72,6 +86,8 @@ impl Client {
             texts: VecDeque::new(),
             inbox: VecDeque::new(),
             last_heartbeat_sent: None,
+            stream: None,
+            stream_sent: None,
         };
         let deadline = Instant::now() + wait;
         loop {
@@ -205,7 +221,21 @@ impl Client {
         Ok(())
     }
 
-    /// Waits up to `wait` for a queued message `f` maps to `Some`.
+    /// Sends the kept-alive setpoint (and our HEARTBEAT) if one is due.
+    async fn keep_streaming(&mut self) -> Result<(), FlyError> {
+        self.keepalive().await?;
+        let Some((m, period)) = self.stream.clone() else {
+            return Ok(());
+        };
+        if self.stream_sent.is_none_or(|t| t.elapsed() >= period) {
+            self.stream_sent = Some(Instant::now());
+            self.send(&m).await?;
+        }
+        Ok(())
+    }
+
+    /// Waits up to `wait` for a queued message `f` maps to `Some`, streaming the kept-alive
+    /// setpoint meanwhile.
     async fn wait_inbox<T>(
         &mut self,
         wait: Duration,
@@ -221,21 +251,27 @@ impl Client {
             if left.is_zero() {
                 return None;
             }
-            if self.pump(left).await.is_err() {
+            if self.keep_streaming().await.is_err() {
+                return None;
+            }
+            let slice = self.stream.as_ref().map_or(left, |(_, p)| left.min(*p));
+            if self.pump(slice).await.is_err() {
                 return None;
             }
         }
     }
 
-    /// Sends COMMAND_LONG and waits for its ACK (3 s, one retry). Returns the result and the
-    /// vehicle's most recent STATUSTEXT since sending (its reason, when it refuses).
+    /// Sends COMMAND_LONG and waits for its ACK: [`COMMAND_ATTEMPTS`] tries of
+    /// [`COMMAND_TIMEOUT`], `confirmation` counting up (the command protocol's retransmission),
+    /// the kept-alive setpoint streaming meanwhile. Returns the result and the vehicle's most
+    /// recent STATUSTEXT since sending (its reason, when it refuses).
     pub async fn command(
         &mut self,
         command: MavCmd,
         p: [f32; 7],
     ) -> Result<(MavResult, Option<String>), FlyError> {
         let sent_at = Instant::now();
-        for confirmation in 0..2u8 {
+        for confirmation in 0..COMMAND_ATTEMPTS {
             let msg = protocol::peer::command_long(
                 (self.system_id, self.component_id),
                 command,
@@ -244,8 +280,13 @@ impl Client {
             );
             self.send(&msg).await?;
             if let Some(result) = self
-                .wait_inbox(Duration::from_millis(1500), |m| match m {
-                    MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+                .wait_inbox(COMMAND_TIMEOUT, |m| match m {
+                    MavMessage::COMMAND_ACK(a)
+                        if a.command == command
+                            && a.result != MavResult::MAV_RESULT_IN_PROGRESS =>
+                    {
+                        Some(a.result)
+                    }
                     _ => None,
                 })
                 .await
@@ -263,9 +304,9 @@ impl Client {
                 return Ok((result, reason));
             }
         }
-        Err(FlyError::Refused {
+        Err(FlyError::NoAnswer {
             what: format!("{command:?}"),
-            reason: "no COMMAND_ACK within 3 s".into(),
+            seconds: COMMAND_ATTEMPTS as f64 * COMMAND_TIMEOUT.as_secs_f64(),
         })
     }
 
@@ -289,9 +330,9 @@ impl Client {
         })
     }
 
-    /// Reads one parameter by name (2 tries).
+    /// Reads one parameter by name ([`PARAM_ATTEMPTS`] tries of [`PARAM_TIMEOUT`]).
     pub async fn read_param(&mut self, name: &str) -> Result<f32, FlyError> {
-        for _ in 0..2 {
+        for _ in 0..PARAM_ATTEMPTS {
             self.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
                 param_index: -1,
                 target_system: self.system_id,
@@ -300,7 +341,7 @@ impl Client {
             }))
             .await?;
             let got = self
-                .wait_inbox(Duration::from_secs(1), |m| match m {
+                .wait_inbox(PARAM_TIMEOUT, |m| match m {
                     MavMessage::PARAM_VALUE(p)
                         if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
                     {
@@ -322,7 +363,7 @@ impl Client {
     /// the parameter protocol says, trying three times. Refused if the echo never comes (no such
     /// parameter) or carries another value (out of the vehicle's range).
     pub async fn write_param(&mut self, name: &str, value: f32) -> Result<(), FlyError> {
-        for _ in 0..3 {
+        for _ in 0..PARAM_ATTEMPTS {
             self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
                 param_value: value,
                 target_system: self.system_id,
@@ -332,7 +373,7 @@ impl Client {
             }))
             .await?;
             let echo = self
-                .wait_inbox(Duration::from_secs(1), |m| match m {
+                .wait_inbox(PARAM_TIMEOUT, |m| match m {
                     MavMessage::PARAM_VALUE(p)
                         if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
                     {

@@ -108,6 +108,14 @@ pub enum FlyError {
     /// The link failed.
     #[error("link")]
     Link(#[from] protocol::Error),
+    /// A command got no COMMAND_ACK after every retry: the link or the vehicle is gone.
+    #[error("no COMMAND_ACK for {what} within {seconds:.0} s of retries (link lost?)")]
+    NoAnswer {
+        /// The command.
+        what: String,
+        /// How long we tried.
+        seconds: f64,
+    },
     /// The vehicle does not publish an airframe parameter.
     #[error("the vehicle did not answer PARAM_REQUEST_READ {param}; give --airframe FILE")]
     NoAirframe {
@@ -130,19 +138,20 @@ pub enum FlyError {
 }
 
 impl FlyError {
-    /// The documented exit code: 2 no heartbeat, 3 refused, 4 telemetry lost or non-finite,
-    /// 130 interrupted, 1 anything else (and [`EXIT_DIVERGED`] for a diverged flight).
+    /// The documented exit code: 2 no heartbeat, 3 refused (or the airframe unavailable), 4 the
+    /// link lost (telemetry, a command never answered, a socket error) or non-finite telemetry,
+    /// 130 interrupted, 1 a bad configuration or setpoint of ours (and [`EXIT_DIVERGED`] for a
+    /// diverged flight).
     pub fn exit_code(&self) -> u8 {
         match self {
             FlyError::NoHeartbeat { .. } => 2,
-            FlyError::Refused { .. } => 3,
-            FlyError::TelemetryLost { .. } | FlyError::NonFiniteTelemetry => 4,
+            FlyError::Refused { .. } | FlyError::NoAirframe { .. } | FlyError::BadAirframe(_) => 3,
+            FlyError::TelemetryLost { .. }
+            | FlyError::NonFiniteTelemetry
+            | FlyError::NoAnswer { .. }
+            | FlyError::Link(_) => 4,
             FlyError::Interrupted { .. } => 130,
-            FlyError::Link(_)
-            | FlyError::NoAirframe { .. }
-            | FlyError::BadAirframe(_)
-            | FlyError::BadSetpoint(_)
-            | FlyError::Controller(_) => 1,
+            FlyError::BadSetpoint(_) | FlyError::Controller(_) => 1,
             #[cfg(feature = "sim")]
             FlyError::Simulator(_) => 1,
         }

@@ -1,7 +1,10 @@
 //! The shared fixture of the integration tests: an in-process vehicle on a loopback port chosen
 //! by the OS ([`spawn_vehicle`], [`vehicle_and_gcs`]), a minimal ground station over a real UDP
 //! socket ([`Gcs`]), the message builders the tests send, and [`fly_within`] for the offboard.
-//! Every wait has a timeout.
+//! Every wait has a timeout. [`impair`] is a seeded impairing UDP proxy (loss, delay, jitter,
+//! duplicates).
+
+pub mod impair;
 
 use anyhow::{anyhow, bail, Result};
 use mavlink::dialects::common::*;

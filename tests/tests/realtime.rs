@@ -80,3 +80,65 @@ async fn real_time_flight_at_100_hz_is_within_25_percent_of_lockstep() -> Result
     assert!(p50 > 0.0 && p50 < 5.0, "p50 {p50} ms");
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_time_rectangle_over_10_percent_loss_and_jitter_lands_within_1_5x_rms() -> Result<()> {
+    use tests::impair::{proxy, Impairment};
+    let clean_vehicle = spawn_vehicle(|c| c.lockstep = true).await?;
+    let mut clean = FlyConfig::new(Address::UdpOut(clean_vehicle.addr));
+    clean.lockstep = true;
+    let clean = fly_within(clean, 120 * S).await??;
+    clean_vehicle.stop().await?;
+
+    let v = spawn_vehicle(|_| {}).await?;
+    let link = Impairment::lossy(0.10, Duration::from_millis(5));
+    let p = proxy(v.addr, link, link, 10).await?;
+    let c = FlyConfig::new(Address::UdpOut(p.addr));
+    let r = timeout(200 * S, fly(c, std::future::pending::<()>())).await??;
+    v.stop().await?;
+    let ratio = r.figures.pos_rms_m / clean.figures.pos_rms_m;
+    println!(
+        "10 % loss each way, 0-5 ms jitter, real time: rms {:.4} m (clean lockstep {:.4} m, {ratio:.3}x), max {:.4} m, landed {}",
+        r.figures.pos_rms_m, clean.figures.pos_rms_m, r.figures.pos_max_m, r.landed
+    );
+    assert!(r.landed && r.figures.stable);
+    assert!(ratio < 1.5, "{ratio}");
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_time_set_up_succeeds_over_10_percent_loss_on_every_seed() -> Result<()> {
+    use tests::impair::{proxy, Impairment};
+    let flights = (1..=4u64).map(|seed| async move {
+        let v = spawn_vehicle(|_| {}).await?;
+        let link = Impairment::lossy(0.10, Duration::from_millis(2));
+        let p = proxy(v.addr, link, link, seed).await?;
+        let mut c = FlyConfig::new(Address::UdpOut(p.addr));
+        c.duration = Some(2.0);
+        let r = timeout(120 * S, fly(c, std::future::pending::<()>())).await?;
+        v.stop().await?;
+        anyhow::Ok((seed, r))
+    });
+    for f in futures_join(flights).await {
+        let (seed, r) = f?;
+        match r {
+            Ok(report) => assert!(report.landed, "seed {seed}: not landed"),
+            Err(e) => panic!("seed {seed}: exit {}: {e:#}", e.exit_code()),
+        }
+    }
+    Ok(())
+}
+
+/// Runs the futures side by side and returns their results in order.
+async fn futures_join<F>(fs: impl Iterator<Item = F>) -> Vec<F::Output>
+where
+    F: std::future::Future + Send + 'static,
+    F::Output: Send + 'static,
+{
+    let handles: Vec<_> = fs.map(tokio::spawn).collect();
+    let mut out = Vec::new();
+    for h in handles {
+        out.push(h.await.expect("a flight task panicked"));
+    }
+    out
+}

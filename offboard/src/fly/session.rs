@@ -203,6 +203,8 @@ impl Session {
             return Err(FlyError::NonFiniteTelemetry);
         }
         self.state = Some(state);
+        // Keep the stream live while commands wait for their answers.
+        self.client.stream = Some((self.idle(0.0), Duration::from_secs_f64(h)));
         Ok(())
     }
 
@@ -361,6 +363,10 @@ impl Session {
     /// whether it disarmed in time.
     pub async fn land_and_wait_for_disarm(&mut self) -> Result<bool, FlyError> {
         self.speaker.phase("landing");
+        self.client.stream = Some((
+            self.last_setpoint.clone(),
+            Duration::from_secs_f64(self.config.controller.h),
+        ));
         self.client
             .require("landing", MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])
             .await?;
@@ -371,6 +377,7 @@ impl Session {
                 self.speaker.phase("landed and disarmed");
                 return Ok(true);
             }
+            // In lockstep the stepper stamps it anew each period (a repeated stamp is a resend).
             let setpoint = self.last_setpoint.clone();
             match self.stepper.step(&mut self.client, &setpoint).await {
                 Ok(s) => self.state = Some(s),

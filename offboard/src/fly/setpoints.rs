@@ -62,6 +62,15 @@ pub fn idle(kind: SetpointKind, target: Target, t: f64, lockstep: bool) -> MavMe
     encoded.expect("stopped rotors and level zero thrust are valid setpoints")
 }
 
+/// The same setpoint stamped `t` s (a new one in lockstep's eyes: it advances time again).
+pub fn restamp(m: &mut MavMessage, t: f64) {
+    match m {
+        MavMessage::HIL_ACTUATOR_CONTROLS(c) => c.time_usec = (t * 1e6) as u64,
+        MavMessage::SET_ATTITUDE_TARGET(a) => a.time_boot_ms = (t * 1e3) as u32,
+        _ => {}
+    }
+}
+
 fn rotors(normalized: &[f64; 4], t: f64, lockstep: bool) -> Result<MavMessage, SetpointError> {
     setpoint::rotors_to_mavlink(
         &RotorSetpoint {

@@ -10,6 +10,9 @@ use tokio::time::{Instant, MissedTickBehavior};
 
 /// In lockstep, an answer may take this long at least before telemetry counts as lost.
 const LOCKSTEP_MIN_TIMEOUT: Duration = Duration::from_secs(2);
+/// In lockstep, a setpoint unanswered for this long is sent again (the same message, so the
+/// vehicle knows it for a repeat: it answers again without advancing time).
+const LOCKSTEP_RESEND: Duration = Duration::from_millis(5);
 
 /// Paces the control loop and measures its period.
 pub(super) struct Stepper {
@@ -21,6 +24,11 @@ pub(super) struct Stepper {
     periods_ms: Vec<f64>,
     /// Record control periods (from the first scored sample on).
     pub record_jitter: bool,
+    /// Lockstep setpoints sent again for want of an answer.
+    pub resends: u64,
+    /// The timestamp of the last lockstep setpoint, µs: strictly increasing, so the vehicle
+    /// tells a resend (or one overtaken by its successor) from a new step.
+    stamp_us: u64,
 }
 
 impl Stepper {
@@ -36,6 +44,8 @@ impl Stepper {
             last_tick: None,
             periods_ms: Vec::new(),
             record_jitter: false,
+            resends: 0,
+            stamp_us: 0,
         }
     }
 
@@ -45,33 +55,47 @@ impl Stepper {
         c: &mut Client,
         msg: &MavMessage,
     ) -> Result<VehicleState, FlyError> {
-        c.send(msg).await?;
-        c.keepalive().await?;
         if self.lockstep {
-            self.answer(c).await
+            self.stamp_us += ((self.h * 1e6).round() as u64).max(1000);
+            let mut m = msg.clone();
+            super::setpoints::restamp(&mut m, self.stamp_us as f64 * 1e-6);
+            c.send(&m).await?;
+            c.keepalive().await?;
+            self.answer(c, &m).await
         } else {
+            c.send(msg).await?;
+            c.keepalive().await?;
             self.tick(c).await
         }
     }
 
-    /// Lockstep: the first state stamped at least half a period after the one we had.
-    async fn answer(&mut self, c: &mut Client) -> Result<VehicleState, FlyError> {
+    /// Lockstep: the first state stamped at least half a period after the one we had; `msg` is
+    /// sent again every [`LOCKSTEP_RESEND`] until it comes (a lost setpoint or a lost answer).
+    async fn answer(&mut self, c: &mut Client, msg: &MavMessage) -> Result<VehicleState, FlyError> {
         let before = c.state.map_or(-1.0, |s| s.time);
         let wait = self.timeout.max(LOCKSTEP_MIN_TIMEOUT);
         let deadline = Instant::now() + wait;
+        let mut resend_at = Instant::now() + LOCKSTEP_RESEND;
         loop {
             if let Some(s) = c.state {
                 if s.time > before + 0.5 * self.h {
                     return Ok(s);
                 }
             }
-            let left = deadline.saturating_duration_since(Instant::now());
+            let now = Instant::now();
+            let left = deadline.saturating_duration_since(now);
             if left.is_zero() {
                 return Err(FlyError::TelemetryLost {
                     seconds: wait.as_secs_f64(),
                 });
             }
-            c.pump(left).await?;
+            if now >= resend_at {
+                self.resends += 1;
+                c.send(msg).await?;
+                resend_at = now + LOCKSTEP_RESEND;
+            }
+            c.pump(left.min(resend_at.saturating_duration_since(now)))
+                .await?;
         }
     }
 

@@ -39,8 +39,9 @@ impl Identity {
 /// Something a peer asked of this vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {
-    /// A setpoint message, validated (or why not); the name is for the logs.
-    Setpoint(&'static str, Result<Setpoint, SetpointError>),
+    /// A setpoint message, validated (or why not): its name (for the logs), its timestamp as
+    /// sent (µs; 0 when it carries none), the setpoint.
+    Setpoint(&'static str, u64, Result<Setpoint, SetpointError>),
     /// COMMAND_LONG / COMMAND_INT.
     Command(RawCommand),
     /// The deprecated SET_MODE (MAVProxy and older ground stations still send it).
@@ -86,18 +87,21 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
             m.target_system,
             Request::Setpoint(
                 "SET_ATTITUDE_TARGET",
+                m.time_boot_ms as u64 * 1000,
                 setpoint::attitude_from_mavlink(m).map(Setpoint::Attitude),
             ),
         ),
         // HIL_ACTUATOR_CONTROLS has no target fields: obeyed from any peer (README, departures).
         MavMessage::HIL_ACTUATOR_CONTROLS(m) => Parsed::Request(Request::Setpoint(
             "HIL_ACTUATOR_CONTROLS",
+            m.time_usec,
             setpoint::rotors_from_mavlink(m).map(Setpoint::Rotors),
         )),
         MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => for_us(
             m.target_system,
             Request::Setpoint(
                 "SET_POSITION_TARGET_LOCAL_NED",
+                m.time_boot_ms as u64 * 1000,
                 setpoint::position_from_mavlink(m).map(Setpoint::Position),
             ),
         ),
@@ -157,7 +161,7 @@ impl Server {
     /// Carries out a request from the sender of `r`, through the module of its concern.
     fn apply(&mut self, request: Request, r: &Received) {
         match request {
-            Request::Setpoint(kind, s) => self.on_setpoint(kind, s),
+            Request::Setpoint(kind, stamp, s) => self.on_setpoint(kind, stamp, s),
             Request::Command(c) => self.handle_command(c, r.from, r.sender()),
             Request::SetMode { custom_mode } => match FlightMode::from_custom_mode(custom_mode) {
                 Some(mode) => {
@@ -236,7 +240,7 @@ mod tests {
         });
         assert!(matches!(
             parse(&m, US),
-            Parsed::Request(Request::Setpoint("HIL_ACTUATOR_CONTROLS", Err(_)))
+            Parsed::Request(Request::Setpoint("HIL_ACTUATOR_CONTROLS", 0, Err(_)))
         ));
     }
 

@@ -63,6 +63,8 @@ pub struct Counters {
     pub reanchors: u64,
     /// Commands the dialect could not decode, answered UNSUPPORTED.
     pub commands_unsupported: u64,
+    /// Lockstep setpoints repeated by their sender (answered again, time not advanced).
+    pub lockstep_repeats: u64,
 }
 
 /// What a finished run reports.
@@ -87,6 +89,8 @@ pub struct Server {
     rejects: RejectReports,
     due: Vec<u32>,
     transfer: Transfer,
+    /// The kind and timestamp of the last lockstep setpoint (a repeat is answered, not run).
+    last_lockstep_stamp: Option<(&'static str, u64)>,
 }
 
 impl Server {
@@ -129,6 +133,7 @@ impl Server {
             rejects: RejectReports::default(),
             due: Vec::new(),
             transfer: Transfer::default(),
+            last_lockstep_stamp: None,
         })
     }
 
@@ -229,10 +234,15 @@ impl Server {
             self.step_physics(dt);
             self.send_due_except(Some(ODOMETRY_DATA::ID));
         }
+        self.lockstep_answer();
+        self.flush_events();
+    }
+
+    /// The answer to a lockstep setpoint: ODOMETRY stamped with the current simulated time.
+    fn lockstep_answer(&mut self) {
         if let Some(m) = self.build(ODOMETRY_DATA::ID) {
             self.link.send(&m);
         }
-        self.flush_events();
     }
 
     fn context(&self) -> Context<'_> {

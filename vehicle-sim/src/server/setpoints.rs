@@ -34,9 +34,28 @@ impl RejectReports {
 
 impl Server {
     /// A setpoint message, validated by `protocol::setpoint` (`kind` names it in the logs).
-    pub(super) fn on_setpoint(&mut self, kind: &str, s: Result<Setpoint, SetpointError>) {
+    /// A setpoint from a peer. In lockstep each one advances the vehicle one period and is
+    /// answered with the new ODOMETRY, except a repeat: a setpoint of the same kind whose
+    /// non-zero timestamp is not newer than the last one run, by less than [`REPEAT_WINDOW_US`]
+    /// (a client resending because an answer was lost, or a resend overtaken by its successor).
+    /// A repeat does not advance time again; it only has the answer sent again. A timestamp
+    /// further back starts a new stream (another client), and 0 means "no timestamp": run.
+    pub(super) fn on_setpoint(
+        &mut self,
+        kind: &'static str,
+        stamp: u64,
+        s: Result<Setpoint, SetpointError>,
+    ) {
         match s {
             Ok(s) => {
+                if self.config.lockstep {
+                    if is_repeat(self.last_lockstep_stamp, kind, stamp) {
+                        self.counters.lockstep_repeats += 1;
+                        self.lockstep_answer();
+                        return;
+                    }
+                    self.last_lockstep_stamp = Some((kind, stamp));
+                }
                 self.counters.setpoints_accepted += 1;
                 self.vehicle.accept_setpoint(s);
                 if self.config.lockstep {
@@ -57,10 +76,54 @@ impl Server {
     }
 }
 
+/// How far behind the last lockstep timestamp a setpoint still counts as a repeat, µs (ten
+/// periods at 100 Hz: further back it is a new client starting its own stamps).
+pub const REPEAT_WINDOW_US: u64 = 100_000;
+
+/// Whether a lockstep setpoint of `kind` stamped `stamp` (µs) repeats one already run.
+pub fn is_repeat(last: Option<(&'static str, u64)>, kind: &str, stamp: u64) -> bool {
+    match last {
+        Some((k, last)) if k == kind && stamp != 0 => {
+            stamp <= last && last - stamp < REPEAT_WINDOW_US
+        }
+        _ => false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::time::Duration;
+
+    #[test]
+    fn repeats_are_the_same_or_older_stamps_of_the_same_kind_within_a_second() {
+        let last = Some(("HIL_ACTUATOR_CONTROLS", 50_000));
+        assert!(is_repeat(last, "HIL_ACTUATOR_CONTROLS", 50_000));
+        assert!(
+            is_repeat(last, "HIL_ACTUATOR_CONTROLS", 40_000),
+            "overtaken"
+        );
+        assert!(
+            !is_repeat(last, "HIL_ACTUATOR_CONTROLS", 60_000),
+            "newer: run"
+        );
+        assert!(
+            !is_repeat(last, "SET_ATTITUDE_TARGET", 50_000),
+            "another kind"
+        );
+        assert!(!is_repeat(last, "HIL_ACTUATOR_CONTROLS", 0), "no timestamp");
+        let late = Some(("HIL_ACTUATOR_CONTROLS", 5_000_000));
+        assert!(
+            !is_repeat(late, "HIL_ACTUATOR_CONTROLS", 10_000),
+            "a new client"
+        );
+        assert!(!is_repeat(
+            Some(("HIL_ACTUATOR_CONTROLS", 150_000)),
+            "HIL_ACTUATOR_CONTROLS",
+            10_000
+        ));
+        assert!(!is_repeat(None, "HIL_ACTUATOR_CONTROLS", 10_000));
+    }
 
     #[test]
     fn reports_at_most_once_a_second_with_the_count() {
