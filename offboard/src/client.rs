@@ -270,8 +270,20 @@ impl Client {
         command: MavCmd,
         p: [f32; 7],
     ) -> Result<(MavResult, Option<String>), FlyError> {
+        self.command_with(command, p, COMMAND_ATTEMPTS, COMMAND_TIMEOUT)
+            .await
+    }
+
+    /// [`Self::command`] with its own number of attempts and wait for each.
+    pub async fn command_with(
+        &mut self,
+        command: MavCmd,
+        p: [f32; 7],
+        attempts: u8,
+        each: Duration,
+    ) -> Result<(MavResult, Option<String>), FlyError> {
         let sent_at = Instant::now();
-        for confirmation in 0..COMMAND_ATTEMPTS {
+        for confirmation in 0..attempts {
             let msg = protocol::peer::command_long(
                 (self.system_id, self.component_id),
                 command,
@@ -280,7 +292,7 @@ impl Client {
             );
             self.send(&msg).await?;
             if let Some(result) = self
-                .wait_inbox(COMMAND_TIMEOUT, |m| match m {
+                .wait_inbox(each, |m| match m {
                     MavMessage::COMMAND_ACK(a)
                         if a.command == command
                             && a.result != MavResult::MAV_RESULT_IN_PROGRESS =>
@@ -306,7 +318,7 @@ impl Client {
         }
         Err(FlyError::NoAnswer {
             what: format!("{command:?}"),
-            seconds: COMMAND_ATTEMPTS as f64 * COMMAND_TIMEOUT.as_secs_f64(),
+            seconds: attempts as f64 * each.as_secs_f64(),
         })
     }
 
@@ -459,8 +471,13 @@ impl Client {
 
     /// Asks for `mode` and does not insist (a failsafe hand-over: the answer changes nothing).
     pub async fn request_mode(&mut self, mode: FlightMode) {
+        // A hand-over: the setpoint stream stops here, and a vehicle that is gone must not hold
+        // up the exit (three tries of 300 ms).
+        self.stream = None;
+        let params = set_mode_params(mode);
+        let each = Duration::from_millis(300);
         if let Err(e) = self
-            .command(MavCmd::MAV_CMD_DO_SET_MODE, set_mode_params(mode))
+            .command_with(MavCmd::MAV_CMD_DO_SET_MODE, params, 3, each)
             .await
         {
             tracing::warn!("asking for {mode}: {e}");

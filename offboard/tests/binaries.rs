@@ -363,3 +363,166 @@ fn every_shipped_scenario_loads_and_flies() {
     }
     assert!(n >= 5, "the five scenarios of the README at least: {n}");
 }
+
+/// `vehicle-sim` in real time on `port`, streaming to `remote` too if given.
+fn real_time_vehicle(port: u16, remote: Option<u16>) -> std::process::Child {
+    let mut cmd = Command::new(vehicle_sim());
+    cmd.args([
+        "--bind",
+        &format!("127.0.0.1:{port}"),
+        "--no-default-remotes",
+    ]);
+    if let Some(r) = remote {
+        cmd.args(["--remote", &format!("127.0.0.1:{r}")]);
+    }
+    cmd.stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn a_vehicle_killed_mid_flight_ends_the_flight_with_exit_4_and_a_restarted_one_flies_again() {
+    let port = free_port();
+    let mut sim = real_time_vehicle(port, None);
+    let mut fly = Command::new(offboard())
+        .args(["fly", "--connect", &format!("udpout:127.0.0.1:{port}")])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Climb (2 s), settle (6 s), then into the rectangle.
+    std::thread::sleep(Duration::from_secs(11));
+    assert!(
+        fly.try_wait().unwrap().is_none(),
+        "still flying before the kill"
+    );
+    sim.kill().unwrap(); // SIGKILL
+    let killed = Instant::now();
+    let status = wait_exit(&mut fly, Duration::from_secs(10));
+    let took = killed.elapsed();
+    let _ = sim.wait();
+    let mut stderr = String::new();
+    use std::io::Read;
+    fly.stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    assert_eq!(status.code(), Some(4), "{stderr}");
+    assert!(
+        took < Duration::from_secs(5),
+        "exited {took:?} after the kill"
+    );
+    assert!(stderr.contains("telemetry lost"), "{stderr}");
+    // The same port, a new vehicle, a new flight.
+    let mut again = Command::new(vehicle_sim())
+        .args([
+            "--lockstep",
+            "--bind",
+            &format!("127.0.0.1:{port}"),
+            "--no-default-remotes",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let out = Command::new(offboard())
+        .args([
+            "fly",
+            "--connect",
+            &format!("udpout:127.0.0.1:{port}"),
+            "--lockstep",
+            "--duration",
+            "5",
+        ])
+        .output()
+        .unwrap();
+    let _ = again.kill();
+    let _ = again.wait();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("offboard exited 4 {took:?} after the vehicle's SIGKILL");
+}
+
+#[test]
+fn an_offboard_killed_mid_flight_leaves_the_vehicle_loitering_in_the_air() {
+    use mavlink::dialects::common::MavMessage;
+    use protocol::link::{Link, LinkConfig};
+    use protocol::mode::FlightMode;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let mut gcs = Link::bind(LinkConfig::loopback(250, 190)).await.unwrap();
+        let port = free_port();
+        let mut sim = real_time_vehicle(port, Some(gcs.local_addr().port()));
+        let mut fly = Command::new(offboard())
+            .args(["fly", "--connect", &format!("udpout:127.0.0.1:{port}")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        // Watch until it is in OFFBOARD, well up, on the trajectory.
+        let mut mode = None;
+        let mut alt = 0.0f32;
+        let watch_until = Instant::now() + Duration::from_secs(11);
+        while Instant::now() < watch_until {
+            if let Ok(frames) = tokio::time::timeout(Duration::from_millis(200), gcs.recv()).await {
+                for r in frames {
+                    match r.message {
+                        MavMessage::HEARTBEAT(h) if r.header.component_id == 1 => {
+                            mode = FlightMode::from_custom_mode(h.custom_mode)
+                        }
+                        MavMessage::LOCAL_POSITION_NED(p) => alt = -p.z,
+                        _ => {}
+                    }
+                }
+            }
+        }
+        assert_eq!(
+            mode,
+            Some(FlightMode::Offboard),
+            "flying offboard before the kill"
+        );
+        assert!(alt > 1.5, "airborne: {alt} m");
+        fly.kill().unwrap(); // SIGKILL
+        let killed = Instant::now();
+        let _ = fly.wait();
+        let mut loiter_after = None;
+        let mut lowest = f32::MAX;
+        let until = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < until {
+            if let Ok(frames) = tokio::time::timeout(Duration::from_millis(100), gcs.recv()).await {
+                for r in frames {
+                    match r.message {
+                        MavMessage::HEARTBEAT(h) if r.header.component_id == 1 => {
+                            if FlightMode::from_custom_mode(h.custom_mode)
+                                == Some(FlightMode::Loiter)
+                                && loiter_after.is_none()
+                            {
+                                loiter_after = Some(killed.elapsed());
+                            }
+                        }
+                        MavMessage::LOCAL_POSITION_NED(p) => lowest = lowest.min(-p.z),
+                        _ => {}
+                    }
+                }
+            }
+        }
+        let _ = sim.kill();
+        let _ = sim.wait();
+        let after = loiter_after.expect("the failsafe switched to LOITER");
+        // COM_OF_LOSS_T is 1 s; the last setpoint left at most one period before the kill.
+        assert!(
+            after <= Duration::from_millis(1200),
+            "LOITER {after:?} after the kill"
+        );
+        assert!(lowest > 1.0, "stayed airborne: lowest {lowest} m");
+        eprintln!("LOITER {after:?} after the offboard's SIGKILL; lowest {lowest:.2} m over 5 s");
+    });
+}

@@ -98,3 +98,301 @@ async fn a_repeated_lockstep_setpoint_is_answered_again_without_advancing_time()
     assert_eq!(s.counters.lockstep_repeats, 2);
     Ok(())
 }
+
+/// A pool of hostile datagrams of every class the issue lists: random bytes, valid-checksum
+/// frames of random (non-commanding) ids with garbage payloads, truncated frames, a valid
+/// command hidden after a bad checksum, MAVLink 1 frames, maximum-length frames.
+fn junk_pool(n: usize) -> Vec<Vec<u8>> {
+    let mut rng = vehicle_sim::plant::Rng::new(99, 0);
+    let bytes = |len: usize, rng: &mut vehicle_sim::plant::Rng| -> Vec<u8> {
+        (0..len).map(|_| rng.next_u64() as u8).collect()
+    };
+    // Telemetry and status ids: garbage in them commands nothing (setpoints and commands from a
+    // stranger are the business of signing and of the setpoint checks, tested elsewhere).
+    const IDS: [u32; 10] = [1, 24, 30, 32, 33, 74, 105, 147, 241, 253];
+    let h = mavlink::MavHeader {
+        system_id: 77,
+        component_id: 1,
+        sequence: 0,
+    };
+    let mut v1_heartbeat = Vec::new();
+    mavlink::write_v1_msg(&mut v1_heartbeat, h, &gcs_heartbeat()).unwrap();
+    let arm = {
+        let mut f = Vec::new();
+        let m = command_long(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]);
+        mavlink::write_v2_msg(&mut f, h, &m).unwrap();
+        f
+    };
+    (0..n)
+        .map(|i| match i % 6 {
+            0 => {
+                let len = 1 + (rng.next_u64() % 300) as usize;
+                bytes(len, &mut rng)
+            }
+            1 => {
+                let id = IDS[(rng.next_u64() % IDS.len() as u64) as usize];
+                let len = 1 + (rng.next_u64() % 60) as usize;
+                protocol::frame::encode_v2(h, id, &bytes(len, &mut rng))
+            }
+            2 => {
+                let f = protocol::frame::encode_v2(h, 30, &bytes(28, &mut rng));
+                let cut = 1 + (rng.next_u64() as usize % (f.len() - 1));
+                f[..cut].to_vec()
+            }
+            3 => {
+                let mut payload = bytes(4, &mut rng);
+                payload.extend_from_slice(&arm);
+                payload.resize(120, 0x33);
+                let mut f = protocol::frame::encode_v2(h, 385, &payload);
+                let k = f.len() - 1;
+                f[k] ^= 0xff;
+                f
+            }
+            4 => v1_heartbeat.clone(),
+            _ => {
+                let id = IDS[(rng.next_u64() % IDS.len() as u64) as usize];
+                let mut f = protocol::frame::encode_v2(h, id, &bytes(255, &mut rng));
+                f.truncate(f.len()); // 255-byte payload, valid checksum
+                f
+            }
+        })
+        .collect()
+}
+
+/// Sends `per_ms` datagrams from the pool to `to` every millisecond for `seconds`.
+async fn flood(to: std::net::SocketAddr, per_ms: usize, seconds: u64) -> Result<u64> {
+    let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
+    let pool = junk_pool(4096);
+    let t0 = tokio::time::Instant::now();
+    let mut sent = 0u64;
+    let mut k = 0usize;
+    for ms in 0..seconds * 1000 {
+        for _ in 0..per_ms {
+            if sock.try_send_to(&pool[k % pool.len()], to).is_ok() {
+                sent += 1;
+            }
+            k += 1;
+        }
+        tokio::time::sleep_until(t0 + Duration::from_millis(ms + 1)).await;
+    }
+    Ok(sent)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_hovering_vehicle_shrugs_off_50_000_junk_datagrams_a_second_for_10_s() -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    g.take_off_on_attitude().await?;
+    let z0 = -g.local_position().await?.z;
+    let flooding = tokio::spawn(flood(v.addr, 50, 10));
+    // Hover on 50 Hz attitude setpoints (a small altitude loop), counting HEARTBEATs.
+    let a = protocol::Airframe::table1();
+    let hover = (a.weight() / a.max_thrust()) as f32;
+    let (mut z, mut vz) = (z0, 0.0f32);
+    let (mut lo, mut hi, mut beats) = (f32::MAX, f32::MIN, Vec::new());
+    let t0 = tokio::time::Instant::now();
+    let mut next_setpoint = t0;
+    while t0.elapsed() < 10 * S {
+        if tokio::time::Instant::now() >= next_setpoint {
+            let thrust = (hover + 0.08 * (z0 - z) - 0.06 * vz).clamp(0.0, 1.0);
+            g.send(&attitude_target(0.0, 0.0, 0.0, thrust));
+            next_setpoint += Duration::from_millis(20);
+        }
+        let wait = next_setpoint.saturating_duration_since(tokio::time::Instant::now());
+        if let Ok(r) = g.next(wait.max(Duration::from_millis(1))).await {
+            match r.message {
+                MavMessage::HEARTBEAT(_) if r.header.component_id == 1 => beats.push(t0.elapsed()),
+                MavMessage::LOCAL_POSITION_NED(p) => {
+                    (z, vz) = (-p.z, -p.vz);
+                    lo = lo.min(z);
+                    hi = hi.max(z);
+                }
+                _ => {}
+            }
+        }
+    }
+    let sent = flooding.await??;
+    let hb = g.heartbeat().await?;
+    let s = v.stop().await?;
+    println!(
+        "flood: {sent} datagrams in 10 s; vehicle read {} ({} rejected frames, {} bad datagrams); {} HEARTBEATs; altitude {lo:.3}..{hi:.3} m around {z0:.3}",
+        s.link.datagrams_in, s.link.rejected_frames, s.link.bad_datagrams, beats.len()
+    );
+    assert!(sent >= 450_000, "{sent}");
+    assert!(
+        (9..=11).contains(&beats.len()),
+        "HEARTBEAT 1 Hz ± 10 %: {beats:?}"
+    );
+    assert!(
+        lo > z0 - 0.2 && hi < z0 + 0.2,
+        "altitude {lo}..{hi} around {z0}"
+    );
+    assert!(
+        hb.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        "still armed"
+    );
+    assert_eq!(
+        s.counters.setpoints_rejected, 0,
+        "no junk was taken for a setpoint"
+    );
+    Ok(())
+}
+
+fn rss_kb() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .unwrap_or_default()
+        .lines()
+        .find(|l| l.starts_with("VmRSS:"))
+        .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        .unwrap_or(0)
+}
+
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let fields: Vec<&str> = stat
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let ticks: f64 = fields.get(11).and_then(|u| u.parse().ok()).unwrap_or(0.0)
+        + fields.get(12).and_then(|s| s.parse().ok()).unwrap_or(0.0);
+    ticks / 100.0
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_station() -> Result<()>
+{
+    let remote = protocol::link::Link::bind(protocol::link::LinkConfig::loopback(254, 190)).await?;
+    let remote_addr = remote.local_addr();
+    let v = spawn_vehicle(|c| c.remotes = vec![remote_addr]).await?;
+    let mut g = Gcs::connect(v.addr).await?;
+    let beats = |who: &'static str| (who, Vec::<tokio::time::Instant>::new());
+    let (mut gcs_beats, mut remote_beats) = (beats("gcs"), beats("remote"));
+    // Talk for 3 s first: the GCS becomes an established peer.
+    let talk = |g: &mut Gcs| g.send(&gcs_heartbeat());
+    let until = tokio::time::Instant::now() + 3 * S;
+    while tokio::time::Instant::now() < until {
+        talk(&mut g);
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
+    let rss0 = rss_kb();
+    let to = v.addr;
+    let spray = tokio::spawn(async move {
+        let frame = {
+            let mut f = Vec::new();
+            let h = mavlink::MavHeader {
+                system_id: 200,
+                component_id: 190,
+                sequence: 0,
+            };
+            mavlink::write_v2_msg(&mut f, h, &gcs_heartbeat()).unwrap();
+            f
+        };
+        let mut sent = 0u32;
+        for i in 0..20_000u32 {
+            let ip = std::net::Ipv4Addr::new(127, 0, 1 + (i / 40_000) as u8, 2);
+            let Ok(s) = std::net::UdpSocket::bind((ip, 20_000 + (i % 40_000) as u16)) else {
+                continue;
+            };
+            if s.send_to(&frame, to).is_ok() {
+                sent += 1;
+            }
+            // Spread over about 5 s, so that a table that lets newcomers in by evicting the
+            // longest silent would have the GCS out for almost all of it.
+            if i % 4 == 0 {
+                tokio::time::sleep(Duration::from_millis(1)).await;
+            }
+        }
+        sent
+    });
+    // Meanwhile, and for 6 s after: the GCS keeps talking; both must keep hearing HEARTBEATs.
+    let mut remote = remote;
+    let start = tokio::time::Instant::now();
+    let mut spray_done = None;
+    let mut spray = Some(spray);
+    let mut last_talk = start;
+    let mut cpu_mark = None;
+    let mut cpu_idle = None;
+    while start.elapsed() < 60 * S {
+        if spray.as_ref().is_some_and(|h| h.is_finished()) {
+            let sent = spray.take().unwrap().await?;
+            println!(
+                "spray: {sent} sources, one HEARTBEAT each, in {:?}",
+                start.elapsed()
+            );
+            assert!(sent >= 19_000, "{sent}");
+            spray_done = Some(tokio::time::Instant::now());
+        }
+        if let Some(done) = spray_done {
+            if cpu_mark.is_none() && done.elapsed() >= 5 * S {
+                cpu_mark = Some((tokio::time::Instant::now(), cpu_seconds()));
+            }
+            if let Some((t, c)) = cpu_mark {
+                if t.elapsed() >= S && cpu_idle.is_none() {
+                    cpu_idle = Some((cpu_seconds() - c) / t.elapsed().as_secs_f64());
+                }
+            }
+            if done.elapsed() >= 7 * S {
+                break;
+            }
+        }
+        if last_talk.elapsed() >= Duration::from_millis(500) {
+            talk(&mut g);
+            last_talk = tokio::time::Instant::now();
+        }
+        tokio::select! {
+            r = g.next(Duration::from_millis(20)) => if let Ok(r) = r {
+                if matches!(r.message, MavMessage::HEARTBEAT(_)) && r.header.component_id == 1 {
+                    gcs_beats.1.push(tokio::time::Instant::now());
+                }
+            },
+            frames = remote.recv() => for r in frames {
+                if matches!(r.message, MavMessage::HEARTBEAT(_)) && r.header.component_id == 1 {
+                    remote_beats.1.push(tokio::time::Instant::now());
+                }
+            },
+        }
+    }
+    let rss1 = rss_kb();
+    let s = v.stop().await?;
+    assert!(spray_done.is_some(), "the spray finished within 60 s");
+    let end = tokio::time::Instant::now();
+    let window = (end - start).as_secs_f64();
+    for (who, t) in [&gcs_beats, &remote_beats] {
+        // The gaps from the spray's start to the end, both included.
+        let mut times = vec![start];
+        times.extend(t.iter().copied());
+        times.push(end);
+        let gaps: Vec<f64> = times
+            .windows(2)
+            .map(|w| (w[1] - w[0]).as_secs_f64())
+            .collect();
+        let worst = gaps.iter().cloned().fold(0.0, f64::max);
+        println!(
+            "{who}: {} HEARTBEATs in {window:.1} s, longest gap {worst:.2} s",
+            t.len()
+        );
+        assert!(
+            t.len() as f64 >= window - 1.5,
+            "{who} heard {} HEARTBEATs",
+            t.len()
+        );
+        assert!(worst < 1.5, "{who} went {worst:.2} s without a HEARTBEAT");
+    }
+    let idle = cpu_idle.expect("measured");
+    println!(
+        "memory {} -> {} kB; CPU {:.1} % of a core 5-6 s after the spray; {} peers refused",
+        rss0,
+        rss1,
+        idle * 100.0,
+        s.link.peers_refused
+    );
+    assert!(
+        rss1.saturating_sub(rss0) < 30 * 1024,
+        "memory grew {} kB",
+        rss1 - rss0
+    );
+    assert!(idle < 0.3, "not back to idle: {:.1} %", idle * 100.0);
+    Ok(())
+}

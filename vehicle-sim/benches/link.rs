@@ -1,7 +1,10 @@
 //! Benchmarks across the link and the clock:
 //! - one lockstep step round trip over loopback UDP (setpoint in, ODOMETRY out): criterion's
 //!   median, then p50/p99 over 5,000 round trips;
-//! - CPU share of a real-time vehicle at 1 kHz physics with the default streams, over 10 s.
+//! - CPU share of a real-time vehicle at 1 kHz physics with the default streams, over 10 s;
+//! - shedding junk: `link/decode_junk` (criterion: one hostile datagram through the link's
+//!   scanner and decoder), then a real-time vehicle flooded over loopback as fast as one thread
+//!   can send for 3 s: the datagrams per second it read and shed.
 
 use criterion::Criterion;
 use mavlink::dialects::common::*;
@@ -76,6 +79,37 @@ fn cpu_seconds() -> f64 {
     ticks / 100.0
 }
 
+/// Hostile datagrams: random bytes, frames with a broken checksum, truncated frames, valid
+/// telemetry frames with garbage payloads (ids that command nothing).
+fn junk(n: usize) -> Vec<Vec<u8>> {
+    let mut rng = vehicle_sim::plant::Rng::new(7, 0);
+    let h = mavlink::MavHeader {
+        system_id: 77,
+        component_id: 1,
+        sequence: 0,
+    };
+    (0..n)
+        .map(|i| {
+            let len = 1 + (rng.next_u64() % 200) as usize;
+            let bytes: Vec<u8> = (0..len).map(|_| rng.next_u64() as u8).collect();
+            match i % 4 {
+                0 => bytes,
+                1 => {
+                    let mut f = protocol::frame::encode_v2(h, 30, &bytes);
+                    let k = f.len() - 1;
+                    f[k] ^= 0x5a;
+                    f
+                }
+                2 => {
+                    let f = protocol::frame::encode_v2(h, 33, &bytes);
+                    f[..1 + f.len() / 2].to_vec()
+                }
+                _ => protocol::frame::encode_v2(h, 105, &bytes[..len.min(60)]),
+            }
+        })
+        .collect()
+}
+
 fn main() {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -95,6 +129,16 @@ fn main() {
                 }
                 t0.elapsed()
             })
+        })
+    });
+    let pool = junk(1024);
+    let mut link = rt.block_on(Link::bind(LinkConfig::loopback(1, 1))).unwrap();
+    let from: std::net::SocketAddr = "127.0.0.1:9".parse().unwrap();
+    let mut k = 0usize;
+    c.bench_function("link/decode_junk", |b| {
+        b.iter(|| {
+            k = (k + 1) % pool.len();
+            link.decode(criterion::black_box(&pool[k]), from, Instant::now())
         })
     });
     c.final_summary();
@@ -132,5 +176,37 @@ fn main() {
             share * 100.0
         );
         let _ = stop.send(());
+
+        // Shed rate: flood a real-time vehicle as fast as one thread can send, for 3 s.
+        let mut config = Config::for_instance(0);
+        config.bind = "127.0.0.1:0".parse().unwrap();
+        config.remotes.clear();
+        let server = rt.block_on(Server::bind(config)).unwrap();
+        let to = server.local_addr();
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let handle = rt.spawn(server.run(async move {
+            let _ = rx.await;
+        }));
+        let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let (mut sent, t0) = (0u64, Instant::now());
+        while t0.elapsed() < Duration::from_secs(3) {
+            for d in &pool {
+                if sock.send_to(d, to).is_ok() {
+                    sent += 1;
+                }
+            }
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        std::thread::sleep(Duration::from_millis(200));
+        let _ = tx.send(());
+        let summary = rt.block_on(handle).unwrap().unwrap();
+        println!(
+            "shed/flood (3 s, one sender thread): sent {:.0} datagrams/s, the vehicle read {:.0}/s ({} frames, {} rejected, {} bad datagrams), the kernel dropped the rest",
+            sent as f64 / wall,
+            summary.link.datagrams_in as f64 / wall,
+            summary.link.frames_in,
+            summary.link.rejected_frames,
+            summary.link.bad_datagrams
+        );
     }
 }
