@@ -500,13 +500,13 @@ fn an_offboard_killed_mid_flight_leaves_the_vehicle_loitering_in_the_air() {
             if let Ok(frames) = tokio::time::timeout(Duration::from_millis(100), gcs.recv()).await {
                 for r in frames {
                     match r.message {
-                        MavMessage::HEARTBEAT(h) if r.header.component_id == 1 => {
-                            if FlightMode::from_custom_mode(h.custom_mode)
-                                == Some(FlightMode::Loiter)
+                        MavMessage::HEARTBEAT(h)
+                            if r.header.component_id == 1
                                 && loiter_after.is_none()
-                            {
-                                loiter_after = Some(killed.elapsed());
-                            }
+                                && FlightMode::from_custom_mode(h.custom_mode)
+                                    == Some(FlightMode::Loiter) =>
+                        {
+                            loiter_after = Some(killed.elapsed());
                         }
                         MavMessage::LOCAL_POSITION_NED(p) => lowest = lowest.min(-p.z),
                         _ => {}
