@@ -62,16 +62,21 @@ impl std::fmt::Debug for Client {
 }
 
 impl Client {
-    /// Opens `address`, recording every frame to `tlog` if given, and waits up to `wait` for an
-    /// autopilot's HEARTBEAT.
+    /// Opens `address`, recording every frame to `tlog` if given, signing with `signing_key` if
+    /// given (then only signed frames are accepted), and waits up to `wait` for an autopilot's
+    /// HEARTBEAT.
     pub async fn connect(
         address: &Address,
         wait: Duration,
         tlog: Option<protocol::tlog::Tlog>,
+        signing_key: Option<&protocol::signing::SigningKey>,
     ) -> Result<Self, FlyError> {
         let mut conn = Connection::open(address, OFFBOARD_SYSTEM_ID, OFFBOARD_COMPONENT_ID).await?;
         if let Some(t) = tlog {
             conn.set_tlog(t);
+        }
+        if let Some(key) = signing_key {
+            conn.set_signing(protocol::signing::Signing::new(key, 1));
         }
         let mut c = Self {
             conn,

@@ -21,6 +21,7 @@ pub async fn fly_against_sim(
     if let Some(a) = &config.airframe {
         vehicle.settings.airframe = a.clone();
     }
+    vehicle.signing_key = config.signing_key.clone();
     let server = Server::bind(vehicle).await?;
     config.address = Address::UdpOut(server.local_addr());
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();

@@ -176,6 +176,9 @@ struct FlightArgs {
     /// Record every MAVLink frame received and sent to this .tlog.
     #[arg(long)]
     tlog: Option<PathBuf>,
+    /// MAVLink 2 signing: FILE holds the 32-byte key as 64 hexadecimal characters.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -365,6 +368,11 @@ fn fly_config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
     c.altitude = a.altitude;
     c.airframe = a.airframe.as_deref().map(Airframe::load).transpose()?;
     c.tlog = a.tlog.clone();
+    c.signing_key = a
+        .signing_key
+        .as_deref()
+        .map(protocol::signing::SigningKey::load)
+        .transpose()?;
     c.console = offboard::fly::console::Console::Phases;
     Ok(c)
 }

@@ -526,3 +526,59 @@ fn an_offboard_killed_mid_flight_leaves_the_vehicle_loitering_in_the_air() {
         eprintln!("LOITER {after:?} after the offboard's SIGKILL; lowest {lowest:.2} m over 5 s");
     });
 }
+
+#[test]
+fn signed_binaries_fly_together_and_a_wrong_key_is_never_heard() {
+    let key = scenario_file(
+        "key.hex",
+        "c0ffee00112233445566778899aabbccddeeff00112233445566778899aabbcc\n",
+    );
+    let wrong = scenario_file("wrong.hex", &"5a".repeat(32));
+    let port = free_port();
+    let mut sim = Command::new(vehicle_sim())
+        .args([
+            "--lockstep",
+            "--bind",
+            &format!("127.0.0.1:{port}"),
+            "--no-default-remotes",
+            "--signing-key",
+        ])
+        .arg(&key)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let fly = |k: &std::path::Path, extra: &[&str]| {
+        Command::new(offboard())
+            .args([
+                "fly",
+                "--connect",
+                &format!("udpout:127.0.0.1:{port}"),
+                "--lockstep",
+                "--duration",
+                "5",
+                "--signing-key",
+            ])
+            .arg(k)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let ok = fly(&key, &["--json"]);
+    let bad = fly(&wrong, &["--heartbeat-timeout", "2"]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
+    assert_eq!(v["landed"], true);
+    assert_eq!(
+        bad.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+}

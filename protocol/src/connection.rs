@@ -92,6 +92,7 @@ pub struct Connection {
     sequence: u8,
     stats: LinkStats,
     tlog: Option<Tlog>,
+    signing: Option<crate::signing::Signing>,
 }
 
 impl std::fmt::Debug for Connection {
@@ -180,7 +181,24 @@ impl Connection {
             sequence: 0,
             stats: LinkStats::default(),
             tlog: None,
+            signing: None,
         })
+    }
+
+    /// Signs everything sent from now on and accepts only signed frames.
+    pub fn set_signing(&mut self, signing: crate::signing::Signing) {
+        match &mut self.transport {
+            Transport::Udp(l) => l.set_signing(signing),
+            Transport::Stream { .. } => self.signing = Some(signing),
+        }
+    }
+
+    /// What signing has rejected so far (`None` when signing is off).
+    pub fn signing_stats(&self) -> Option<crate::signing::SigningStats> {
+        match &self.transport {
+            Transport::Udp(l) => l.signing_stats(),
+            Transport::Stream { .. } => self.signing.as_ref().map(|s| s.stats),
+        }
     }
 
     /// Records every frame received and sent from now on in `tlog`.
@@ -238,6 +256,12 @@ impl Connection {
                     let Some(Item::Frame(f)) = crate::frame::scan_datagram(&bytes).next() else {
                         continue;
                     };
+                    if let Some(s) = &mut self.signing {
+                        use crate::signing::Verdict;
+                        if matches!(s.verify(&f), Verdict::Unsigned | Verdict::BadSignature) {
+                            continue;
+                        }
+                    }
                     if let Some(t) = &self.tlog {
                         t.record(f.bytes);
                     }
@@ -273,8 +297,14 @@ impl Connection {
                     sequence: self.sequence,
                 };
                 self.sequence = self.sequence.wrapping_add(1);
-                let mut frame = Vec::with_capacity(300);
-                let _ = mavlink::write_v2_msg(&mut frame, header, message);
+                let frame = match &self.signing {
+                    Some(s) => s.encode(header, message),
+                    None => {
+                        let mut frame = Vec::with_capacity(300);
+                        let _ = mavlink::write_v2_msg(&mut frame, header, message);
+                        frame
+                    }
+                };
                 if let Some(t) = &self.tlog {
                     t.record(&frame);
                 }

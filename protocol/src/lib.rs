@@ -4,6 +4,7 @@
 //!   converted.
 //! - [`frame`]: MAVLink frames out of bytes (our own scanner: nothing inside a frame that fails
 //!   its checksum is read), raw COMMAND_ACKs for commands the dialect cannot decode.
+//! - [`signing`]: MAVLink 2 message signing: sign what we send, accept only what is signed.
 //! - [`airframe`]: airframe parameters (paper, Table 1) with units; TOML load and validation.
 //! - [`connection`]: `udpin:`/`udpout:`/`tcpout:`/`serial:` addresses and one connection type.
 //! - [`link`]: the UDP socket, MAVLink 2 codec, peer table and bad-input counters.
@@ -25,6 +26,7 @@ pub mod mode;
 pub mod model;
 pub mod peer;
 pub mod setpoint;
+pub mod signing;
 pub mod state;
 pub mod tlog;
 pub mod units;
@@ -82,6 +84,9 @@ pub enum Error {
     /// The other end closed a stream connection.
     #[error("connection closed by the other end")]
     Closed,
+    /// A signing key is unusable.
+    #[error("signing key: {0}")]
+    SigningKey(String),
 }
 
 impl Error {

@@ -154,6 +154,7 @@ pub struct Link {
     rx: Vec<u8>,
     tlog: Option<Tlog>,
     unknown_commands: Vec<UnknownCommand>,
+    signing: Option<crate::signing::Signing>,
 }
 
 impl Link {
@@ -177,6 +178,7 @@ impl Link {
             rx: vec![0; MAX_DATAGRAM],
             tlog: None,
             unknown_commands: Vec::new(),
+            signing: None,
         })
     }
 
@@ -198,6 +200,17 @@ impl Link {
     /// Stops recording and closes the `.tlog` (flushed), returning its record count.
     pub fn close_tlog(&mut self) -> Result<Option<u64>, Error> {
         self.tlog.take().map(Tlog::close).transpose()
+    }
+
+    /// Signs everything sent from now on and accepts only signed frames
+    /// ([`crate::signing`]).
+    pub fn set_signing(&mut self, signing: crate::signing::Signing) {
+        self.signing = Some(signing);
+    }
+
+    /// What signing has rejected so far (`None` when signing is off).
+    pub fn signing_stats(&self) -> Option<crate::signing::SigningStats> {
+        self.signing.as_ref().map(|s| s.stats)
     }
 
     /// The undecodable commands received since the last call (to be answered UNSUPPORTED).
@@ -252,6 +265,12 @@ impl Link {
             let sender = ((f.header.system_id & 0xff) as u8, f.header.component_id);
             if sender == (self.config.system_id, self.config.component_id) {
                 continue; // our own frame reflected back
+            }
+            if let Some(s) = &mut self.signing {
+                use crate::signing::Verdict;
+                if matches!(s.verify(&f), Verdict::Unsigned | Verdict::BadSignature) {
+                    continue;
+                }
             }
             valid += 1;
             if let Some(t) = &self.tlog {
@@ -340,6 +359,14 @@ impl Link {
     /// Sends a frame we encoded ourselves (with [`Self::next_header`]) to one address, recorded
     /// in the `.tlog` like any frame we send.
     pub fn send_encoded_to(&mut self, addr: SocketAddr, frame: &[u8]) {
+        let signed;
+        let frame = match &self.signing {
+            Some(s) => {
+                signed = s.sign_frame(frame);
+                &signed[..]
+            }
+            None => frame,
+        };
         if let Some(t) = &self.tlog {
             t.record(frame);
         }
@@ -349,9 +376,15 @@ impl Link {
     /// Encodes a message as one MAVLink 2 frame from us (advancing our sequence number).
     pub fn encode(&mut self, message: &MavMessage) -> Vec<u8> {
         let header = self.next_header();
-        let mut buf = Vec::with_capacity(300);
-        // Writing to a Vec cannot fail.
-        let _ = mavlink::write_v2_msg(&mut buf, header, message);
+        let buf = match &self.signing {
+            Some(s) => s.encode(header, message),
+            None => {
+                let mut buf = Vec::with_capacity(300);
+                // Writing to a Vec cannot fail.
+                let _ = mavlink::write_v2_msg(&mut buf, header, message);
+                buf
+            }
+        };
         if let Some(t) = &self.tlog {
             t.record(&buf);
         }

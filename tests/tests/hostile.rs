@@ -396,3 +396,119 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
     assert!(idle < 0.3, "not back to idle: {:.1} %", idle * 100.0);
     Ok(())
 }
+
+const KEY: &str = "a3f1c2d4e5f60718293a4b5c6d7e8f90112233445566778899aabbccddeeff00";
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn signing_flies_signed_peers_and_rejects_the_unsigned_the_forged_and_replays() -> Result<()>
+{
+    use protocol::signing::{Signing, SigningKey};
+    let key = SigningKey::from_hex(KEY)?;
+    let k = key.clone();
+    let v = spawn_vehicle(move |c| {
+        c.lockstep = true;
+        c.signing_key = Some(k);
+    })
+    .await?;
+    // The offboard, signed, flies a short lockstep flight.
+    let mut c = lockstep(v.addr);
+    c.duration = Some(5.0);
+    c.signing_key = Some(key.clone());
+    let r = fly_within(c, 120 * S).await??;
+    assert!(r.landed && r.figures.stable);
+
+    // A signed ground station hears the vehicle; its ARM is obeyed once, and a replay of the
+    // same signed bytes after a DISARM is not.
+    let heard_since = tokio::time::Instant::now();
+    let mut g = Gcs::connect(v.addr).await?;
+    g.link.set_signing(Signing::new(&key, 3));
+    g.send(&gcs_heartbeat());
+    g.heartbeat().await?;
+    let arm = g.link.encode(&command_long(
+        1,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    g.send_raw(&arm);
+    let ack = g
+        .wait_for(2 * S, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+                Some(a.result)
+            }
+            _ => None,
+        })
+        .await?;
+    assert_eq!(ack, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        g.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])
+            .await?,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    g.drain().await;
+    g.send_raw(&arm); // the replay
+    let replayed = g
+        .wait_for(700 * Duration::from_millis(1), |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+                Some(a.result)
+            }
+            _ => None,
+        })
+        .await;
+    assert!(
+        replayed.is_err(),
+        "a replayed command is not answered: {replayed:?}"
+    );
+    assert!(!g
+        .heartbeat()
+        .await?
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+
+    // An unsigned ground station and one with another key are not answered at all.
+    for other in [None, Some(SigningKey([9; 32]))] {
+        let mut stranger = Gcs::connect(v.addr).await?;
+        if let Some(k) = &other {
+            stranger.link.set_signing(Signing::new(k, 0));
+        }
+        stranger.send(&command_long(
+            1,
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        let heard = stranger.wait_for(Duration::from_millis(800), |m| match m {
+            MavMessage::COMMAND_ACK(_) | MavMessage::HEARTBEAT(_) => Some(()),
+            _ => None,
+        });
+        assert!(
+            heard.await.is_err(),
+            "a stranger ({:?}) got an answer",
+            other.is_some()
+        );
+    }
+    // The signed GCS is told, at most once a second.
+    let texts = {
+        let t0 = tokio::time::Instant::now();
+        while t0.elapsed() < 2 * S {
+            let _ = g.next(Duration::from_millis(50)).await;
+        }
+        g.texts
+            .iter()
+            .filter(|t| t.starts_with("Signing: rejected"))
+            .count()
+    };
+    // Rejections went on for the whole time: reported, at most once a second.
+    let seconds = heard_since.elapsed().as_secs_f64();
+    assert!(
+        texts >= 2 && texts as f64 <= seconds + 1.0,
+        "{texts} reports in {seconds:.1} s: {:?}",
+        g.texts
+    );
+    assert!(!g
+        .heartbeat()
+        .await?
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    let s = v.stop().await?;
+    println!("signing: {:?}", s.link);
+    Ok(())
+}

@@ -61,6 +61,8 @@ pub struct Config {
     pub home: Home,
     /// Record every frame received and sent to this `.tlog`.
     pub tlog: Option<std::path::PathBuf>,
+    /// MAVLink 2 signing: sign everything, accept only signed frames (`--signing-key`).
+    pub signing_key: Option<protocol::signing::SigningKey>,
 }
 
 impl Config {
@@ -80,6 +82,7 @@ impl Config {
             lockstep: false,
             home: Home::default(),
             tlog: None,
+            signing_key: None,
         }
     }
 

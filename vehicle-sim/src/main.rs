@@ -51,6 +51,10 @@ struct Args {
     /// Seed of the wind gusts and the sensor noise (SIM_GUST_*, SIM_NOISE_*; both off by default).
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// MAVLink 2 signing: FILE holds the 32-byte key as 64 hexadecimal characters; everything
+    /// sent is signed, only signed frames are accepted (and unsigned RADIO_STATUS).
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -99,6 +103,11 @@ async fn main() -> Result<()> {
     config.settings.simulation.physics_hz = args.physics_hz;
     config.settings.simulation.lockstep_dt = args.lockstep_dt;
     config.settings.simulation.seed = args.seed;
+    config.signing_key = args
+        .signing_key
+        .as_deref()
+        .map(protocol::signing::SigningKey::load)
+        .transpose()?;
     config.lockstep = args.lockstep;
     config.tlog = args.tlog;
     let summary = vehicle_sim::run(config, async {

@@ -84,6 +84,8 @@ pub struct FlyConfig {
     pub model_scale: (f64, f64),
     /// Control periods between a state and the setpoint computed from it being sent.
     pub control_delay: usize,
+    /// MAVLink 2 signing with this key (sign everything, accept only signed frames).
+    pub signing_key: Option<protocol::signing::SigningKey>,
     /// Parameters written to the vehicle before arming (a scenario's plant disturbances as
     /// vehicle-sim's `SIM_*`), each confirmed by its PARAM_VALUE.
     pub vehicle_params: Vec<(String, f32)>,
@@ -109,6 +111,7 @@ impl FlyConfig {
             trajectory: Arc::new(Rectangle { altitude: 0.0 }),
             model_scale: (1.0, 1.0),
             control_delay: 0,
+            signing_key: None,
             vehicle_params: Vec::new(),
         }
     }

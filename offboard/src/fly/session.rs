@@ -117,7 +117,9 @@ impl Session {
             .map(protocol::tlog::Tlog::create)
             .transpose()?;
         let mut speaker = Speaker::new(config.console);
-        let mut client = Client::connect(&config.address, config.heartbeat_timeout, tlog).await?;
+        let key = config.signing_key.as_ref();
+        let mut client =
+            Client::connect(&config.address, config.heartbeat_timeout, tlog, key).await?;
         let target = (client.system_id, client.component_id);
         speaker.phase(&format!(
             "vehicle: system {} at {}",

@@ -91,6 +91,8 @@ pub struct Server {
     transfer: Transfer,
     /// The kind and timestamp of the last lockstep setpoint (a repeat is answered, not run).
     last_lockstep_stamp: Option<(&'static str, u64)>,
+    /// Signing rejections reported so far, and when.
+    signing_reported: (protocol::signing::SigningStats, Option<Instant>),
 }
 
 impl Server {
@@ -108,6 +110,9 @@ impl Server {
         let mut link = link;
         if let Some(path) = &config.tlog {
             link.set_tlog(protocol::tlog::Tlog::create(path)?);
+        }
+        if let Some(key) = &config.signing_key {
+            link.set_signing(protocol::signing::Signing::new(key, 0));
         }
         let mut settings = config.settings.clone();
         settings.simulation.lockstep = config.lockstep;
@@ -134,6 +139,7 @@ impl Server {
             due: Vec::new(),
             transfer: Transfer::default(),
             last_lockstep_stamp: None,
+            signing_reported: Default::default(),
         })
     }
 
@@ -172,7 +178,10 @@ impl Server {
                     let hb = messages::heartbeat(&self.vehicle);
                     self.link.send(&hb);
                 }
-                _ = housekeeping.tick() => self.mission_tick(),
+                _ = housekeeping.tick() => {
+                    self.mission_tick();
+                    self.report_signing_rejects();
+                }
             }
             self.flush_events();
         }
@@ -187,6 +196,27 @@ impl Server {
             link: self.link.stats(),
             counters: self.counters,
         })
+    }
+
+    /// Frames signing rejected since the last report: one STATUSTEXT at most once a second.
+    fn report_signing_rejects(&mut self) {
+        let Some(stats) = self.link.signing_stats() else {
+            return;
+        };
+        let now = Instant::now();
+        let (reported, at) = self.signing_reported;
+        if stats.total() > reported.total() && at.is_none_or(|t| now - t >= Duration::from_secs(1))
+        {
+            // Within STATUSTEXT's 50 characters.
+            let text = format!(
+                "Signing: rejected {} unsigned, {} bad or replayed",
+                stats.unsigned - reported.unsigned,
+                stats.bad - reported.bad
+            );
+            tracing::warn!("{text}");
+            self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &text);
+            self.signing_reported = (stats, Some(now));
+        }
     }
 
     /// A COMMAND_LONG / COMMAND_INT whose command id `mavlink`'s `MavCmd` does not know cannot be
