@@ -496,6 +496,7 @@ impl Source {
         reason: String,
         via: Option<String>,
     ) -> ScenarioError {
+        let key = if key.is_empty() { "(file)" } else { key };
         let line = span.or_else(|| locate(&self.text, key)).map(|s| {
             self.text[..s.start.min(self.text.len())]
                 .matches('\n')
@@ -577,10 +578,12 @@ fn spans(text: &str) -> Vec<(String, Range<usize>, Range<usize>)> {
         out: &mut Vec<(String, Range<usize>, Range<usize>)>,
     ) {
         for (k, item) in table.iter() {
+            // An empty key (`'' = 1`) is legal TOML: name it so a person can see it.
+            let name = if k.is_empty() { "\"\"" } else { k };
             let dotted = if prefix.is_empty() {
-                k.to_string()
+                name.to_string()
             } else {
-                format!("{prefix}.{k}")
+                format!("{prefix}.{name}")
             };
             let key_span = table
                 .get_key_value(k)
@@ -747,6 +750,10 @@ mod tests {
         );
         let e = load("duration = [").unwrap_err();
         assert!(e.line == Some(1), "{e}");
+        // Found by fuzzing (config_toml): an empty key was reported with an empty name.
+        let e = load("'' = \"hover\"\nduration = 30.0\n").unwrap_err();
+        assert_eq!(e.key, "\"\"", "{e}");
+        assert_eq!(e.line, Some(1));
     }
 
     #[test]

@@ -215,6 +215,8 @@ impl Server {
             }
         };
         tracing::debug!("command {:?} from {from}: {:?}", raw.id, result);
+        self.counters.commands += 1;
+        self.counters.acks_sent += 1;
         self.link.send_to(
             from,
             &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {

@@ -65,6 +65,10 @@ pub struct Counters {
     pub commands_unsupported: u64,
     /// Lockstep setpoints repeated by their sender (answered again, time not advanced).
     pub lockstep_repeats: u64,
+    /// Commands for us received (decodable or not).
+    pub commands: u64,
+    /// COMMAND_ACKs sent (exactly one per command).
+    pub acks_sent: u64,
 }
 
 /// What a finished run reports.
@@ -234,7 +238,35 @@ impl Server {
             let ack = protocol::frame::command_ack(header, u.command, unsupported, u.sender);
             self.link.send_encoded_to(u.from, &ack);
             self.counters.commands_unsupported += 1;
+            self.counters.commands += 1;
+            self.counters.acks_sent += 1;
         }
+    }
+
+    /// One datagram from `from` through the real intake and dispatch, as if it had just arrived
+    /// on the socket, with the vehicle's answers sent as usual; then `steps` physics steps. For
+    /// fuzzing and property tests: no wait, no clock.
+    pub fn ingest(&mut self, datagram: &[u8], from: std::net::SocketAddr, steps: usize) {
+        let frames = self.link.decode(datagram, from, Instant::now());
+        for r in frames {
+            self.handle(r);
+        }
+        self.answer_unknown_commands();
+        let dt = 1.0 / self.vehicle.settings.simulation.physics_hz;
+        for _ in 0..steps {
+            self.step_physics(dt);
+        }
+        self.flush_events();
+    }
+
+    /// The vehicle (read-only).
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// The counters so far.
+    pub fn counters(&self) -> Counters {
+        self.counters
     }
 
     /// Steps until simulated time has caught up with the steady clock (no drift), then sends
