@@ -533,6 +533,19 @@ fn draw_heatmap<DB: DrawingBackend>(
         .label_style((FONT, 12))
         .draw()
         .map_err(err)?;
+    heat_cells(&mut chart, nx, ny, &at, (lo, hi))?;
+    stability_boundary(&mut chart, nx, ny, &at)
+}
+
+/// The cells of the heat map: log10 RMS in colour for stable cases (with the value written on
+/// small grids), grey for diverged ones.
+fn heat_cells<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    nx: usize,
+    ny: usize,
+    at: &dyn Fn(usize, usize) -> &'a crate::report::Figures,
+    (lo, hi): (f64, f64),
+) -> Result<(), Error> {
     let cell = |i: usize, j: usize| {
         let (x, y) = (i as f64, j as f64);
         [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)]
@@ -575,6 +588,16 @@ fn draw_heatmap<DB: DrawingBackend>(
             }
         }
     }
+    Ok(())
+}
+
+/// The stability boundary: an edge between a stable and a diverged neighbour, drawn black.
+fn stability_boundary<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    nx: usize,
+    ny: usize,
+    at: &dyn Fn(usize, usize) -> &'a crate::report::Figures,
+) -> Result<(), Error> {
     // The stability boundary: an edge between a stable and a diverged neighbour.
     let mut edges = Vec::new();
     for j in 0..ny {

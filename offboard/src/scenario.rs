@@ -287,7 +287,85 @@ fn check(ok: bool, key: &str, reason: impl FnOnce() -> String) -> Result<(), Inv
 
 impl Keys {
     fn resolve(self, base: &Path, default_name: &str) -> Result<Scenario, Invalid> {
-        let mut plant = match self.airframe {
+        let mut plant = self.airframe.load(base)?;
+        let d = self.disturbance;
+        d.apply_to(&mut plant)?;
+        let model = d.model_of(&plant)?;
+        let control_delay = d.control_delay.unwrap_or(0);
+        check(control_delay <= 100, "disturbance.control_delay", || {
+            format!("must be at most 100 control periods, got {control_delay}")
+        })?;
+        let controller = self.controller.config()?;
+        let (duration, physics_hz) = run_lengths(self.duration, self.physics_hz, controller.h)?;
+        let trajectory = self
+            .trajectory
+            .build(base)
+            .map_err(|(key, why)| (format!("trajectory.{key}"), why))?;
+        Ok(Scenario {
+            name: self.name.unwrap_or_else(|| default_name.to_string()),
+            plant,
+            model,
+            controller,
+            trajectory_spec: self.trajectory,
+            trajectory,
+            duration,
+            physics_hz,
+            seed: self.seed.unwrap_or(0),
+            control_delay: control_delay as usize,
+        })
+    }
+}
+
+/// `value`, if given, must be finite and in `[lo, hi]` (in `unit`).
+fn ranged(
+    value: Option<f64>,
+    key: &str,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> Result<Option<f64>, Invalid> {
+    if let Some(v) = value {
+        check(v.is_finite() && (lo..=hi).contains(&v), key, || {
+            format!("must be in [{lo}, {hi}]{unit}, got {v}")
+        })?;
+    }
+    Ok(value)
+}
+
+/// The run's duration (s) and physics rate (Hz), checked against the control period `h`.
+fn run_lengths(
+    duration: Option<f64>,
+    physics_hz: Option<f64>,
+    h: f64,
+) -> Result<(f64, f64), Invalid> {
+    let duration = duration.unwrap_or(60.0);
+    check(
+        duration.is_finite() && duration > 0.0 && duration <= 3600.0,
+        "duration",
+        || format!("must be in (0, 3600] s, got {duration}"),
+    )?;
+    let physics_hz = physics_hz.unwrap_or(1000.0);
+    let substeps = (h * physics_hz).round();
+    check(
+        physics_hz.is_finite()
+            && (100.0..=100_000.0).contains(&physics_hz)
+            && substeps >= 1.0
+            && (substeps / h - physics_hz).abs() < 1e-6 * physics_hz,
+        "physics_hz",
+        || {
+            format!(
+                "must be in [100, 1e5] Hz and a whole multiple of the control rate {} Hz, got {physics_hz}",
+                1.0 / h
+            )
+        },
+    )?;
+    Ok((duration, physics_hz))
+}
+
+impl AirframeSource {
+    /// The airframe: Table 1, inline, or read from a file relative to `base`.
+    fn load(self, base: &Path) -> Result<Airframe, Invalid> {
+        Ok(match self {
             AirframeSource::Table1 => Airframe::table1(),
             AirframeSource::Inline(a) => *a,
             AirframeSource::File(p) => Airframe::load(&base.join(&p)).map_err(|e| {
@@ -299,9 +377,14 @@ impl Keys {
                 }
                 ("airframe".to_string(), why)
             })?,
-        };
-        let d = self.disturbance;
-        if let Some(w) = d.wind {
+        })
+    }
+}
+
+impl DisturbanceKeys {
+    /// Puts the plant's disturbances into `plant` and checks the result.
+    fn apply_to(&self, plant: &mut Airframe) -> Result<(), Invalid> {
+        if let Some(w) = self.wind {
             check(
                 w.iter().all(|x| x.is_finite() && x.abs() <= 50.0),
                 "disturbance.wind",
@@ -309,38 +392,40 @@ impl Keys {
             )?;
             plant.wind = w;
         }
-        if let Some(v) = d.gust_std {
-            check(
-                v.is_finite() && (0.0..=20.0).contains(&v),
-                "disturbance.gust_std",
-                || format!("must be in [0, 20] m/s, got {v}"),
-            )?;
-            plant.gust_std = v;
-        }
-        if let Some(v) = d.gust_time_constant {
-            check(
-                v.is_finite() && (0.01..=100.0).contains(&v),
+        let d = self;
+        let set = |v: Option<f64>, slot: &mut f64| {
+            if let Some(v) = v {
+                *slot = v;
+            }
+        };
+        set(
+            ranged(d.gust_std, "disturbance.gust_std", 0.0, 20.0, " m/s")?,
+            &mut plant.gust_std,
+        );
+        set(
+            ranged(
+                d.gust_time_constant,
                 "disturbance.gust_time_constant",
-                || format!("must be in [0.01, 100] s, got {v}"),
-            )?;
-            plant.gust_time_constant = v;
-        }
-        if let Some(v) = d.drag {
-            check(
-                v.is_finite() && (0.0..=100.0).contains(&v),
-                "disturbance.drag",
-                || format!("must be in [0, 100] N s/m, got {v}"),
-            )?;
-            plant.linear_drag = v;
-        }
-        if let Some(v) = d.motor_time_constant {
-            check(
-                v.is_finite() && (0.0..=1.0).contains(&v),
+                0.01,
+                100.0,
+                " s",
+            )?,
+            &mut plant.gust_time_constant,
+        );
+        set(
+            ranged(d.drag, "disturbance.drag", 0.0, 100.0, " N s/m")?,
+            &mut plant.linear_drag,
+        );
+        set(
+            ranged(
+                d.motor_time_constant,
                 "disturbance.motor_time_constant",
-                || format!("must be in [0, 1] s, got {v}"),
-            )?;
-            plant.motor_time_constant = v;
-        }
+                0.0,
+                1.0,
+                " s",
+            )?,
+            &mut plant.motor_time_constant,
+        );
         if let Some(n) = d.sensor_noise {
             plant.sensor_noise = n;
         }
@@ -359,84 +444,57 @@ impl Keys {
             !moving_air || plant.linear_drag > 0.0,
             "disturbance.drag",
             || "wind and gusts act only through linear drag: give disturbance.drag > 0".into(),
+        )
+    }
+
+    /// The airframe the controller believes in: the plant's with the mass and inertia errors.
+    fn model_of(&self, plant: &Airframe) -> Result<Airframe, Invalid> {
+        let fraction = " (a fraction)";
+        let mass_error = ranged(
+            self.mass_error,
+            "disturbance.mass_error",
+            -0.9,
+            10.0,
+            fraction,
+        )?;
+        let inertia_error = ranged(
+            self.inertia_error,
+            "disturbance.inertia_error",
+            -0.9,
+            10.0,
+            fraction,
         )?;
         let mut model = plant.clone();
-        let mass_error = d.mass_error.unwrap_or(0.0);
-        check(
-            mass_error.is_finite() && (-0.9..=10.0).contains(&mass_error),
-            "disturbance.mass_error",
-            || format!("must be in [-0.9, 10] (a fraction of the mass), got {mass_error}"),
-        )?;
-        let inertia_error = d.inertia_error.unwrap_or(0.0);
-        check(
-            inertia_error.is_finite() && (-0.9..=10.0).contains(&inertia_error),
-            "disturbance.inertia_error",
-            || format!("must be in [-0.9, 10] (a fraction of the inertia), got {inertia_error}"),
-        )?;
-        model.mass *= 1.0 + mass_error;
-        model.inertia = model.inertia.map(|i| i * (1.0 + inertia_error));
-        let control_delay = d.control_delay.unwrap_or(0);
-        check(control_delay <= 100, "disturbance.control_delay", || {
-            format!("must be at most 100 control periods, got {control_delay}")
-        })?;
+        model.mass *= 1.0 + mass_error.unwrap_or(0.0);
+        model.inertia = model
+            .inertia
+            .map(|i| i * (1.0 + inertia_error.unwrap_or(0.0)));
+        Ok(model)
+    }
+}
 
-        let c = self.controller;
-        let mut controller = ControllerConfig::for_kind(c.law.unwrap_or(ControllerKind::Td));
+impl ControllerKeys {
+    /// The controller: the law's defaults, then the keys given.
+    fn config(self) -> Result<ControllerConfig, Invalid> {
+        let mut controller = ControllerConfig::for_kind(self.law.unwrap_or(ControllerKind::Td));
         for (slot, gain) in [
-            (&mut controller.k1, c.k1),
-            (&mut controller.k2, c.k2),
-            (&mut controller.k3, c.k3),
-            (&mut controller.k4, c.k4),
+            (&mut controller.k1, self.k1),
+            (&mut controller.k2, self.k2),
+            (&mut controller.k3, self.k3),
+            (&mut controller.k4, self.k4),
         ] {
             if let Some(Gain(g)) = gain {
                 *slot = g;
             }
         }
-        controller.f = c.f.unwrap_or(controller.f);
-        controller.h = c.h.unwrap_or(controller.h);
-        controller.saturation = c.saturation.unwrap_or(Saturation::Guarded);
+        controller.f = self.f.unwrap_or(controller.f);
+        controller.h = self.h.unwrap_or(controller.h);
+        controller.saturation = self.saturation.unwrap_or(Saturation::Guarded);
         controller.validate().map_err(|e| match e {
             crate::Error::Invalid { key, reason } => (format!("controller.{key}"), reason),
             other => ("controller".into(), other.to_string()),
         })?;
-
-        let duration = self.duration.unwrap_or(60.0);
-        check(
-            duration.is_finite() && duration > 0.0 && duration <= 3600.0,
-            "duration",
-            || format!("must be in (0, 3600] s, got {duration}"),
-        )?;
-        let physics_hz = self.physics_hz.unwrap_or(1000.0);
-        let substeps = (controller.h * physics_hz).round();
-        check(
-            physics_hz.is_finite()
-                && (100.0..=100_000.0).contains(&physics_hz)
-                && substeps >= 1.0
-                && (substeps / controller.h - physics_hz).abs() < 1e-6 * physics_hz,
-            "physics_hz",
-            || {
-                format!(
-                    "must be in [100, 1e5] Hz and a whole multiple of the control rate {} Hz, got {physics_hz}",
-                    1.0 / controller.h
-                )
-            },
-        )?;
-        let trajectory = self
-            .trajectory
-            .build(base)
-            .map_err(|(key, why)| (format!("trajectory.{key}"), why))?;
-        Ok(Scenario {
-            name: self.name.unwrap_or_else(|| default_name.to_string()),
-            plant,
-            model,
-            controller,
-            trajectory_spec: self.trajectory,
-            trajectory,
-            duration,
-            physics_hz,
-            seed: self.seed.unwrap_or(0),
-            control_delay: control_delay as usize,
-        })
+        Ok(controller)
     }
 }
 

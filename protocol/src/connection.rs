@@ -101,6 +101,36 @@ impl std::fmt::Debug for Connection {
     }
 }
 
+/// A serial device in raw mode at `baud` (set with `stty`), as a byte stream.
+async fn serial(dev: &str, baud: u32) -> Result<Transport, Error> {
+    let ok = std::process::Command::new("stty")
+        .args(["-F", dev, &baud.to_string(), "raw", "-echo"])
+        .status()
+        .map_err(|e| Error::io(format!("serial:{dev}: stty"), e))?;
+    if !ok.success() {
+        return Err(Error::SerialSetup {
+            device: dev.to_string(),
+            baud,
+        });
+    }
+    let file = tokio::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(dev)
+        .await
+        .map_err(|e| Error::io(format!("serial:{dev}"), e))?;
+    let w = file
+        .try_clone()
+        .await
+        .map_err(|e| Error::io(format!("serial:{dev}"), e))?;
+    Ok(Transport::Stream {
+        reader: Box::new(file),
+        writer: Box::new(w),
+        decoder: crate::frame::StreamDecoder::default(),
+        peer: SocketAddr::from(([0, 0, 0, 0], 0)),
+    })
+}
+
 impl Connection {
     /// Opens a connection as `system_id`/`component_id`.
     pub async fn open(address: &Address, system_id: u8, component_id: u8) -> Result<Self, Error> {
@@ -145,34 +175,7 @@ impl Connection {
                     peer: *a,
                 }
             }
-            Address::Serial(dev, baud) => {
-                let ok = std::process::Command::new("stty")
-                    .args(["-F", dev, &baud.to_string(), "raw", "-echo"])
-                    .status()
-                    .map_err(|e| Error::io(format!("serial:{dev}: stty"), e))?;
-                if !ok.success() {
-                    return Err(Error::SerialSetup {
-                        device: dev.clone(),
-                        baud: *baud,
-                    });
-                }
-                let file = tokio::fs::OpenOptions::new()
-                    .read(true)
-                    .write(true)
-                    .open(dev)
-                    .await
-                    .map_err(|e| Error::io(format!("serial:{dev}"), e))?;
-                let w = file
-                    .try_clone()
-                    .await
-                    .map_err(|e| Error::io(format!("serial:{dev}"), e))?;
-                Transport::Stream {
-                    reader: Box::new(file),
-                    writer: Box::new(w),
-                    decoder: crate::frame::StreamDecoder::default(),
-                    peer: SocketAddr::from(([0, 0, 0, 0], 0)),
-                }
-            }
+            Address::Serial(dev, baud) => serial(dev, *baud).await?,
         };
         Ok(Self {
             transport,

@@ -124,6 +124,13 @@ fn finite(key: &'static str, v: &[f64]) -> Result<(), Invalid> {
     }
 }
 
+/// A curve's centre (m, ENU x, y), altitude (m) and yaw (rad) must be finite and near.
+fn placed(centre: &[f64; 2], altitude: f64, yaw: f64) -> Result<(), Invalid> {
+    finite("centre", centre)?;
+    finite("altitude", &[altitude])?;
+    finite("yaw", &[yaw])
+}
+
 impl TrajectorySpec {
     /// The `kind` as written in a scenario.
     pub fn kind(&self) -> &'static str {
@@ -172,9 +179,7 @@ impl TrajectorySpec {
                 positive("radius", *radius)?;
                 positive("period", *period)?;
                 positive("laps", *laps)?;
-                finite("centre", centre)?;
-                finite("altitude", &[*altitude])?;
-                finite("yaw", &[*yaw])?;
+                placed(centre, *altitude, *yaw)?;
                 Arc::new(Circle {
                     radius: *radius,
                     period: *period,
@@ -197,9 +202,7 @@ impl TrajectorySpec {
                 positive("half_width", *half_width)?;
                 positive("period", *period)?;
                 positive("laps", *laps)?;
-                finite("centre", centre)?;
-                finite("altitude", &[*altitude])?;
-                finite("yaw", &[*yaw])?;
+                placed(centre, *altitude, *yaw)?;
                 Arc::new(FigureEight {
                     half_length: *half_length,
                     half_width: *half_width,
@@ -215,53 +218,54 @@ impl TrajectorySpec {
                 durations,
                 speed,
                 yaw,
-            } => {
-                if points.len() < 2 {
-                    return Err(("points", format!("needs at least 2, got {}", points.len())));
-                }
-                for p in points {
-                    finite("points", p)?;
-                }
-                let points: Vec<Vector3<f64>> = points.iter().map(|p| Vector3::from(*p)).collect();
-                let durations = match (durations, speed) {
-                    (Some(d), None) => {
-                        if d.len() + 1 != points.len() {
-                            return Err((
-                                "durations",
-                                format!(
-                                    "needs one per segment ({}), got {}",
-                                    points.len() - 1,
-                                    d.len()
-                                ),
-                            ));
-                        }
-                        for x in d {
-                            positive("durations", *x)?;
-                        }
-                        d.clone()
-                    }
-                    (None, Some(s)) => {
-                        positive("speed", *s)?;
-                        MinimumJerk::durations_at(&points, *s)
-                    }
-                    _ => {
-                        return Err((
-                            "durations",
-                            "give exactly one of `durations` and `speed`".into(),
-                        ))
-                    }
-                };
-                Arc::new(
-                    MinimumJerk::new(points, &durations, *yaw)
-                        .ok_or(("yaw", format!("must be finite, got {yaw}")))?,
-                )
-            }
+            } => Arc::new(waypoints(points, durations.as_deref(), *speed, *yaw)?),
             TrajectorySpec::Csv { file } => {
                 let path = base.join(file);
                 Arc::new(CsvTrajectory::load(&path).map_err(|e| ("file", e))?)
             }
         })
     }
+}
+
+/// Minimum-jerk waypoints with `durations` (one per segment) or a mean `speed`, checked.
+fn waypoints(
+    points: &[[f64; 3]],
+    durations: Option<&[f64]>,
+    speed: Option<f64>,
+    yaw: f64,
+) -> Result<MinimumJerk, Invalid> {
+    if points.len() < 2 {
+        return Err(("points", format!("needs at least 2, got {}", points.len())));
+    }
+    for p in points {
+        finite("points", p)?;
+    }
+    let points: Vec<Vector3<f64>> = points.iter().map(|p| Vector3::from(*p)).collect();
+    let durations = match (durations, speed) {
+        (Some(d), None) => {
+            if d.len() + 1 != points.len() {
+                let why = format!(
+                    "needs one per segment ({}), got {}",
+                    points.len() - 1,
+                    d.len()
+                );
+                return Err(("durations", why));
+            }
+            for x in d {
+                positive("durations", *x)?;
+            }
+            d.to_vec()
+        }
+        (None, Some(s)) => {
+            positive("speed", s)?;
+            MinimumJerk::durations_at(&points, s)
+        }
+        _ => {
+            let why = "give exactly one of `durations` and `speed`".into();
+            return Err(("durations", why));
+        }
+    };
+    MinimumJerk::new(points, &durations, yaw).ok_or(("yaw", format!("must be finite, got {yaw}")))
 }
 
 #[cfg(test)]
