@@ -1,0 +1,190 @@
+//! The hostile-link behaviour through the real binaries, as a user runs them: `vehicle-sim` and
+//! `offboard` are the executables `./test.sh` builds (next to this test in `target/<profile>/`).
+//! Every command answered, no frame out of a bad frame, junk shed, malformed setpoints rejected,
+//! and a lockstep flight over 5 % loss through the seeded proxy.
+
+use anyhow::Result;
+use mavlink::dialects::common::*;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+use tests::impair::{proxy, Impairment};
+use tests::*;
+
+fn built(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable");
+    let dir = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .expect("target/<profile>");
+    let p = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        p.exists(),
+        "{} is missing: run `cargo build --workspace --bins` (./test.sh does)",
+        p.display()
+    );
+    p
+}
+
+/// The real vehicle-sim on a free loopback port, no default remotes.
+struct Binary {
+    child: Child,
+    addr: std::net::SocketAddr,
+}
+
+impl Binary {
+    fn start(extra: &[&str]) -> Self {
+        let port = std::net::UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let child = Command::new(built("vehicle-sim"))
+            .args([
+                "--bind",
+                &format!("127.0.0.1:{port}"),
+                "--no-default-remotes",
+            ])
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        Self {
+            child,
+            addr: format!("127.0.0.1:{port}").parse().unwrap(),
+        }
+    }
+}
+
+impl Drop for Binary {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn raw_command(command: u16) -> Vec<u8> {
+    let mut p = [0u8; 33];
+    p[28..30].copy_from_slice(&command.to_le_bytes());
+    p[30] = 1;
+    p[31] = 1;
+    let h = mavlink::MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
+    protocol::frame::encode_v2(h, 76, &p)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_vehicle_binary_answers_unknown_commands_sheds_junk_and_obeys_nothing_hidden(
+) -> Result<()> {
+    let v = Binary::start(&[]);
+    let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
+    // 65000: one COMMAND_ACK UNSUPPORTED, built from the raw frame.
+    sock.send_to(&raw_command(65000), v.addr).await?;
+    let mut acks = Vec::new();
+    let mut buf = vec![0u8; 65536];
+    let until = tokio::time::Instant::now() + Duration::from_millis(800);
+    while let Ok(Ok((n, _))) = tokio::time::timeout_at(until, sock.recv_from(&mut buf)).await {
+        for item in protocol::frame::scan_datagram(&buf[..n]) {
+            if let protocol::frame::Item::Frame(f) = item {
+                if f.message_id == 77 {
+                    let p: [u8; 3] = f.payload_padded();
+                    acks.push((u16::from_le_bytes([p[0], p[1]]), p[2]));
+                }
+            }
+        }
+    }
+    assert_eq!(acks, vec![(65000, MavResult::MAV_RESULT_UNSUPPORTED as u8)]);
+
+    // A valid ARM hidden in a bad-checksum frame, a burst of junk, a NaN setpoint.
+    let mut g = Gcs::connect(v.addr).await?;
+    g.heartbeat().await?;
+    let arm = g.link.encode(&command_long(
+        1,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    let mut payload = vec![0x55u8; 4];
+    payload.extend_from_slice(&arm);
+    payload.resize(120, 0x55);
+    let h = mavlink::MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 1,
+    };
+    let mut carrier = protocol::frame::encode_v2(h, 385, &payload);
+    let k = carrier.len() - 1;
+    carrier[k] ^= 0xff;
+    let mut rng = vehicle_sim::plant::Rng::new(3, 0);
+    for i in 0..20_000 {
+        if i % 100 == 0 {
+            g.send_raw(&carrier);
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
+        let len = 1 + (rng.next_u64() % 280) as usize;
+        let junk: Vec<u8> = (0..len).map(|_| rng.next_u64() as u8).collect();
+        g.send_raw(&junk);
+    }
+    g.drain().await;
+    g.send(&attitude_target(f64::NAN, 0.0, 0.0, 0.5));
+    let hb = g.heartbeat().await?;
+    assert!(
+        !hb.base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        "the hidden ARM was not obeyed"
+    );
+    let texts = {
+        let t0 = tokio::time::Instant::now();
+        while t0.elapsed() < Duration::from_millis(1500) {
+            let _ = g.next(Duration::from_millis(50)).await;
+        }
+        g.texts.clone()
+    };
+    assert!(
+        texts.iter().any(|t| t.contains("rejected")),
+        "the NaN setpoint was reported: {texts:?}"
+    );
+    assert!(
+        g.heartbeat().await.is_ok(),
+        "still heartbeating after the junk"
+    );
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_binaries_fly_a_lockstep_flight_over_5_percent_loss() -> Result<()> {
+    let v = Binary::start(&["--lockstep"]);
+    let link = Impairment::lossy(0.05, Duration::ZERO);
+    let p = proxy(v.addr, link, link, 21).await?;
+    let addr = p.addr;
+    let out = tokio::task::spawn_blocking(move || {
+        Command::new(built("offboard"))
+            .args([
+                "fly",
+                "--connect",
+                &format!("udpout:{addr}"),
+                "--lockstep",
+                "--duration",
+                "10",
+                "--json",
+            ])
+            .output()
+    })
+    .await??;
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    assert_eq!(j["landed"], true);
+    assert!(j["pos_rms_m"].as_f64().unwrap() < 0.3, "{j}");
+    let dropped = p.up.dropped.load(std::sync::atomic::Ordering::Relaxed)
+        + p.down.dropped.load(std::sync::atomic::Ordering::Relaxed);
+    assert!(dropped > 50, "the proxy did drop datagrams: {dropped}");
+    Ok(())
+}
