@@ -45,6 +45,18 @@ pub struct Client {
     stream_sent: Option<Instant>,
 }
 
+/// The value of parameter `name` if `m` is its PARAM_VALUE.
+fn value_of(m: &MavMessage, name: &str) -> Option<f32> {
+    match m {
+        MavMessage::PARAM_VALUE(p)
+            if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
+        {
+            Some(p.param_value)
+        }
+        _ => None,
+    }
+}
+
 /// Command attempts (COMMAND_LONG resent with `confirmation` counting up, as the command protocol
 /// says) and the wait for each ACK.
 pub const COMMAND_ATTEMPTS: u8 = 5;
@@ -357,16 +369,7 @@ impl Client {
                 param_id: name.into(),
             }))
             .await?;
-            let got = self
-                .wait_inbox(PARAM_TIMEOUT, |m| match m {
-                    MavMessage::PARAM_VALUE(p)
-                        if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
-                    {
-                        Some(p.param_value)
-                    }
-                    _ => None,
-                })
-                .await;
+            let got = self.wait_inbox(PARAM_TIMEOUT, |m| value_of(m, name)).await;
             if let Some(v) = got {
                 return Ok(v);
             }
@@ -377,7 +380,7 @@ impl Client {
     }
 
     /// Writes a parameter (PARAM_SET, REAL32) and waits for the vehicle's PARAM_VALUE echo, as
-    /// the parameter protocol says, trying three times. Refused if the echo never comes (no such
+    /// the parameter protocol says ([`PARAM_ATTEMPTS`] tries). Refused if the echo never comes (no such
     /// parameter) or carries another value (out of the vehicle's range).
     pub async fn write_param(&mut self, name: &str, value: f32) -> Result<(), FlyError> {
         for _ in 0..PARAM_ATTEMPTS {
@@ -389,16 +392,7 @@ impl Client {
                 param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
             }))
             .await?;
-            let echo = self
-                .wait_inbox(PARAM_TIMEOUT, |m| match m {
-                    MavMessage::PARAM_VALUE(p)
-                        if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
-                    {
-                        Some(p.param_value)
-                    }
-                    _ => None,
-                })
-                .await;
+            let echo = self.wait_inbox(PARAM_TIMEOUT, |m| value_of(m, name)).await;
             match echo {
                 Some(v) if v == value => return Ok(()),
                 Some(v) => {
