@@ -74,11 +74,15 @@ async fn a_command_hidden_inside_a_bad_checksum_frame_is_never_obeyed() -> Resul
     let mut carrier = protocol::frame::encode_v2(h, 385, &payload);
     let n = carrier.len();
     carrier[n - 2] ^= 0x5a;
-    for _ in 0..200 {
+    for i in 0..200 {
         g.send_raw(&carrier);
         let mut d = g.link.encode(&gcs_heartbeat());
         d.extend_from_slice(&carrier);
         g.send_raw(&d);
+        // Paced, so that the kernel's socket buffer drops few (on a loaded machine some go).
+        if i % 10 == 0 {
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
     }
     let answered = g
         .wait_for(std::time::Duration::from_millis(800), |m| match m {
@@ -97,6 +101,10 @@ async fn a_command_hidden_inside_a_bad_checksum_frame_is_never_obeyed() -> Resul
         .base_mode
         .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
     let s = v.stop().await?;
-    assert!(s.link.rejected_frames >= 400, "{:?}", s.link);
+    // Every carrier that reached the vehicle was rejected: the bare ones (bad datagrams) and the
+    // ones after a HEARTBEAT (every valid frame but our first hello).
+    let carriers_in = s.link.bad_datagrams + s.link.frames_in - 1;
+    assert_eq!(s.link.rejected_frames, carriers_in, "{:?}", s.link);
+    assert!(carriers_in >= 300, "most of the 400 arrived: {:?}", s.link);
     Ok(())
 }
