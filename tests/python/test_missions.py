@@ -4,6 +4,7 @@ uploads and downloads one with the raw mission protocol; MAVProxy loads a QGC WP
 
 import asyncio
 import math
+import time
 
 import pytest
 from pymavlink import mavutil
@@ -80,7 +81,17 @@ def test_mavsdk_flies_a_mission_to_the_end_and_returns_to_launch(vehicle, form):
 
 
 def _connect(vehicle):
-    m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{vehicle.client_port}", source_system=245, source_component=190)
+    # The port was free when the vehicle started; a just-exited MAVProxy's socket may still hold
+    # it for a moment (seen once in CI as EADDRINUSE): retry for up to 3 s.
+    deadline = time.time() + 3.0
+    while True:
+        try:
+            m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{vehicle.client_port}", source_system=245, source_component=190)
+            break
+        except OSError:
+            if time.time() > deadline:
+                raise
+            time.sleep(0.1)
     assert m.wait_heartbeat(timeout=10)
     return m
 
