@@ -65,39 +65,14 @@ impl Drop for Binary {
     }
 }
 
-fn raw_command(command: u16) -> Vec<u8> {
-    let mut p = [0u8; 33];
-    p[28..30].copy_from_slice(&command.to_le_bytes());
-    p[30] = 1;
-    p[31] = 1;
-    let h = mavlink::MavHeader {
-        system_id: 255,
-        component_id: 190,
-        sequence: 0,
-    };
-    protocol::frame::encode_v2(h, 76, &p)
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_vehicle_binary_answers_unknown_commands_sheds_junk_and_obeys_nothing_hidden(
 ) -> Result<()> {
     let v = Binary::start(&[]);
     let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
     // 65000: one COMMAND_ACK UNSUPPORTED, built from the raw frame.
-    sock.send_to(&raw_command(65000), v.addr).await?;
-    let mut acks = Vec::new();
-    let mut buf = vec![0u8; 65536];
-    let until = tokio::time::Instant::now() + Duration::from_millis(800);
-    while let Ok(Ok((n, _))) = tokio::time::timeout_at(until, sock.recv_from(&mut buf)).await {
-        for item in protocol::frame::scan_datagram(&buf[..n]) {
-            if let protocol::frame::Item::Frame(f) = item {
-                if f.message_id == 77 {
-                    let p: [u8; 3] = f.payload_padded();
-                    acks.push((u16::from_le_bytes([p[0], p[1]]), p[2]));
-                }
-            }
-        }
-    }
+    sock.send_to(&raw_command(76, 65000, 1), v.addr).await?;
+    let acks = raw_acks(&sock, Duration::from_millis(800)).await;
     assert_eq!(acks, vec![(65000, MavResult::MAV_RESULT_UNSUPPORTED as u8)]);
 
     // A valid ARM hidden in a bad-checksum frame, a burst of junk, a NaN setpoint.

@@ -129,38 +129,6 @@ async fn takeoff_land_and_disarm_on_touchdown() -> Result<()> {
     Ok(())
 }
 
-/// COMMAND_LONG (76) or COMMAND_INT (75) carrying any command id, as raw bytes.
-fn raw_command(message_id: u32, command: u16, target_system: u8) -> Vec<u8> {
-    let mut p = [0u8; 35];
-    p[28..30].copy_from_slice(&command.to_le_bytes());
-    p[30] = target_system;
-    p[31] = 1;
-    let h = mavlink::MavHeader {
-        system_id: 255,
-        component_id: 190,
-        sequence: 0,
-    };
-    protocol::frame::encode_v2(h, message_id, &p)
-}
-
-/// The COMMAND_ACKs (command id, result) a raw socket receives within `wait`.
-async fn raw_acks(sock: &tokio::net::UdpSocket, wait: std::time::Duration) -> Vec<(u16, u8)> {
-    let mut acks = Vec::new();
-    let mut buf = vec![0u8; 65536];
-    let until = tokio::time::Instant::now() + wait;
-    while let Ok(Ok((n, _))) = tokio::time::timeout_at(until, sock.recv_from(&mut buf)).await {
-        for item in protocol::frame::scan_datagram(&buf[..n]) {
-            if let protocol::frame::Item::Frame(f) = item {
-                if f.message_id == 77 {
-                    let p: [u8; 3] = f.payload_padded();
-                    acks.push((u16::from_le_bytes([p[0], p[1]]), p[2]));
-                }
-            }
-        }
-    }
-    acks
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_command_for_us_is_answered_even_one_the_dialect_cannot_decode() -> Result<()> {
     let v = spawn_vehicle(|_| {}).await?;
