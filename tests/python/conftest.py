@@ -2,6 +2,7 @@
 loopback ports and stops it; every wait has a timeout."""
 
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -14,13 +15,36 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def _ephemeral_low() -> int:
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
+
+
+_HANDED_OUT = set()
+_PORTS = random.Random(os.getpid())
+
+
 def free_udp_port() -> int:
-    """A loopback UDP port nobody holds right now (bound and released)."""
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+    """A loopback UDP port nobody holds right now, taken below the kernel's ephemeral range so
+    that no client's auto-bound socket (MAVProxy, MAVSDK, pymavlink) can be given it while a test
+    still means to bind it (a bound-and-released ephemeral port raced that way once in CI)."""
+    low = _ephemeral_low()
+    for _ in range(2000):
+        port = _PORTS.randrange(max(1024, low - 20000), low)
+        if port in _HANDED_OUT:
+            continue
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            continue
+        finally:
+            s.close()
+        _HANDED_OUT.add(port)
+        return port
+    raise RuntimeError("no free loopback UDP port below the ephemeral range")
 
 
 def binary(name: str) -> Path:

@@ -4,7 +4,6 @@ uploads and downloads one with the raw mission protocol; MAVProxy loads a QGC WP
 
 import asyncio
 import math
-import time
 
 import pytest
 from pymavlink import mavutil
@@ -50,8 +49,9 @@ def test_mavsdk_flies_a_mission_to_the_end_and_returns_to_launch(vehicle, form):
             assert sats >= 6, sats
             volts, percent = await wait_until(lambda: _when(d.battery(), lambda b: b[0] > 0), 10, "battery")
             assert 11.0 < volts < 12.7 and 90.0 < percent <= 100.0, (volts, percent)
-            health = await d.health()
-            assert health["is_global_position_ok"] and health["is_home_position_ok"], health
+            # The health snapshot fills as SYS_STATUS and HOME_POSITION arrive: wait for it as a
+            # ground station does rather than reading the first (all-false) value.
+            await wait_until(lambda: _when(d.health(), lambda h: h["is_global_position_ok"] and h["is_home_position_ok"]), 10, "global position and home ok")
 
             points = [(*geodetic(n, e), 3.0) for n, e in SQUARE]
             await d.upload_mission(points, speed=3.0)
@@ -81,17 +81,7 @@ def test_mavsdk_flies_a_mission_to_the_end_and_returns_to_launch(vehicle, form):
 
 
 def _connect(vehicle):
-    # The port was free when the vehicle started; a just-exited MAVProxy's socket may still hold
-    # it for a moment (seen once in CI as EADDRINUSE): retry for up to 3 s.
-    deadline = time.time() + 3.0
-    while True:
-        try:
-            m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{vehicle.client_port}", source_system=245, source_component=190)
-            break
-        except OSError:
-            if time.time() > deadline:
-                raise
-            time.sleep(0.1)
+    m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{vehicle.client_port}", source_system=245, source_component=190)
     assert m.wait_heartbeat(timeout=10)
     return m
 
