@@ -64,7 +64,8 @@ fn lockstep_flight_over_udp(c: &mut Criterion) {
 
 /// Sweep throughput: the paper's scenario over `controller.f` (8 cases x 60 s, 6,000 control
 /// periods and 60,000 RK4 steps each) on one thread and on one per core. Criterion reports the
-/// time of the whole sweep; cases per second are 8 over that median.
+/// time of the whole sweep and its throughput in simulated vehicle-seconds per wall second
+/// ("elem/s": 8 cases x 60 s = 480 vehicle-seconds a sweep).
 fn sweep_throughput(c: &mut Criterion) {
     use offboard::scenario::Source;
     use offboard::sweep::Sweep;
@@ -77,7 +78,8 @@ fn sweep_throughput(c: &mut Criterion) {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut g = c.benchmark_group("sweep");
     g.sample_size(10);
-    g.throughput(criterion::Throughput::Elements(all.len() as u64));
+    let vehicle_seconds = all.len() as u64 * 60;
+    g.throughput(criterion::Throughput::Elements(vehicle_seconds));
     for (name, threads) in [("8_cases_1_thread", 1), ("8_cases_all_cores", cores)] {
         g.bench_function(name, |b| {
             b.iter(|| sweep.run(black_box(&all), threads, &|| {}).unwrap())

@@ -43,6 +43,8 @@ pub struct Client {
     /// answer, so the vehicle's OFFBOARD stream stays live through the round trip.
     pub stream: Option<(MavMessage, Duration)>,
     stream_sent: Option<Instant>,
+    /// Frames of the last datagram (reused: receiving allocates nothing).
+    rx: Vec<Received>,
 }
 
 /// The value of parameter `name` if `m` is its PARAM_VALUE.
@@ -105,6 +107,7 @@ impl Client {
             last_heartbeat_sent: None,
             stream: None,
             stream_sent: None,
+            rx: Vec::new(),
         };
         let deadline = Instant::now() + wait;
         loop {
@@ -217,25 +220,34 @@ impl Client {
 
     /// Receives whatever arrives within `wait` (at least one batch if any comes).
     pub async fn pump(&mut self, wait: Duration) -> Result<(), FlyError> {
-        match timeout(wait, self.conn.recv()).await {
-            Ok(Ok(frames)) => {
-                for r in frames {
-                    self.absorb(r);
-                }
-                Ok(())
-            }
-            Ok(Err(e)) => Err(e.into()),
+        match timeout(wait, self.recv_batch()).await {
+            Ok(r) => r,
             Err(_) => Ok(()),
         }
     }
 
-    /// Receives one batch (no timeout: use in `select!`).
-    pub async fn recv_batch(&mut self) -> Result<(), FlyError> {
-        let frames = self.conn.recv().await?;
-        for r in frames {
+    /// Takes in a datagram if one comes within `spin`, polling awake (lockstep answers); true
+    /// if one came.
+    pub fn spin_pump(&mut self, spin: Duration) -> bool {
+        let mut frames = std::mem::take(&mut self.rx);
+        let got = self.conn.spin_recv_into(&mut frames, spin);
+        for r in frames.drain(..) {
             self.absorb(r);
         }
-        Ok(())
+        self.rx = frames;
+        got
+    }
+
+    /// Receives one batch (no timeout: use in `select!`).
+    pub async fn recv_batch(&mut self) -> Result<(), FlyError> {
+        let mut frames = std::mem::take(&mut self.rx);
+        let got = self.conn.recv_into(&mut frames).await;
+        // A cancelled receive leaves `rx` empty: it only grows again.
+        for r in frames.drain(..) {
+            self.absorb(r);
+        }
+        self.rx = frames;
+        Ok(got?)
     }
 
     /// Sends the kept-alive setpoint (and our HEARTBEAT) if one is due.

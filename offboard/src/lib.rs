@@ -131,6 +131,9 @@ pub enum FlyError {
     /// Controller configuration or output.
     #[error(transparent)]
     Controller(#[from] Error),
+    /// A flight's task of [`fly::fly_many`] panicked or was cancelled.
+    #[error("a flight task failed: {0}")]
+    Task(String),
     /// The in-process vehicle of `demo` could not start.
     #[cfg(feature = "sim")]
     #[error("vehicle-sim")]
@@ -151,7 +154,7 @@ impl FlyError {
             | FlyError::NoAnswer { .. }
             | FlyError::Link(_) => 4,
             FlyError::Interrupted { .. } => 130,
-            FlyError::BadSetpoint(_) | FlyError::Controller(_) => 1,
+            FlyError::BadSetpoint(_) | FlyError::Controller(_) | FlyError::Task(_) => 1,
             #[cfg(feature = "sim")]
             FlyError::Simulator(_) => 1,
         }

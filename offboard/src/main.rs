@@ -184,8 +184,13 @@ struct FlightArgs {
 #[derive(Args, Debug)]
 struct FlyArgs {
     /// The vehicle: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:DEV:BAUD.
+    /// Repeat it to fly several vehicles at once, each its own flight from where it stands.
     #[arg(long, default_value = "udpout:127.0.0.1:14580")]
-    connect: String,
+    connect: Vec<String>,
+    /// Fly N vehicles at once: the first --connect address and the N - 1 ports after it
+    /// (vehicle-sim --count N's instances: udpout:127.0.0.1:14580 .. 14580 + N - 1).
+    #[arg(long, value_name = "N")]
+    swarm: Option<u16>,
     /// Seconds to wait for the vehicle's first HEARTBEAT.
     #[arg(long, default_value_t = 10.0)]
     heartbeat_timeout: f64,
@@ -316,9 +321,18 @@ fn main() -> ExitCode {
         Job::Reproduce(args) => run_reproduce(args).map(|_| ExitCode::SUCCESS),
         #[cfg(feature = "sim")]
         Job::Sweep(args) => run_sweep(args).map(|_| ExitCode::SUCCESS),
-        Job::Fly(args) => runtime().and_then(|rt| rt.block_on(run_fly(args))),
+        // One flight: one thread, so a datagram wakes the task that reads it directly (no
+        // hand-over between an I/O thread and a worker: half the lockstep round trip).
+        Job::Fly(args) => {
+            let threads = if args.connect.len() > 1 || args.swarm.is_some_and(|n| n > 1) {
+                2
+            } else {
+                1
+            };
+            runtime(threads).and_then(|rt| rt.block_on(run_fly(args)))
+        }
         #[cfg(feature = "sim")]
-        Job::Demo(args) => runtime().and_then(|rt| rt.block_on(run_demo(args))),
+        Job::Demo(args) => runtime(2).and_then(|rt| rt.block_on(run_demo(args))),
     };
     match result {
         Ok(code) => code,
@@ -329,11 +343,16 @@ fn main() -> ExitCode {
     }
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime> {
-    Ok(tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?)
+/// A current-thread runtime for one thread, else a multi-thread one with `threads` workers.
+fn runtime(threads: usize) -> Result<tokio::runtime::Runtime> {
+    let mut b = if threads <= 1 {
+        tokio::runtime::Builder::new_current_thread()
+    } else {
+        let mut b = tokio::runtime::Builder::new_multi_thread();
+        b.worker_threads(threads);
+        b
+    };
+    Ok(b.enable_all().build()?)
 }
 
 /// Exit codes: a flight error's own ([`FlyError::exit_code`]: 2 no heartbeat, 3 refused,
@@ -382,16 +401,90 @@ async fn ctrl_c() {
     tracing::warn!("Ctrl-C: landing");
 }
 
+/// The vehicles `fly` is to fly: every `--connect`, or `--swarm N` consecutive ports.
+fn fly_addresses(args: &FlyArgs) -> Result<Vec<Address>> {
+    let first: Vec<Address> = args
+        .connect
+        .iter()
+        .map(|a| a.parse())
+        .collect::<Result<_, _>>()?;
+    let Some(n) = args.swarm else {
+        return Ok(first);
+    };
+    anyhow::ensure!(n >= 1, "--swarm needs at least one vehicle");
+    anyhow::ensure!(
+        first.len() == 1,
+        "--swarm counts from one --connect address, not {}",
+        first.len()
+    );
+    (0..n)
+        .map(|j| first[0].with_port_offset(j))
+        .collect::<Result<_, _>>()
+        .map_err(Into::into)
+}
+
 async fn run_fly(args: FlyArgs) -> Result<ExitCode> {
-    let address: Address = args.connect.parse()?;
-    let mut config = fly_config(address, &args.flight)?;
-    config.heartbeat_timeout = Duration::from_secs_f64(args.heartbeat_timeout.max(0.1));
-    let report = offboard::fly::fly(config.clone(), ctrl_c()).await?;
-    finish(
-        &[(config, report)],
-        args.flight.json,
-        args.flight.report.as_deref(),
-    )
+    let addresses = fly_addresses(&args)?;
+    let many = addresses.len() > 1;
+    let mut configs = Vec::with_capacity(addresses.len());
+    for (j, address) in addresses.into_iter().enumerate() {
+        let mut config = fly_config(address, &args.flight)?;
+        config.heartbeat_timeout = Duration::from_secs_f64(args.heartbeat_timeout.max(0.1));
+        if many {
+            config.label = Some(format!("v{j}"));
+            config.console = offboard::fly::console::Console::Quiet;
+            if let Some(t) = &config.tlog {
+                let name = t
+                    .file_name()
+                    .map_or("fly.tlog".into(), |n| n.to_string_lossy());
+                config.tlog = Some(t.with_file_name(format!("v{j}-{name}")));
+            }
+        } else {
+            // Alone on its thread: poll awake for each lockstep answer.
+            config.lockstep_spin = offboard::fly::LOCKSTEP_SPIN;
+        }
+        configs.push(config);
+    }
+    if !many {
+        let config = configs.remove(0);
+        let report = offboard::fly::fly(config.clone(), ctrl_c()).await?;
+        return finish(
+            &[(config, report)],
+            args.flight.json,
+            args.flight.report.as_deref(),
+        );
+    }
+    let results = offboard::fly::fly_many(configs.clone(), ctrl_c()).await;
+    let mut flights = Vec::new();
+    let mut first_error = None;
+    for (config, result) in configs.into_iter().zip(results) {
+        match result {
+            Ok(report) => flights.push((config, report)),
+            Err(e) => {
+                eprintln!("offboard: {}: {e}", config.address);
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    let code = finish(&flights, args.flight.json, args.flight.report.as_deref())?;
+    if !args.flight.json {
+        let figures: Vec<_> = flights.iter().map(|(_, r)| r.figures.clone()).collect();
+        print!("{}", report::table(&figures));
+        let worst = flights
+            .iter()
+            .filter_map(|(_, r)| r.jitter_ms.map(|(_, p99)| p99))
+            .fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))));
+        if let Some(p99) = worst {
+            eprintln!(
+                "{} flights; worst control-period jitter p99 {p99:.3} ms",
+                flights.len()
+            );
+        }
+    }
+    match first_error {
+        Some(e) => Err(e.into()),
+        None => Ok(code),
+    }
 }
 
 #[cfg(feature = "sim")]

@@ -62,6 +62,32 @@ impl std::str::FromStr for Address {
     }
 }
 
+impl Address {
+    /// The same address `offset` ports on (a swarm's vehicle `offset`: `udpout:127.0.0.1:14580`
+    /// -> `:14583` for 3). Serial devices have no ports: an error.
+    pub fn with_port_offset(&self, offset: u16) -> Result<Self, Error> {
+        let shift = |a: &SocketAddr| -> Result<SocketAddr, Error> {
+            let port = a.port().checked_add(offset).ok_or_else(|| Error::Address {
+                address: self.to_string(),
+                why: format!("port {} + {offset} is past 65535", a.port()),
+            })?;
+            Ok(SocketAddr::new(a.ip(), port))
+        };
+        Ok(match self {
+            Address::UdpIn(a) => Address::UdpIn(shift(a)?),
+            Address::UdpOut(a) => Address::UdpOut(shift(a)?),
+            Address::TcpOut(a) => Address::TcpOut(shift(a)?),
+            Address::Serial(..) if offset == 0 => self.clone(),
+            Address::Serial(..) => {
+                return Err(Error::Address {
+                    address: self.to_string(),
+                    why: "a serial device has no ports to count a swarm from".into(),
+                })
+            }
+        })
+    }
+}
+
 impl std::fmt::Display for Address {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -233,11 +259,31 @@ impl Connection {
         self.system_id
     }
 
+    /// UDP: waits up to `spin` awake for a datagram ([`Link::spin_recv_into`]); true if one
+    /// came, its frames in `out`. Streams: false at once (read them with [`Self::recv`]).
+    pub fn spin_recv_into(&mut self, out: &mut Vec<Received>, spin: std::time::Duration) -> bool {
+        match &mut self.transport {
+            Transport::Udp(l) => l.spin_recv_into(out, spin),
+            Transport::Stream { .. } => false,
+        }
+    }
+
     /// Receives the next batch of frames (possibly empty). Cancel-safe for UDP; for streams,
     /// bytes already read stay buffered.
     pub async fn recv(&mut self) -> Result<Vec<Received>, Error> {
+        let mut out = Vec::new();
+        self.recv_into(&mut out).await?;
+        Ok(out)
+    }
+
+    /// [`Self::recv`] into `out` (cleared first; UDP allocates nothing once `out` has grown).
+    pub async fn recv_into(&mut self, out: &mut Vec<Received>) -> Result<(), Error> {
+        out.clear();
         match &mut self.transport {
-            Transport::Udp(l) => Ok(l.recv().await),
+            Transport::Udp(l) => {
+                l.recv_into(out).await;
+                Ok(())
+            }
             Transport::Stream {
                 reader,
                 decoder,
@@ -253,7 +299,6 @@ impl Connection {
                     return Err(Error::Closed);
                 }
                 decoder.push(&chunk[..n]);
-                let mut out = Vec::new();
                 // Whole frames only; a partial one waits for the next read.
                 while let Some(bytes) = decoder.next_frame() {
                     let Some(Item::Frame(f)) = crate::frame::scan_datagram(&bytes).next() else {
@@ -281,7 +326,7 @@ impl Connection {
                         Err(_) => self.stats.bad_frames += 1,
                     }
                 }
-                Ok(out)
+                Ok(())
             }
         }
     }

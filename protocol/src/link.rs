@@ -25,6 +25,13 @@ use tokio::net::UdpSocket;
 
 /// Largest UDP datagram we read, bytes.
 const MAX_DATAGRAM: usize = 65_536;
+/// A batch is sent before it would grow past this, bytes: one Ethernet MTU less the IP and UDP
+/// headers (1500 - 28), so a batch crosses any real network unfragmented.
+pub const MAX_BATCH_BYTES: usize = 1472;
+/// The largest MAVLink 2 frame (signed), bytes.
+const MAX_FRAME: usize = 280;
+/// Datagrams read per wake-up at most, so a flood cannot starve the caller's timers.
+pub const MAX_DRAIN: usize = 64;
 /// Items (frames, rejected frames, garbage runs) scanned in one datagram at most.
 const MAX_ITEMS_PER_DATAGRAM: usize = 512;
 /// A peer heard for this long (with three frames or more) is established, s.
@@ -76,8 +83,12 @@ pub struct LinkStats {
     pub rejected_frames: u64,
     /// New peers not remembered because the table was full of established ones.
     pub peers_refused: u64,
+    /// Peers added to the table so far (a new one deserves a HEARTBEAT at once).
+    pub peers_added: u64,
     /// Frames sent (counted once per destination).
     pub frames_out: u64,
+    /// Datagrams sent (one per frame, or one per batch, per destination).
+    pub datagrams_out: u64,
     /// Sends that failed (buffer full, unreachable).
     pub send_errors: u64,
 }
@@ -147,6 +158,9 @@ impl Received {
 #[derive(Debug)]
 pub struct Link {
     socket: UdpSocket,
+    /// The same socket (a duplicate descriptor, non-blocking) for reads and writes that go
+    /// straight to the kernel, past tokio's cached readiness: sending, draining, spinning.
+    raw: std::net::UdpSocket,
     config: LinkConfig,
     peers: Vec<Peer>,
     sequence: u8,
@@ -155,22 +169,31 @@ pub struct Link {
     tlog: Option<Tlog>,
     unknown_commands: Vec<UnknownCommand>,
     signing: Option<crate::signing::Signing>,
+    /// Frames for everyone, queued as one datagram while batching is on ([`Self::set_batching`]).
+    batch: Option<Batch>,
+    /// Scratch for one encoded frame (reused: sending allocates nothing).
+    tx: Vec<u8>,
+}
+
+/// Frames queued for every peer and remote, sent as one datagram by [`Link::flush`].
+#[derive(Debug, Default)]
+struct Batch {
+    bytes: Vec<u8>,
+    frames: u64,
 }
 
 impl Link {
     /// Binds the socket.
     pub async fn bind(config: LinkConfig) -> Result<Self, Error> {
-        let socket = UdpSocket::bind(config.bind)
-            .await
+        let bound = std::net::UdpSocket::bind(config.bind)
             .map_err(|e| Error::io(format!("bind {}", config.bind), e))?;
-        // tokio tracks readiness; a fresh socket is not known writable until polled once, and
-        // `try_send_to` would report WouldBlock.
-        socket
-            .writable()
-            .await
-            .map_err(|e| Error::io("socket", e))?;
+        let io = |e| Error::io("socket", e);
+        bound.set_nonblocking(true).map_err(io)?;
+        let raw = bound.try_clone().map_err(io)?;
+        let socket = UdpSocket::from_std(bound).map_err(io)?;
         Ok(Self {
             socket,
+            raw,
             config,
             peers: Vec::new(),
             sequence: 0,
@@ -179,6 +202,8 @@ impl Link {
             tlog: None,
             unknown_commands: Vec::new(),
             signing: None,
+            batch: None,
+            tx: Vec::with_capacity(MAX_FRAME),
         })
     }
 
@@ -213,6 +238,50 @@ impl Link {
         self.signing.as_ref().map(|s| s.stats)
     }
 
+    /// Batching on: what [`Self::send`] and [`Self::send_raw`] address to everyone is queued and
+    /// goes out as one datagram per address at [`Self::flush`] (or when the next frame would take
+    /// it past [`MAX_BATCH_BYTES`]), as PX4's MAVLink module sends a loop's messages. Off: one
+    /// frame a datagram, for a tool that reads only the first frame of a datagram.
+    pub fn set_batching(&mut self, on: bool) {
+        if !on {
+            self.flush();
+        }
+        self.batch = on.then(|| Batch {
+            bytes: Vec::with_capacity(MAX_BATCH_BYTES),
+            frames: 0,
+        });
+    }
+
+    /// Sends the queued batch (nothing when batching is off or nothing is queued).
+    pub fn flush(&mut self) {
+        let Some(batch) = &mut self.batch else {
+            return;
+        };
+        if batch.frames == 0 {
+            return;
+        }
+        for addr in Self::broadcast_addrs(&self.config, &self.peers) {
+            if Self::send_datagram(&self.raw, &mut self.stats, &batch.bytes, addr) {
+                self.stats.frames_out += batch.frames - 1;
+            }
+        }
+        batch.bytes.clear();
+        batch.frames = 0;
+    }
+
+    /// Every remote, then every peer that is not a remote.
+    fn broadcast_addrs<'a>(
+        config: &'a LinkConfig,
+        peers: &'a [Peer],
+    ) -> impl Iterator<Item = SocketAddr> + 'a {
+        let remotes = config.remotes.iter().copied();
+        let others = peers
+            .iter()
+            .map(|p| p.addr)
+            .filter(|a| !config.remotes.contains(a));
+        remotes.chain(others)
+    }
+
     /// The undecodable commands received since the last call (to be answered UNSUPPORTED).
     pub fn take_unknown_commands(&mut self) -> Vec<UnknownCommand> {
         std::mem::take(&mut self.unknown_commands)
@@ -231,27 +300,95 @@ impl Link {
     /// Waits for one datagram and decodes every valid frame in it (possibly none). Never fails:
     /// socket errors and bad input are counted. Cancel-safe (the only await is the receive).
     pub async fn recv(&mut self) -> Vec<Received> {
+        let mut out = Vec::new();
+        self.recv_into(&mut out).await;
+        out
+    }
+
+    /// [`Self::recv`] into `out` (cleared first), allocating nothing once `out` has grown to a
+    /// datagram's frames; then every datagram already waiting on the socket is decoded too
+    /// (at most [`MAX_DRAIN`]), so a burst costs one wake-up. Cancel-safe.
+    pub async fn recv_into(&mut self, out: &mut Vec<Received>) {
+        out.clear();
         match self.socket.recv_from(&mut self.rx).await {
+            // Past the only await: nothing below can be cancelled half-way.
             Ok((n, from)) => {
-                // Past the only await: taking the buffer here keeps `recv` cancel-safe.
                 let rx = std::mem::take(&mut self.rx);
-                let out = self.decode(&rx[..n], from, Instant::now());
+                self.decode_into(&rx[..n], from, Instant::now(), out);
                 self.rx = rx;
-                out
             }
             Err(e) => {
                 // ICMP port-unreachable from an earlier send surfaces here on some systems.
                 tracing::trace!("recv error: {e}");
                 self.stats.bad_datagrams += 1;
-                Vec::new()
+            }
+        }
+        self.drain_into(out, MAX_DRAIN - 1);
+    }
+
+    /// Waits for a datagram by polling the socket for up to `spin` without sleeping, then
+    /// decodes it and what else is waiting into `out` (cleared first). True if one came. For a
+    /// lockstep peer whose answer comes within microseconds: no wake-up from sleep (which
+    /// costs tens of µs on a virtual machine) when both sides have a core.
+    pub fn spin_recv_into(&mut self, out: &mut Vec<Received>, spin: std::time::Duration) -> bool {
+        out.clear();
+        let deadline = Instant::now() + spin;
+        loop {
+            if self.try_read_into(out) {
+                self.drain_into(out, MAX_DRAIN - 1);
+                return true;
+            }
+            if Instant::now() >= deadline {
+                return false;
+            }
+            std::hint::spin_loop();
+        }
+    }
+
+    /// Decodes up to `max` datagrams already waiting on the socket into `out`.
+    fn drain_into(&mut self, out: &mut Vec<Received>, max: usize) {
+        for _ in 0..max {
+            if !self.try_read_into(out) {
+                break;
+            }
+        }
+    }
+
+    /// One datagram if one is waiting (a direct, non-blocking read), decoded into `out`.
+    fn try_read_into(&mut self, out: &mut Vec<Received>) -> bool {
+        match self.raw.recv_from(&mut self.rx) {
+            Ok((n, from)) => {
+                let rx = std::mem::take(&mut self.rx);
+                self.decode_into(&rx[..n], from, Instant::now(), out);
+                self.rx = rx;
+                true
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => false,
+            Err(e) => {
+                tracing::trace!("recv error: {e}");
+                self.stats.bad_datagrams += 1;
+                true
             }
         }
     }
 
     /// Decodes a datagram and records its sender as a peer if it held a valid frame.
     pub fn decode(&mut self, datagram: &[u8], from: SocketAddr, now: Instant) -> Vec<Received> {
-        self.stats.datagrams_in += 1;
         let mut out = Vec::new();
+        self.decode_into(datagram, from, now, &mut out);
+        out
+    }
+
+    /// [`Self::decode`], appending to `out`.
+    pub fn decode_into(
+        &mut self,
+        datagram: &[u8],
+        from: SocketAddr,
+        now: Instant,
+        out: &mut Vec<Received>,
+    ) {
+        self.stats.datagrams_in += 1;
+        let start = out.len();
         let mut valid = 0u64;
         for item in frame::scan_datagram(datagram).take(MAX_ITEMS_PER_DATAGRAM) {
             let f = match item {
@@ -300,11 +437,10 @@ impl Link {
         if valid == 0 {
             self.stats.bad_datagrams += 1;
         } else {
-            self.stats.frames_in += out.len() as u64;
-            let system_id = out.first().map_or(0, |r| r.sender().0);
+            self.stats.frames_in += (out.len() - start) as u64;
+            let system_id = out.get(start).map_or(0, |r| r.sender().0);
             self.note_peer(from, system_id, now);
         }
-        out
     }
 
     fn note_peer(&mut self, addr: SocketAddr, system_id: u8, now: Instant) {
@@ -336,6 +472,7 @@ impl Link {
             }
         }
         tracing::info!("new peer {addr} (system {system_id})");
+        self.stats.peers_added += 1;
         self.peers.push(Peer {
             addr,
             first_heard: now,
@@ -359,6 +496,7 @@ impl Link {
     /// Sends a frame we encoded ourselves (with [`Self::next_header`]) to one address, recorded
     /// in the `.tlog` like any frame we send.
     pub fn send_encoded_to(&mut self, addr: SocketAddr, frame: &[u8]) {
+        self.flush();
         let signed;
         let frame = match &self.signing {
             Some(s) => {
@@ -370,69 +508,115 @@ impl Link {
         if let Some(t) = &self.tlog {
             t.record(frame);
         }
-        Self::send_frame(&self.socket, &mut self.stats, frame, addr);
+        Self::send_datagram(&self.raw, &mut self.stats, frame, addr);
     }
 
     /// Encodes a message as one MAVLink 2 frame from us (advancing our sequence number).
     pub fn encode(&mut self, message: &MavMessage) -> Vec<u8> {
-        let header = self.next_header();
-        let buf = match &self.signing {
-            Some(s) => s.encode(header, message),
-            None => {
-                let mut buf = Vec::with_capacity(300);
-                // Writing to a Vec cannot fail.
-                let _ = mavlink::write_v2_msg(&mut buf, header, message);
-                buf
-            }
-        };
-        if let Some(t) = &self.tlog {
-            t.record(&buf);
-        }
+        let mut buf = Vec::with_capacity(MAX_FRAME);
+        self.encode_into(message, &mut buf);
         buf
     }
 
-    /// Sends a message to every peer and every remote (each address once).
+    /// Appends `message` as one MAVLink 2 frame from us to `buf` (signed when signing is on),
+    /// recorded in the `.tlog`. Allocates nothing unsigned.
+    fn encode_into(&mut self, message: &MavMessage, buf: &mut Vec<u8>) {
+        let header = self.next_header();
+        let start = buf.len();
+        match &self.signing {
+            Some(s) => buf.extend_from_slice(&s.encode(header, message)),
+            None => {
+                // Writing to a Vec cannot fail.
+                let _ = mavlink::write_v2_msg(buf, header, message);
+            }
+        }
+        if let Some(t) = &self.tlog {
+            t.record(&buf[start..]);
+        }
+    }
+
+    /// Sends a message to every peer and every remote (each address once); queued while
+    /// batching.
     pub fn send(&mut self, message: &MavMessage) {
-        let frame = self.encode(message);
-        for addr in &self.config.remotes {
-            Self::send_frame(&self.socket, &mut self.stats, &frame, *addr);
+        if self.batch.is_some() {
+            self.make_room();
+            let mut batch = self.batch.take().unwrap_or_default();
+            self.encode_into(message, &mut batch.bytes);
+            batch.frames += 1;
+            self.batch = Some(batch);
+            return;
         }
-        for p in &self.peers {
-            if !self.config.remotes.contains(&p.addr) {
-                Self::send_frame(&self.socket, &mut self.stats, &frame, p.addr);
-            }
+        let mut tx = std::mem::take(&mut self.tx);
+        tx.clear();
+        self.encode_into(message, &mut tx);
+        self.send_everyone(&tx);
+        self.tx = tx;
+    }
+
+    /// Flushes the batch if one more frame might not fit.
+    fn make_room(&mut self) {
+        if self
+            .batch
+            .as_ref()
+            .is_some_and(|b| b.bytes.len() + MAX_FRAME > MAX_BATCH_BYTES)
+        {
+            self.flush();
         }
     }
 
-    /// Sends a message to one address.
+    /// Sends a message to one address (after anything queued, so order is kept).
     pub fn send_to(&mut self, addr: SocketAddr, message: &MavMessage) {
-        let frame = self.encode(message);
-        Self::send_frame(&self.socket, &mut self.stats, &frame, addr);
+        self.flush();
+        let mut tx = std::mem::take(&mut self.tx);
+        tx.clear();
+        self.encode_into(message, &mut tx);
+        Self::send_datagram(&self.raw, &mut self.stats, &tx, addr);
+        self.tx = tx;
     }
 
-    /// Sends raw bytes (a frame, or anything) to one address.
+    /// Sends raw bytes (a frame, or anything) to one address, alone in its datagram.
     pub fn send_raw_to(&mut self, addr: SocketAddr, bytes: &[u8]) {
-        Self::send_frame(&self.socket, &mut self.stats, bytes, addr);
+        self.flush();
+        Self::send_datagram(&self.raw, &mut self.stats, bytes, addr);
     }
 
-    /// Sends an already encoded frame to every peer and remote.
+    /// Sends an already encoded frame to every peer and remote; queued while batching.
     pub fn send_raw(&mut self, frame: &[u8]) {
-        for addr in &self.config.remotes {
-            Self::send_frame(&self.socket, &mut self.stats, frame, *addr);
-        }
-        for p in &self.peers {
-            if !self.config.remotes.contains(&p.addr) {
-                Self::send_frame(&self.socket, &mut self.stats, frame, p.addr);
+        if self.batch.is_some() && frame.len() <= MAX_FRAME {
+            self.make_room();
+            if let Some(b) = &mut self.batch {
+                b.bytes.extend_from_slice(frame);
+                b.frames += 1;
             }
+            return;
+        }
+        self.flush();
+        self.send_everyone(frame);
+    }
+
+    fn send_everyone(&mut self, datagram: &[u8]) {
+        for addr in Self::broadcast_addrs(&self.config, &self.peers) {
+            Self::send_datagram(&self.raw, &mut self.stats, datagram, addr);
         }
     }
 
-    fn send_frame(socket: &UdpSocket, stats: &mut LinkStats, frame: &[u8], addr: SocketAddr) {
-        match socket.try_send_to(frame, addr) {
-            Ok(_) => stats.frames_out += 1,
+    /// One datagram to `addr`, counted as one frame out (true) or a send error.
+    fn send_datagram(
+        socket: &std::net::UdpSocket,
+        stats: &mut LinkStats,
+        datagram: &[u8],
+        addr: SocketAddr,
+    ) -> bool {
+        match socket.send_to(datagram, addr) {
+            Ok(_) => {
+                stats.frames_out += 1;
+                stats.datagrams_out += 1;
+                true
+            }
             Err(e) => {
                 tracing::trace!("send to {addr}: {e}");
                 stats.send_errors += 1;
+                false
             }
         }
     }
@@ -460,12 +644,15 @@ mod tests {
         let to = server.local_addr();
         a.send_to(to, &heartbeat());
         b.send_to(to, &heartbeat());
-        for _ in 0..2 {
+        // One wake-up may drain both datagrams.
+        let mut frames = 0;
+        while frames < 2 {
             let got = tokio::time::timeout(Duration::from_secs(2), server.recv())
                 .await
                 .unwrap();
-            assert_eq!(got.len(), 1);
+            frames += got.len();
         }
+        assert_eq!(frames, 2);
         assert_eq!(server.peers().len(), 2);
         server.send(&heartbeat());
         for l in [&mut a, &mut b] {
@@ -475,6 +662,62 @@ mod tests {
             assert_eq!(got[0].header.system_id, 1);
             assert!(matches!(got[0].message, MavMessage::HEARTBEAT(_)));
         }
+    }
+
+    #[tokio::test]
+    async fn a_batch_is_one_datagram_per_address_and_keeps_order() {
+        let mut v = Link::bind(cfg(1)).await.unwrap();
+        let raw = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let to = raw.local_addr().unwrap();
+        v.config.remotes.push(to);
+        v.set_batching(true);
+        for _ in 0..3 {
+            v.send(&heartbeat());
+        }
+        assert_eq!(v.stats().datagrams_out, 0, "queued until flush");
+        v.flush();
+        v.flush(); // nothing queued: nothing sent
+        let mut buf = [0u8; 2048];
+        let wait = Duration::from_secs(2);
+        let (n, _) = tokio::time::timeout(wait, raw.recv_from(&mut buf))
+            .await
+            .unwrap()
+            .unwrap();
+        let seqs: Vec<u8> = crate::frame::scan_datagram(&buf[..n])
+            .filter_map(|i| match i {
+                Item::Frame(f) => Some(f.header.sequence),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(seqs, [0, 1, 2], "three frames in one datagram, in order");
+        // A direct send goes after what is queued, never before it.
+        v.send(&heartbeat());
+        v.send_to(to, &heartbeat());
+        let mut order = Vec::new();
+        for _ in 0..2 {
+            tokio::time::timeout(wait, raw.recv_from(&mut buf))
+                .await
+                .unwrap()
+                .unwrap();
+            order.push(buf[4]); // the sequence byte of a MAVLink 2 frame
+        }
+        assert_eq!(order, [3, 4]);
+        assert_eq!((v.stats().frames_out, v.stats().datagrams_out), (5, 3));
+        // Past one MTU, a batch is split, each datagram within MAX_BATCH_BYTES.
+        for _ in 0..200 {
+            v.send(&heartbeat());
+        }
+        v.flush();
+        let mut total = 0;
+        while total < 200 {
+            let (n, _) = tokio::time::timeout(wait, raw.recv_from(&mut buf))
+                .await
+                .unwrap()
+                .unwrap();
+            assert!(n <= MAX_BATCH_BYTES, "{n} bytes");
+            total += crate::frame::scan_datagram(&buf[..n]).count();
+        }
+        assert_eq!(total, 200);
     }
 
     #[tokio::test]

@@ -1,7 +1,6 @@
 //! Benchmarks across the link and the clock:
 //! - one lockstep step round trip over loopback UDP (setpoint in, ODOMETRY out): criterion's
 //!   median, then p50/p99 over 5,000 round trips;
-//! - CPU share of a real-time vehicle at 1 kHz physics with the default streams, over 10 s;
 //! - shedding junk: `link/decode_junk` (criterion: one hostile datagram through the link's
 //!   scanner and decoder), then a real-time vehicle flooded over loopback as fast as one thread
 //!   can send for 3 s: the datagrams per second it read and shed.
@@ -67,16 +66,6 @@ impl Rig {
             }
         }
     }
-}
-
-fn cpu_seconds() -> f64 {
-    // utime + stime of this process, in clock ticks (fields 14 and 15 of /proc/self/stat).
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let after = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<&str> = after.split_whitespace().collect();
-    let ticks: f64 = f.get(11).and_then(|x| x.parse().ok()).unwrap_or(0.0)
-        + f.get(12).and_then(|x| x.parse().ok()).unwrap_or(0.0);
-    ticks / 100.0
 }
 
 /// Hostile datagrams: random bytes, frames with a broken checksum, truncated frames, valid
@@ -164,19 +153,8 @@ fn main() {
     );
     let _ = stop.send(());
 
-    // CPU share of a real-time vehicle (skipped when criterion is only listing or testing).
+    // The shed rate (skipped when criterion is only listing or testing).
     if std::env::args().any(|a| a == "--bench") {
-        let (_rig, stop) = rt.block_on(Rig::new(false));
-        std::thread::sleep(Duration::from_secs(1));
-        let (c0, t0) = (cpu_seconds(), Instant::now());
-        std::thread::sleep(Duration::from_secs(10));
-        let share = (cpu_seconds() - c0) / t0.elapsed().as_secs_f64();
-        println!(
-            "realtime/cpu_share (1 kHz physics, default streams, 10 s): {:.1} % of one core",
-            share * 100.0
-        );
-        let _ = stop.send(());
-
         // Shed rate: flood a real-time vehicle as fast as one thread can send, for 3 s.
         let mut config = Config::for_instance(0);
         config.bind = "127.0.0.1:0".parse().unwrap();

@@ -10,6 +10,7 @@
 //! - [`params`]: every tunable and the PARAM-protocol table.
 //! - [`vehicle`]: plant + loops + the mode state machine, without I/O.
 //! - [`server`]: the MAVLink endpoint (link, dispatch, commands, streams, real time / lockstep).
+//! - [`swarm`]: several vehicles in one process (`--count`), their ports and one clock.
 //!
 //! The binary parses arguments and calls [`run`].
 
@@ -20,6 +21,7 @@ pub mod mission;
 pub mod params;
 pub mod plant;
 pub mod server;
+pub mod swarm;
 pub mod vehicle;
 
 use params::Settings;
@@ -63,6 +65,18 @@ pub struct Config {
     pub tlog: Option<std::path::PathBuf>,
     /// MAVLink 2 signing: sign everything, accept only signed frames (`--signing-key`).
     pub signing_key: Option<protocol::signing::SigningKey>,
+    /// Several frames a datagram (what one wake-up sends to an address goes out together, as
+    /// PX4 does); `false`: one frame a datagram (`--one-frame-per-datagram`).
+    pub batch: bool,
+    /// Lockstep: how long to poll awake for the next setpoint after answering one. Zero by
+    /// default (a vehicle sharing a runtime with other tasks must not hold its thread); the
+    /// `vehicle-sim` binary of one vehicle, alone on its thread, uses [`server::LOCKSTEP_SPIN`].
+    pub lockstep_spin: std::time::Duration,
+    /// Real time: the timer wakes the plant at most this often (default 25 ms). Messages that
+    /// fall due in between go out together at the next wake-up, each stamped with its own
+    /// simulated time; a received setpoint is still taken at once, at the simulated time it
+    /// arrives. `--tick-ms 1` wakes at every physics step (PX4 SITL-like, 1 kHz wake-ups).
+    pub tick: std::time::Duration,
 }
 
 impl Config {
@@ -83,6 +97,9 @@ impl Config {
             home: Home::default(),
             tlog: None,
             signing_key: None,
+            batch: true,
+            lockstep_spin: std::time::Duration::ZERO,
+            tick: std::time::Duration::from_millis(25),
         }
     }
 

@@ -5,7 +5,9 @@ use clap::Parser;
 use protocol::Airframe;
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::time::Duration;
 use vehicle_sim::server::Home;
+use vehicle_sim::swarm::Plan;
 use vehicle_sim::Config;
 
 #[derive(Parser, Debug)]
@@ -55,6 +57,26 @@ struct Args {
     /// sent is signed, only signed frames are accepted (and unsigned RADIO_STATUS).
     #[arg(long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
+    /// Send every frame in its own datagram (default: what one wake-up sends to an address goes
+    /// in one datagram, as PX4 does; for a tool that reads only a datagram's first frame).
+    #[arg(long)]
+    one_frame_per_datagram: bool,
+    /// Real time: wake the plant at most every MS milliseconds; messages due in between go out
+    /// together, each stamped with its own simulated time (setpoints still act on arrival).
+    #[arg(long, value_name = "MS", default_value_t = 25.0)]
+    tick_ms: f64,
+    /// Vehicles in this process: instances i .. i+N-1, each its own socket (bind port + j),
+    /// system id and streams (see --remote-base-port), one clock.
+    #[arg(long, default_value_t = 1)]
+    count: u16,
+    /// Instance k streams to 127.0.0.1:(this + k) (default 14540, PX4's; given, it applies even
+    /// with --no-default-remotes). PX4's rule meets the bind ports from instance 40 on; past
+    /// that, move it (e.g. 24540). A clash is refused.
+    #[arg(long)]
+    remote_base_port: Option<u16>,
+    /// A swarm's vehicles start this far apart, east, m (each its own home and local frame).
+    #[arg(long, default_value_t = 2.0)]
+    spacing: f64,
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -72,8 +94,7 @@ fn parse_home(s: &str) -> Result<Home, String> {
     }
 }
 
-#[tokio::main]
-async fn main() -> Result<()> {
+fn main() -> Result<()> {
     use std::io::IsTerminal;
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -83,15 +104,33 @@ async fn main() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     let args = Args::parse();
+    let plan = plan(args)?;
+    let configs = plan.configs().context("vehicle-sim")?;
+    // One vehicle: one thread, so a datagram wakes the task that reads it directly (no hand-over
+    // between an I/O thread and a worker, which doubles a lockstep round trip). A swarm: every
+    // core.
+    let runtime = if configs.len() == 1 {
+        tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?
+    } else {
+        tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()?
+    };
+    runtime.block_on(run(configs))
+}
+
+/// The swarm (of one, by default) the arguments describe.
+fn plan(args: Args) -> Result<Plan> {
     let mut config = Config::for_instance(args.instance);
     if let Some(b) = args.bind {
         config.bind = b;
     }
-    if args.no_default_remotes {
-        config.remotes.clear();
-    }
-    config.remotes.extend(args.remotes);
     if let Some(s) = args.sysid {
+        if args.count > 1 {
+            anyhow::bail!("--sysid names one vehicle; a swarm's ids follow the instance (1 + i)");
+        }
         config.system_id = s;
     }
     if let Some(p) = &args.airframe {
@@ -109,18 +148,48 @@ async fn main() -> Result<()> {
         .map(protocol::signing::SigningKey::load)
         .transpose()?;
     config.lockstep = args.lockstep;
+    anyhow::ensure!(
+        args.tick_ms.is_finite() && (0.0..=100.0).contains(&args.tick_ms),
+        "--tick-ms {}: expected 0..100",
+        args.tick_ms
+    );
+    config.tick = Duration::from_secs_f64(args.tick_ms * 1e-3);
+    if args.count == 1 {
+        // Alone on its thread: poll awake for the next lockstep setpoint.
+        config.lockstep_spin = vehicle_sim::server::LOCKSTEP_SPIN;
+    }
+    config.batch = !args.one_frame_per_datagram;
     config.tlog = args.tlog;
-    let summary = vehicle_sim::run(config, async {
+    let mut shared_remotes = Vec::new();
+    if !args.no_default_remotes {
+        shared_remotes.push(SocketAddr::from(([127, 0, 0, 1], 14550)));
+    }
+    shared_remotes.extend(args.remotes);
+    Ok(Plan {
+        first: config,
+        count: args.count,
+        remote_base: args
+            .remote_base_port
+            .or((!args.no_default_remotes).then_some(vehicle_sim::swarm::DEFAULT_REMOTE_BASE)),
+        shared_remotes,
+        spacing: args.spacing,
+    })
+}
+
+async fn run(configs: Vec<Config>) -> Result<()> {
+    let summaries = vehicle_sim::swarm::run(configs, async {
         let _ = tokio::signal::ctrl_c().await;
     })
     .await
     .context("vehicle-sim")?;
-    tracing::info!(
-        "stopped at t = {:.2} s: {} frames in, {} bad datagrams, {} setpoints rejected",
-        summary.sim_time,
-        summary.link.frames_in,
-        summary.link.bad_datagrams,
-        summary.counters.setpoints_rejected
-    );
+    for summary in &summaries {
+        tracing::info!(
+            "stopped at t = {:.2} s: {} frames in, {} bad datagrams, {} setpoints rejected",
+            summary.sim_time,
+            summary.link.frames_in,
+            summary.link.bad_datagrams,
+            summary.counters.setpoints_rejected
+        );
+    }
     Ok(())
 }

@@ -14,6 +14,7 @@ pub mod console;
 pub mod session;
 pub mod setpoints;
 mod stepper;
+pub use stepper::LOCKSTEP_SPIN;
 
 use crate::controller::{ControllerConfig, Divergence};
 use crate::report::{Figures, Sample};
@@ -89,6 +90,12 @@ pub struct FlyConfig {
     /// Parameters written to the vehicle before arming (a scenario's plant disturbances as
     /// vehicle-sim's `SIM_*`), each confirmed by its PARAM_VALUE.
     pub vehicle_params: Vec<(String, f32)>,
+    /// Which vehicle of several this flight is (`v3`): appended to the flight's name.
+    pub label: Option<String>,
+    /// Lockstep: how long to poll awake for each answer before sleeping on the socket. Zero by
+    /// default (a flight sharing a runtime must not hold its thread); `offboard fly` of one
+    /// vehicle, alone on its thread, uses [`LOCKSTEP_SPIN`].
+    pub lockstep_spin: Duration,
 }
 
 impl FlyConfig {
@@ -113,6 +120,8 @@ impl FlyConfig {
             control_delay: 0,
             signing_key: None,
             vehicle_params: Vec::new(),
+            label: None,
+            lockstep_spin: Duration::ZERO,
         }
     }
 
@@ -232,6 +241,49 @@ pub struct Flights<'a> {
 /// Flies the paper's rectangle (or `duration` of it) and lands. On Ctrl-C (`shutdown`) in
 /// flight it commands LAND, waits for touchdown or a timeout, and returns `Interrupted`; on
 /// divergence it hands the vehicle to LOITER and returns the report with `divergence` set.
+/// Flies several vehicles at once, one [`fly`] each as its own task (so a multi-thread runtime
+/// spreads them over the cores), each from where its vehicle stands; `shutdown` lands them all.
+/// The results come in the order of `configs`.
+pub async fn fly_many(
+    configs: Vec<FlyConfig>,
+    shutdown: impl Future,
+) -> Vec<Result<FlightReport, FlyError>> {
+    let (stop, stopped) = tokio::sync::watch::channel(false);
+    let tasks: Vec<_> = configs
+        .into_iter()
+        .map(|c| {
+            let mut stopped = stopped.clone();
+            tokio::spawn(fly(c, async move {
+                let _ = stopped.wait_for(|s| *s).await;
+            }))
+        })
+        .collect();
+    let all = futures_join(tasks);
+    tokio::pin!(all);
+    let results = tokio::select! {
+        r = &mut all => r,
+        _ = shutdown => {
+            let _ = stop.send(true);
+            all.await
+        }
+    };
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|e| Err(FlyError::Task(e.to_string()))))
+        .collect()
+}
+
+/// Awaits every task in order.
+async fn futures_join<T>(
+    tasks: Vec<tokio::task::JoinHandle<T>>,
+) -> Vec<Result<T, tokio::task::JoinError>> {
+    let mut out = Vec::with_capacity(tasks.len());
+    for t in tasks {
+        out.push(t.await);
+    }
+    out
+}
+
 pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightReport, FlyError> {
     tokio::pin!(shutdown);
     let mut session = Session::open(&config).await?;

@@ -169,7 +169,8 @@ impl Session {
                 config.lockstep,
                 config.controller.h,
                 config.telemetry_timeout,
-            ),
+            )
+            .with_spin(config.lockstep_spin),
             controller: Controller::new(config.controller, &model)?,
             mixer: Mixer::new(&airframe),
             airframe,
@@ -179,7 +180,8 @@ impl Session {
             state: None,
             offboard_since: None,
             phase_start: 0.0,
-            samples: Vec::new(),
+            // Every control period's sample, reserved up front (no reallocation in flight).
+            samples: Vec::with_capacity(sample_capacity(config)),
             wall0,
             speaker,
             pipeline: VecDeque::with_capacity(config.control_delay + 1),
@@ -397,7 +399,10 @@ impl Session {
         divergence: Option<(f64, Divergence)>,
         origin: Vector3<f64>,
     ) -> FlightReport {
-        let name = format!("fly-{}", self.config.setpoint.name());
+        let name = match &self.config.label {
+            Some(l) => format!("fly-{}-{l}", self.config.setpoint.name()),
+            None => format!("fly-{}", self.config.setpoint.name()),
+        };
         FlightReport {
             figures: Figures::compute(
                 &name,
@@ -429,4 +434,11 @@ impl Session {
     fn state(&self) -> VehicleState {
         self.state.unwrap_or_default()
     }
+}
+
+/// Control periods of the trajectory and a margin: the samples a flight records (at most
+/// 200,000 reserved; a longer flight grows its buffer as it goes).
+fn sample_capacity(config: &FlyConfig) -> usize {
+    let seconds = config.duration.unwrap_or(config.trajectory.duration()) + 30.0;
+    (seconds / config.controller.h.max(1e-3)).clamp(0.0, 200_000.0) as usize
 }

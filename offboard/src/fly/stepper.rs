@@ -13,6 +13,9 @@ const LOCKSTEP_MIN_TIMEOUT: Duration = Duration::from_secs(2);
 /// In lockstep, a setpoint unanswered for this long is sent again (the same message, so the
 /// vehicle knows it for a repeat: it answers again without advancing time).
 const LOCKSTEP_RESEND: Duration = Duration::from_millis(5);
+/// In lockstep, how long we poll awake for the answer before sleeping on the socket: a round
+/// trip awake costs a few µs, one through sleep and wake-up tens (vehicle-sim does the same).
+pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(100);
 
 /// Paces the control loop and measures its period.
 pub(super) struct Stepper {
@@ -29,6 +32,8 @@ pub(super) struct Stepper {
     /// The timestamp of the last lockstep setpoint, µs: strictly increasing, so the vehicle
     /// tells a resend (or one overtaken by its successor) from a new step.
     stamp_us: u64,
+    /// Lockstep: polling awake for an answer this long before sleeping.
+    spin: Duration,
 }
 
 impl Stepper {
@@ -46,7 +51,14 @@ impl Stepper {
             record_jitter: false,
             resends: 0,
             stamp_us: 0,
+            spin: LOCKSTEP_SPIN,
         }
+    }
+
+    /// Polls awake for a lockstep answer for `spin` before sleeping (zero: never).
+    pub fn with_spin(mut self, spin: Duration) -> Self {
+        self.spin = spin;
+        self
     }
 
     /// Sends `msg` and returns the state to act on next.
@@ -94,7 +106,10 @@ impl Stepper {
                 c.send(msg).await?;
                 resend_at = now + LOCKSTEP_RESEND;
             }
-            c.pump(left.min(resend_at.saturating_duration_since(now)))
+            if !self.spin.is_zero() && c.spin_pump(self.spin) {
+                continue;
+            }
+            c.pump(left.min(resend_at.saturating_duration_since(Instant::now())))
                 .await?;
         }
     }

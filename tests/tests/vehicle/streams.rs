@@ -50,3 +50,62 @@ async fn a_50_hz_stream_delivers_50_per_second_and_intervals_change() -> Result<
     v.stop().await?;
     Ok(())
 }
+
+/// Frames per datagram and the ODOMETRY stamps of 1 s of the default streams at a listener.
+async fn datagrams_for_a_second(batch: bool) -> Result<(Vec<usize>, Vec<u64>)> {
+    let listener = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
+    let to = listener.local_addr()?;
+    let v = spawn_vehicle(|c| {
+        c.remotes = vec![to];
+        c.batch = batch;
+    })
+    .await?;
+    let (mut per_datagram, mut stamps) = (Vec::new(), Vec::new());
+    let mut buf = [0u8; 4096];
+    let deadline = tokio::time::Instant::now() + S;
+    while let Ok(r) = tokio::time::timeout_at(deadline, listener.recv_from(&mut buf)).await {
+        let (len, _) = r?;
+        let mut n = 0;
+        for item in protocol::frame::scan_datagram(&buf[..len]) {
+            if let protocol::frame::Item::Frame(f) = item {
+                n += 1;
+                if let Ok(MavMessage::ODOMETRY(o)) = f.decode() {
+                    stamps.push(o.time_usec);
+                }
+            }
+        }
+        per_datagram.push(n);
+    }
+    v.stop().await?;
+    Ok((per_datagram, stamps))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn batched_datagrams_carry_every_step_stamp_and_one_frame_mode_sends_one_each() -> Result<()>
+{
+    // Default: what one wake-up sends goes in one datagram; each message keeps its own step's
+    // simulated time (ODOMETRY every 10 ms exactly, however the wake-ups fell).
+    let (batched, stamps) = datagrams_for_a_second(true).await?;
+    assert!(batched.iter().any(|&n| n > 1), "{batched:?}");
+    assert!(stamps.len() >= 80, "{} ODOMETRY in 1 s", stamps.len());
+    for w in stamps.windows(2) {
+        assert_eq!(
+            w[1] - w[0],
+            10_000,
+            "ODOMETRY 10 ms apart in simulated time: {stamps:?}"
+        );
+    }
+    // --one-frame-per-datagram: one frame in every datagram, the same streams.
+    let (single, stamps) = datagrams_for_a_second(false).await?;
+    assert!(single.iter().all(|&n| n == 1), "{single:?}");
+    assert!(stamps.len() >= 80, "{} ODOMETRY in 1 s", stamps.len());
+    let frames = |v: &[usize]| v.iter().sum::<usize>();
+    assert!(
+        single.len() > 3 * batched.len(),
+        "{} vs {} datagrams",
+        single.len(),
+        batched.len()
+    );
+    assert!(frames(&single).abs_diff(frames(&batched)) * 10 < frames(&batched));
+    Ok(())
+}

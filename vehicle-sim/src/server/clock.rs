@@ -50,6 +50,14 @@ impl RealTime {
     }
 }
 
+impl RealTime {
+    /// The wall time at which simulated time reaches `sim` (now or past for `sim` behind).
+    pub fn wall_at(&self, sim: f64) -> Instant {
+        let ahead = (sim - self.anchor_sim).max(0.0);
+        self.anchor + std::time::Duration::from_secs_f64(ahead)
+    }
+}
+
 /// Physics steps of `1 / physics_hz` in one lockstep period `lockstep_dt` (at least one).
 pub fn lockstep_steps(lockstep_dt: f64, physics_hz: f64) -> u64 {
     (lockstep_dt * physics_hz).round().max(1.0) as u64

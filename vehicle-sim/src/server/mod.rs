@@ -47,6 +47,15 @@ pub use crate::home::Home;
 const HOUSEKEEPING: Duration = Duration::from_millis(50);
 /// Peers the vehicle's link remembers at most.
 const MAX_PEERS: usize = 32;
+/// Lockstep: how long the vehicle polls for the next setpoint after answering one before it
+/// sleeps. A round trip awake costs a few µs; one through sleep and wake-up, tens.
+pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(100);
+/// Lockstep: setpoints answered awake in a row before the run loop looks at its timers and
+/// shutdown.
+const LOCKSTEP_SPIN_ROUNDS: usize = 64;
+/// In real time, with every stream off, the plant is still stepped this often (so a mode change
+/// is announced within it), s.
+pub const MAX_WAKE: f64 = 0.1;
 
 /// Counters a test or a log can read.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -92,6 +101,10 @@ pub struct Server {
     counters: Counters,
     rejects: RejectReports,
     due: Vec<u32>,
+    /// Real time: when the wall-clock protocol timers last ran.
+    housekept: Option<Instant>,
+    /// Frames of the last wake-up (reused: receiving allocates nothing).
+    inbox: Vec<protocol::link::Received>,
     transfer: Transfer,
     /// The kind and timestamp of the last lockstep setpoint (a repeat is answered, not run).
     last_lockstep_stamp: Option<(&'static str, u64)>,
@@ -118,6 +131,7 @@ impl Server {
         if let Some(key) = &config.signing_key {
             link.set_signing(protocol::signing::Signing::new(key, 0));
         }
+        link.set_batching(config.batch);
         let mut settings = config.settings.clone();
         settings.simulation.lockstep = config.lockstep;
         let vehicle = Vehicle::new(settings);
@@ -141,6 +155,8 @@ impl Server {
             counters: Counters::default(),
             rejects: RejectReports::default(),
             due: Vec::new(),
+            inbox: Vec::new(),
+            housekept: None,
             transfer: Transfer::default(),
             last_lockstep_stamp: None,
             signing_reported: Default::default(),
@@ -153,41 +169,64 @@ impl Server {
     }
 
     /// Runs until `shutdown` completes.
-    pub async fn run(mut self, shutdown: impl Future) -> Result<Summary, Error> {
+    pub async fn run(self, shutdown: impl Future) -> Result<Summary, Error> {
+        let now = Instant::now();
+        self.run_from(now, shutdown).await
+    }
+
+    /// [`Self::run`] with simulated time 0 at wall time `epoch` (a swarm shares one epoch, so
+    /// all its vehicles keep one clock).
+    pub async fn run_from(
+        mut self,
+        epoch: Instant,
+        shutdown: impl Future,
+    ) -> Result<Summary, Error> {
         tokio::pin!(shutdown);
         let dt = 1.0 / self.vehicle.settings.simulation.physics_hz;
-        let mut tick = tokio::time::interval(Duration::from_secs_f64(dt.max(1e-3)));
-        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut wall_heartbeat = tokio::time::interval(Duration::from_secs(1));
         // Protocol timers on the wall clock (mission transfers), in both modes.
         let mut housekeeping = tokio::time::interval(HOUSEKEEPING);
         housekeeping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut clock = RealTime::new(Instant::now(), self.vehicle.time(), dt);
+        let mut clock = RealTime::new(epoch, self.vehicle.time(), dt);
         let lockstep = self.config.lockstep;
+        // Real time: one timer, re-armed for the next stream message due (no 1 kHz wake-up).
+        let wake = tokio::time::sleep_until(epoch.into());
+        tokio::pin!(wake);
+        let mut inbox = std::mem::take(&mut self.inbox);
         // Announce ourselves at once (MAVSDK never speaks first).
         self.send_due();
         loop {
+            // Decoding happens inside the receive: note the peer count before it.
+            let peers = self.link.stats().peers_added;
+            let mut received = false;
             tokio::select! {
                 _ = &mut shutdown => break,
-                frames = self.link.recv() => {
-                    for r in frames {
-                        self.handle(r);
+                _ = self.link.recv_into(&mut inbox) => {
+                    received = true;
+                    if !lockstep {
+                        // A setpoint acts at the simulated time it arrives.
+                        self.real_time_tick(&mut clock, dt);
                     }
-                    self.answer_unknown_commands();
+                    self.on_frames(&mut inbox, peers);
                 }
-                _ = tick.tick(), if !lockstep => self.real_time_tick(&mut clock, dt),
+                _ = &mut wake, if !lockstep => self.real_time_tick(&mut clock, dt),
                 _ = wall_heartbeat.tick(), if lockstep => {
                     // In lockstep, simulated time may stand still; the vehicle must not fall
                     // silent, so HEARTBEAT also goes out on the wall clock.
                     let hb = messages::heartbeat(&self.vehicle);
                     self.link.send(&hb);
                 }
-                _ = housekeeping.tick() => {
-                    self.mission_tick();
-                    self.report_signing_rejects();
-                }
+                _ = housekeeping.tick(), if lockstep => self.housekeeping(),
             }
             self.flush_events();
+            self.link.flush();
+            if lockstep && received && !self.config.lockstep_spin.is_zero() {
+                self.spin_for_setpoints(&mut inbox);
+            }
+            if !lockstep {
+                let next = self.next_wake();
+                wake.as_mut().reset(clock.wall_at(next).into());
+            }
         }
         tracing::info!("shutting down at t = {:.3} s", self.vehicle.time());
         match self.link.close_tlog() {
@@ -200,6 +239,54 @@ impl Server {
             link: self.link.stats(),
             counters: self.counters,
         })
+    }
+
+    /// Handles the frames of one wake-up; a peer new since `peers_before` is greeted.
+    fn on_frames(&mut self, inbox: &mut Vec<protocol::link::Received>, peers_before: u64) {
+        for r in inbox.drain(..) {
+            self.handle(r);
+        }
+        self.answer_unknown_commands();
+        if self.link.stats().peers_added > peers_before {
+            // Greet a new peer at once: in lockstep, time (and with it every stream) stands
+            // still until its first setpoint.
+            let hb = messages::heartbeat(&self.vehicle);
+            self.link.send(&hb);
+        }
+    }
+
+    /// Lockstep: the next setpoint usually follows an answer within microseconds, so wait for
+    /// it awake ([`LOCKSTEP_SPIN`] each, [`LOCKSTEP_SPIN_ROUNDS`] answers at most before the
+    /// run loop's other duties get their turn).
+    fn spin_for_setpoints(&mut self, inbox: &mut Vec<protocol::link::Received>) {
+        for _ in 0..LOCKSTEP_SPIN_ROUNDS {
+            let peers = self.link.stats().peers_added;
+            if !self.link.spin_recv_into(inbox, self.config.lockstep_spin) {
+                return;
+            }
+            self.on_frames(inbox, peers);
+            self.flush_events();
+            self.link.flush();
+        }
+    }
+
+    /// Protocol timers on the wall clock: mission transfers, signing reports.
+    fn housekeeping(&mut self) {
+        self.mission_tick();
+        self.report_signing_rejects();
+    }
+
+    /// The simulated time of the next real-time wake-up: the next stream message due, but no
+    /// sooner than one `tick` on (what falls due in between goes out together, each message
+    /// stamped with its own step's time) and no later than [`MAX_WAKE`].
+    fn next_wake(&self) -> f64 {
+        let t = self.vehicle.time();
+        let step = 1.0 / self.vehicle.settings.simulation.physics_hz;
+        let soonest = t + self.config.tick.as_secs_f64().max(step);
+        let latest = t + MAX_WAKE.max(soonest - t);
+        self.streams
+            .next_due()
+            .map_or(latest, |due| due.clamp(soonest, latest))
     }
 
     /// Frames signing rejected since the last report: one STATUSTEXT at most once a second.
@@ -257,6 +344,7 @@ impl Server {
             self.step_physics(dt);
         }
         self.flush_events();
+        self.link.flush();
     }
 
     /// The vehicle (read-only).
@@ -272,15 +360,22 @@ impl Server {
     /// Steps until simulated time has caught up with the steady clock (no drift), then sends
     /// the streams that came due.
     fn real_time_tick(&mut self, clock: &mut RealTime, dt: f64) {
+        // The wall-clock protocol timers ride on the plant's wake-ups (no wake-up of their own).
+        let now = Instant::now();
+        if self.housekept.is_none_or(|t| now - t >= HOUSEKEEPING) {
+            self.housekept = Some(now);
+            self.housekeeping();
+        }
         let catch = clock.catch_up(Instant::now(), self.vehicle.time());
         if let Some(backlog) = catch.dropped {
             tracing::warn!("stalled {backlog:.2} s: dropping the backlog");
             self.counters.reanchors += 1;
         }
+        // Each step's messages carry its own simulated time, however many steps a wake-up runs.
         for _ in 0..catch.steps {
             self.step_physics(dt);
+            self.send_due();
         }
-        self.send_due();
     }
 
     fn step_physics(&mut self, dt: f64) {

@@ -108,6 +108,15 @@ impl Streams {
             })
     }
 
+    /// When the next message falls due, s of simulated time (`None`: every stream is off).
+    pub fn next_due(&self) -> Option<f64> {
+        self.streams
+            .iter()
+            .filter(|s| s.interval.is_some())
+            .map(|s| s.next_due)
+            .reduce(f64::min)
+    }
+
     /// The messages due at simulated time `now`; each is rescheduled one interval on (or from
     /// now, if it fell more than an interval behind).
     pub fn due(&mut self, now: f64, out: &mut Vec<u32>) {

@@ -1,0 +1,237 @@
+//! The lockstep flight at the link's floor, as users run it: `vehicle-sim --lockstep` and
+//! `offboard fly --lockstep` as two processes (climb, the 60 s rectangle, land: about 7,300
+//! control periods), beside a plain UDP ping-pong between two processes with the same number of
+//! round trips and the same datagram sizes (the setpoint one way, a mean lockstep answer the
+//! other). Prints both medians and their ratio.
+//!
+//! The ping-pong's peer is this bench binary itself, started again with `FLOOR_ECHO=1`.
+
+use criterion::Criterion;
+use std::io::{BufRead, BufReader, Write};
+use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Round trips of the flight: climb 8 s + 60 s + landing, at 100 Hz (the flight prints its own).
+const ROUND_TRIPS: usize = 7_300;
+
+/// The echo peer: answers every datagram with `FLOOR_ANSWER` bytes to its sender.
+fn echo() -> ! {
+    let answer = vec![0u8; std::env::var("FLOOR_ANSWER").unwrap().parse().unwrap()];
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    println!("{}", sock.local_addr().unwrap().port());
+    std::io::stdout().flush().unwrap();
+    let mut buf = [0u8; 2048];
+    sock.set_read_timeout(Some(Duration::from_secs(30)))
+        .unwrap();
+    while let Ok((_, from)) = sock.recv_from(&mut buf) {
+        let _ = sock.send_to(&answer, from);
+    }
+    std::process::exit(0)
+}
+
+fn vehicle_sim() -> PathBuf {
+    // vehicle-sim's binary belongs to another package: `cargo bench -p vehicle-sim -p offboard`
+    // builds it beside ours (same profile directory).
+    let offboard = PathBuf::from(env!("CARGO_BIN_EXE_offboard"));
+    let sim = offboard.with_file_name("vehicle-sim");
+    assert!(
+        sim.exists(),
+        "{} is not built: run `cargo bench -p vehicle-sim -p offboard` (or `cargo build --release -p vehicle-sim`)",
+        sim.display()
+    );
+    sim
+}
+
+fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// One whole flight as two processes; returns its wall time (offboard start to exit).
+fn flight(sim: &PathBuf) -> Duration {
+    let port = free_port();
+    let bind = format!("127.0.0.1:{port}");
+    let mut v = Command::new(sim)
+        .args(["--lockstep", "--no-default-remotes", "--bind", &bind])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for it to say it is bound.
+    let mut err = BufReader::new(v.stderr.take().unwrap());
+    let mut line = String::new();
+    while err.read_line(&mut line).unwrap() > 0 && !line.contains("vehicle-sim system") {
+        line.clear();
+    }
+    let t0 = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_offboard"))
+        .args([
+            "fly",
+            "--lockstep",
+            "--json",
+            "--connect",
+            &format!("udpout:{bind}"),
+        ])
+        .output()
+        .unwrap();
+    let wall = t0.elapsed();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = v.kill();
+    let _ = v.wait();
+    wall
+}
+
+/// The mean size of a lockstep answer datagram and of the setpoint, bytes: measured against an
+/// in-process vehicle with the default streams over 1,000 periods.
+fn sizes() -> (usize, usize) {
+    use mavlink::dialects::common::*;
+    use mavlink::MessageData;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let mut config = vehicle_sim::Config::for_instance(0);
+        config.bind = "127.0.0.1:0".parse().unwrap();
+        config.remotes.clear();
+        config.lockstep = true;
+        let server = vehicle_sim::Server::bind(config).await.unwrap();
+        let to = server.local_addr();
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let task = tokio::spawn(server.run(async move {
+            let _ = stopped.await;
+        }));
+        let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let (mut total, mut n, mut setpoint_len) = (0usize, 0usize, 0);
+        let mut buf = [0u8; 4096];
+        for k in 1..=1000u64 {
+            let mut controls = [0.0f32; 16];
+            controls[..4].fill(0.62);
+            let m = MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+                time_usec: k * 10_000,
+                flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+                controls,
+                mode: MavModeFlag::empty(),
+            });
+            let h = mavlink::MavHeader {
+                system_id: 255,
+                component_id: 190,
+                sequence: k as u8,
+            };
+            let mut frame = Vec::new();
+            mavlink::write_v2_msg(&mut frame, h, &m).unwrap();
+            setpoint_len = frame.len();
+            sock.send_to(&frame, to).await.unwrap();
+            // The answer is the datagram with the ODOMETRY (id 331) in it.
+            loop {
+                let (len, _) = tokio::time::timeout(Duration::from_secs(2), sock.recv_from(&mut buf))
+                    .await
+                    .unwrap()
+                    .unwrap();
+                let has_odometry = protocol::frame::scan_datagram(&buf[..len]).any(|i| {
+                    matches!(i, protocol::frame::Item::Frame(f) if f.message_id == ODOMETRY_DATA::ID)
+                });
+                if has_odometry {
+                    total += len;
+                    n += 1;
+                    break;
+                }
+            }
+        }
+        let _ = stop.send(());
+        let _ = task.await;
+        (setpoint_len, total / n)
+    })
+}
+
+fn ping_pong(peer: std::net::SocketAddr, request: &[u8]) -> Duration {
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    sock.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let mut buf = [0u8; 4096];
+    let t0 = Instant::now();
+    for _ in 0..ROUND_TRIPS {
+        sock.send_to(request, peer).unwrap();
+        sock.recv_from(&mut buf).unwrap();
+    }
+    t0.elapsed()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    if std::env::var_os("FLOOR_ECHO").is_some() {
+        echo();
+    }
+    // Two processes and whole flights: nothing to do when criterion only lists or tests.
+    if !std::env::args().any(|a| a == "--bench") {
+        return;
+    }
+    let sim = vehicle_sim();
+    let (request, answer) = sizes();
+    let mut peer = Command::new(std::env::current_exe().unwrap())
+        .env("FLOOR_ECHO", "1")
+        .env("FLOOR_ANSWER", answer.to_string())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut port = String::new();
+    BufReader::new(peer.stdout.take().unwrap())
+        .read_line(&mut port)
+        .unwrap();
+    let peer_addr: std::net::SocketAddr = format!("127.0.0.1:{}", port.trim()).parse().unwrap();
+    let request_bytes = vec![0u8; request];
+
+    let mut c = Criterion::default().configure_from_args();
+    let mut g = c.benchmark_group("floor");
+    g.sample_size(10);
+    let mut flights = Vec::new();
+    g.bench_function("lockstep_flight_two_processes", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let d = flight(&sim);
+                flights.push(d.as_secs_f64());
+                total += d;
+            }
+            total
+        })
+    });
+    let mut pongs = Vec::new();
+    g.bench_function("udp_ping_pong_two_processes_7300", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let d = ping_pong(peer_addr, &request_bytes);
+                pongs.push(d.as_secs_f64());
+                total += d;
+            }
+            total
+        })
+    });
+    g.finish();
+    c.final_summary();
+    let _ = peer.kill();
+    let _ = peer.wait();
+    {
+        let (f, p) = (median(flights), median(pongs));
+        println!(
+            "floor: lockstep flight {:.1} ms ({:.1} us a period), UDP ping-pong of {ROUND_TRIPS} round trips ({request} B -> {answer} B) {:.1} ms ({:.1} us each): ratio {:.2}",
+            f * 1e3,
+            f * 1e6 / ROUND_TRIPS as f64,
+            p * 1e3,
+            p * 1e6 / ROUND_TRIPS as f64,
+            f / p
+        );
+    }
+}
