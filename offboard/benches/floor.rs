@@ -2,9 +2,12 @@
 //! `offboard fly --lockstep` as two processes (climb, the 60 s rectangle, land: about 7,300
 //! control periods), beside a plain UDP ping-pong between two processes with the same number of
 //! round trips and the same datagram sizes (the setpoint one way, a mean lockstep answer the
-//! other). Prints both medians and their ratio.
+//! other), in two forms: blocking reads (each side sleeps in `recv` and is woken), and both
+//! sides polling a non-blocking socket awake (what the lockstep link does: the floor of it).
+//! Prints the medians and the ratios.
 //!
-//! The ping-pong's peer is this bench binary itself, started again with `FLOOR_ECHO=1`.
+//! The ping-pong's peer is this bench binary itself, started again with `FLOOR_ECHO=1` (or
+//! `FLOOR_ECHO=spin`).
 
 use criterion::Criterion;
 use std::io::{BufRead, BufReader, Write};
@@ -16,17 +19,28 @@ use std::time::{Duration, Instant};
 /// Round trips of the flight: climb 8 s + 60 s + landing, at 100 Hz (the flight prints its own).
 const ROUND_TRIPS: usize = 7_300;
 
-/// The echo peer: answers every datagram with `FLOOR_ANSWER` bytes to its sender.
+/// The echo peer: answers every datagram with `FLOOR_ANSWER` bytes to its sender; with
+/// `FLOOR_ECHO=spin` it polls its socket awake. Exits after 30 s without a datagram.
 fn echo() -> ! {
     let answer = vec![0u8; std::env::var("FLOOR_ANSWER").unwrap().parse().unwrap()];
+    let spin = std::env::var("FLOOR_ECHO").as_deref() == Ok("spin");
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
     println!("{}", sock.local_addr().unwrap().port());
     std::io::stdout().flush().unwrap();
     let mut buf = [0u8; 2048];
     sock.set_read_timeout(Some(Duration::from_secs(30)))
         .unwrap();
-    while let Ok((_, from)) = sock.recv_from(&mut buf) {
-        let _ = sock.send_to(&answer, from);
+    sock.set_nonblocking(spin).unwrap();
+    let mut heard = Instant::now();
+    while heard.elapsed() < Duration::from_secs(30) {
+        match sock.recv_from(&mut buf) {
+            Ok((_, from)) => {
+                let _ = sock.send_to(&answer, from);
+                heard = Instant::now();
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::hint::spin_loop(),
+            Err(_) => break,
+        }
     }
     std::process::exit(0)
 }
@@ -152,16 +166,43 @@ fn sizes() -> (usize, usize) {
     })
 }
 
-fn ping_pong(peer: std::net::SocketAddr, request: &[u8]) -> Duration {
+fn ping_pong(peer: std::net::SocketAddr, request: &[u8], spin: bool) -> Duration {
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
     sock.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    sock.set_nonblocking(spin).unwrap();
     let mut buf = [0u8; 4096];
     let t0 = Instant::now();
     for _ in 0..ROUND_TRIPS {
         sock.send_to(request, peer).unwrap();
-        sock.recv_from(&mut buf).unwrap();
+        let sent = Instant::now();
+        loop {
+            match sock.recv_from(&mut buf) {
+                Ok(_) => break,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    assert!(sent.elapsed() < Duration::from_secs(2), "echo lost");
+                    std::hint::spin_loop();
+                }
+                Err(e) => panic!("{e}"),
+            }
+        }
     }
     t0.elapsed()
+}
+
+/// Starts the echo peer (`spin`: polling awake) and returns it with its address.
+fn echo_peer(answer: usize, spin: bool) -> (std::process::Child, std::net::SocketAddr) {
+    let mut peer = Command::new(std::env::current_exe().unwrap())
+        .env("FLOOR_ECHO", if spin { "spin" } else { "1" })
+        .env("FLOOR_ANSWER", answer.to_string())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut port = String::new();
+    BufReader::new(peer.stdout.take().unwrap())
+        .read_line(&mut port)
+        .unwrap();
+    let addr = format!("127.0.0.1:{}", port.trim()).parse().unwrap();
+    (peer, addr)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -179,19 +220,7 @@ fn main() {
     }
     let sim = vehicle_sim();
     let (request, answer) = sizes();
-    let mut peer = Command::new(std::env::current_exe().unwrap())
-        .env("FLOOR_ECHO", "1")
-        .env("FLOOR_ANSWER", answer.to_string())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut port = String::new();
-    BufReader::new(peer.stdout.take().unwrap())
-        .read_line(&mut port)
-        .unwrap();
-    let peer_addr: std::net::SocketAddr = format!("127.0.0.1:{}", port.trim()).parse().unwrap();
     let request_bytes = vec![0u8; request];
-
     let mut c = Criterion::default().configure_from_args();
     let mut g = c.benchmark_group("floor");
     g.sample_size(10);
@@ -207,31 +236,41 @@ fn main() {
             total
         })
     });
-    let mut pongs = Vec::new();
-    g.bench_function("udp_ping_pong_two_processes_7300", |b| {
-        b.iter_custom(|iters| {
-            let mut total = Duration::ZERO;
-            for _ in 0..iters {
-                let d = ping_pong(peer_addr, &request_bytes);
-                pongs.push(d.as_secs_f64());
-                total += d;
-            }
-            total
-        })
-    });
+    let mut medians = Vec::new();
+    for (name, spin) in [
+        ("udp_ping_pong_two_processes_7300", false),
+        ("udp_ping_pong_polled_two_processes_7300", true),
+    ] {
+        let (mut peer, addr) = echo_peer(answer, spin);
+        let mut runs = Vec::new();
+        g.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let d = ping_pong(addr, &request_bytes, spin);
+                    runs.push(d.as_secs_f64());
+                    total += d;
+                }
+                total
+            })
+        });
+        let _ = peer.kill();
+        let _ = peer.wait();
+        medians.push(median(runs));
+    }
     g.finish();
     c.final_summary();
-    let _ = peer.kill();
-    let _ = peer.wait();
-    {
-        let (f, p) = (median(flights), median(pongs));
-        println!(
-            "floor: lockstep flight {:.1} ms ({:.1} us a period), UDP ping-pong of {ROUND_TRIPS} round trips ({request} B -> {answer} B) {:.1} ms ({:.1} us each): ratio {:.2}",
-            f * 1e3,
-            f * 1e6 / ROUND_TRIPS as f64,
-            p * 1e3,
-            p * 1e6 / ROUND_TRIPS as f64,
-            f / p
-        );
-    }
+    let (f, p, s) = (median(flights), medians[0], medians[1]);
+    let per = |x: f64| x * 1e6 / ROUND_TRIPS as f64;
+    println!(
+        "floor: lockstep flight {:.1} ms ({:.1} us a period); UDP ping-pong of {ROUND_TRIPS} round trips ({request} B -> {answer} B): blocking {:.1} ms ({:.1} us each), polled {:.1} ms ({:.1} us each); flight / blocking {:.2}, flight / polled {:.2}",
+        f * 1e3,
+        per(f),
+        p * 1e3,
+        per(p),
+        s * 1e3,
+        per(s),
+        f / p,
+        f / s
+    );
 }

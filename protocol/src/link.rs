@@ -32,6 +32,8 @@ pub const MAX_BATCH_BYTES: usize = 1472;
 const MAX_FRAME: usize = 280;
 /// Datagrams read per wake-up at most, so a flood cannot starve the caller's timers.
 pub const MAX_DRAIN: usize = 64;
+/// Frames a wake-up stops draining at (the receive vector's bound, bar one datagram's).
+pub const MAX_FRAMES_PER_WAKE: usize = 1024;
 /// Items (frames, rejected frames, garbage runs) scanned in one datagram at most.
 const MAX_ITEMS_PER_DATAGRAM: usize = 512;
 /// A peer heard for this long (with three frames or more) is established, s.
@@ -345,10 +347,11 @@ impl Link {
         }
     }
 
-    /// Decodes up to `max` datagrams already waiting on the socket into `out`.
+    /// Decodes up to `max` datagrams already waiting on the socket into `out` (fewer once it
+    /// holds [`MAX_FRAMES_PER_WAKE`] frames: a flood of many-frame datagrams cannot grow it).
     fn drain_into(&mut self, out: &mut Vec<Received>, max: usize) {
         for _ in 0..max {
-            if !self.try_read_into(out) {
+            if out.len() >= MAX_FRAMES_PER_WAKE || !self.try_read_into(out) {
                 break;
             }
         }

@@ -72,7 +72,7 @@ pub struct Config {
     /// default (a vehicle sharing a runtime with other tasks must not hold its thread); the
     /// `vehicle-sim` binary of one vehicle, alone on its thread, uses [`server::LOCKSTEP_SPIN`].
     pub lockstep_spin: std::time::Duration,
-    /// Real time: the timer wakes the plant at most this often (default 25 ms). Messages that
+    /// Real time: the timer wakes the plant at most this often (default 40 ms). Messages that
     /// fall due in between go out together at the next wake-up, each stamped with its own
     /// simulated time; a received setpoint is still taken at once, at the simulated time it
     /// arrives. `--tick-ms 1` wakes at every physics step (PX4 SITL-like, 1 kHz wake-ups).
@@ -99,7 +99,7 @@ impl Config {
             signing_key: None,
             batch: true,
             lockstep_spin: std::time::Duration::ZERO,
-            tick: std::time::Duration::from_millis(25),
+            tick: std::time::Duration::from_millis(40),
         }
     }
 

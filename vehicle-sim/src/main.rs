@@ -63,7 +63,7 @@ struct Args {
     one_frame_per_datagram: bool,
     /// Real time: wake the plant at most every MS milliseconds; messages due in between go out
     /// together, each stamped with its own simulated time (setpoints still act on arrival).
-    #[arg(long, value_name = "MS", default_value_t = 25.0)]
+    #[arg(long, value_name = "MS", default_value_t = 40.0)]
     tick_ms: f64,
     /// Vehicles in this process: instances i .. i+N-1, each its own socket (bind port + j),
     /// system id and streams (see --remote-base-port), one clock.

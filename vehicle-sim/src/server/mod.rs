@@ -184,7 +184,8 @@ impl Server {
         tokio::pin!(shutdown);
         let dt = 1.0 / self.vehicle.settings.simulation.physics_hz;
         let mut wall_heartbeat = tokio::time::interval(Duration::from_secs(1));
-        // Protocol timers on the wall clock (mission transfers), in both modes.
+        // Lockstep: the protocol timers on the wall clock (mission transfers) have their own
+        // timer; in real time they ride on the plant's wake-ups.
         let mut housekeeping = tokio::time::interval(HOUSEKEEPING);
         housekeeping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut clock = RealTime::new(epoch, self.vehicle.time(), dt);
@@ -357,8 +358,8 @@ impl Server {
         self.counters
     }
 
-    /// Steps until simulated time has caught up with the steady clock (no drift), then sends
-    /// the streams that came due.
+    /// Steps until simulated time has caught up with the steady clock (no drift), sending after
+    /// each step the stream messages due at its time.
     fn real_time_tick(&mut self, clock: &mut RealTime, dt: f64) {
         // The wall-clock protocol timers ride on the plant's wake-ups (no wake-up of their own).
         let now = Instant::now();
