@@ -62,6 +62,66 @@ fn lockstep_flight_over_udp(c: &mut Criterion) {
     g.finish();
 }
 
+/// One offboard flying a swarm: `vehicle_sim::swarm` hosts 10 lockstep vehicles in this
+/// process and `fly_many` flies the whole flight (climb, 60 s rectangle, land) on all ten at
+/// once, each its own task and link; every flight must land with the single flight's figures.
+fn lockstep_swarm(c: &mut Criterion) {
+    use offboard::fly::{fly_many, FlyConfig};
+    use protocol::connection::Address;
+    use vehicle_sim::swarm::{Plan, Swarm};
+    const N: u16 = 10;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let mut g = c.benchmark_group("swarm");
+    g.sample_size(10);
+    g.throughput(criterion::Throughput::Elements(N as u64));
+    g.bench_function("offboard_10_lockstep_flights", |b| {
+        b.iter(|| {
+            rt.block_on(async {
+                let mut first = vehicle_sim::Config::for_instance(0);
+                first.bind = "127.0.0.1:0".parse().unwrap();
+                first.lockstep = true;
+                let plan = Plan {
+                    first,
+                    count: N,
+                    remote_base: None,
+                    shared_remotes: Vec::new(),
+                    spacing: 2.0,
+                };
+                let swarm = Swarm::bind(plan.configs().unwrap()).await.unwrap();
+                let configs: Vec<_> = swarm
+                    .local_addrs()
+                    .into_iter()
+                    .map(|a| {
+                        let mut c = FlyConfig::new(Address::UdpOut(a));
+                        c.lockstep = true;
+                        c
+                    })
+                    .collect();
+                let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+                let vehicles = tokio::spawn(swarm.run(async move {
+                    let _ = stopped.await;
+                }));
+                let results = fly_many(configs, std::future::pending::<()>()).await;
+                let _ = stop.send(());
+                vehicles.await.unwrap().unwrap();
+                for r in &results {
+                    let r = r.as_ref().unwrap();
+                    assert!(r.landed);
+                    assert_eq!(
+                        r.figures.pos_rms_m,
+                        results[0].as_ref().unwrap().figures.pos_rms_m
+                    );
+                }
+            })
+        })
+    });
+    g.finish();
+}
+
 /// Sweep throughput: the paper's scenario over `controller.f` (8 cases x 60 s, 6,000 control
 /// periods and 60,000 RK4 steps each) on one thread and on one per core. Criterion reports the
 /// time of the whole sweep and its throughput in simulated vehicle-seconds per wall second
@@ -93,6 +153,7 @@ criterion_group!(
     controller_update,
     proposed_case,
     lockstep_flight_over_udp,
+    lockstep_swarm,
     sweep_throughput
 );
 criterion_main!(benches);
