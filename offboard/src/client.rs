@@ -240,9 +240,10 @@ impl Client {
 
     /// Receives one batch (no timeout: use in `select!`).
     pub async fn recv_batch(&mut self) -> Result<(), FlyError> {
+        // The buffer stays in place across the await: a cancelled receive (the real-time
+        // loop's select, a timeout) keeps it, so nothing is allocated again.
+        let got = self.conn.recv_into(&mut self.rx).await;
         let mut frames = std::mem::take(&mut self.rx);
-        let got = self.conn.recv_into(&mut frames).await;
-        // A cancelled receive leaves `rx` empty: it only grows again.
         for r in frames.drain(..) {
             self.absorb(r);
         }
