@@ -19,21 +19,17 @@ fn blocks() -> u64 {
 }
 
 fn setpoint(stamp_us: u64, seq: u8, frame: &mut Vec<u8>) {
-    let mut controls = [0.0f32; 16];
-    controls[..4].fill(0.62);
-    let m = MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
-        time_usec: stamp_us,
-        flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
-        controls,
-        mode: MavModeFlag::empty(),
-    });
+    let rotors = protocol::setpoint::RotorSetpoint {
+        normalized: [0.62; 4],
+    };
+    let data = protocol::setpoint::rotors_to_mavlink(&rotors, stamp_us, true).unwrap();
     let h = mavlink::MavHeader {
         system_id: 255,
         component_id: 190,
         sequence: seq,
     };
     frame.clear();
-    let _ = mavlink::write_v2_msg(frame, h, &m);
+    let _ = mavlink::write_v2_msg(frame, h, &MavMessage::HIL_ACTUATOR_CONTROLS(data));
 }
 
 async fn serve(

@@ -367,7 +367,7 @@ impl Server {
             self.housekept = Some(now);
             self.housekeeping();
         }
-        let catch = clock.catch_up(Instant::now(), self.vehicle.time());
+        let catch = clock.catch_up(now, self.vehicle.time());
         if let Some(backlog) = catch.dropped {
             tracing::warn!("stalled {backlog:.2} s: dropping the backlog");
             self.counters.reanchors += 1;
