@@ -9,7 +9,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use mavlink::dialects::common::MavMessage;
-use protocol::frame::{scan_datagram, Item, StreamDecoder};
+use protocol::wire::{scan_datagram, Item, StreamDecoder};
 
 fuzz_target!(|data: &[u8]| {
     let mut covered = 0usize;
@@ -23,7 +23,7 @@ fuzz_target!(|data: &[u8]| {
                         assert!((s.attitude.norm() - 1.0).abs() < 1e-9);
                     }
                 }
-                let _ = protocol::frame::command_of(&f);
+                let _ = protocol::wire::command_of(&f);
             }
             Item::Rejected { len } | Item::Garbage { len } => covered += len,
             Item::Incomplete => unreachable!("datagrams hold whole frames"),

@@ -146,12 +146,13 @@ fn sizes() -> (usize, usize) {
             sock.send_to(&frame, to).await.unwrap();
             // The answer is the datagram with the ODOMETRY (id 331) in it.
             loop {
-                let (len, _) = tokio::time::timeout(Duration::from_secs(2), sock.recv_from(&mut buf))
-                    .await
-                    .unwrap()
-                    .unwrap();
-                let has_odometry = protocol::frame::scan_datagram(&buf[..len]).any(|i| {
-                    matches!(i, protocol::frame::Item::Frame(f) if f.message_id == ODOMETRY_DATA::ID)
+                let (len, _) =
+                    tokio::time::timeout(Duration::from_secs(2), sock.recv_from(&mut buf))
+                        .await
+                        .unwrap()
+                        .unwrap();
+                let has_odometry = protocol::wire::scan_datagram(&buf[..len]).any(|i| {
+                    matches!(i, protocol::wire::Item::Frame(f) if f.message_id == ODOMETRY_DATA::ID)
                 });
                 if has_odometry {
                     total += len;

@@ -6,6 +6,7 @@ use mavlink::dialects::common::*;
 use protocol::connection::{Address, Connection};
 use protocol::link::Received;
 use protocol::mode::FlightMode;
+use protocol::sim_params;
 use protocol::units::rpm_to_rad_s;
 use protocol::{Airframe, VehicleState};
 use std::collections::VecDeque;
@@ -427,18 +428,10 @@ impl Client {
     pub async fn read_airframe(&mut self) -> Result<Airframe, FlyError> {
         let mut a = Airframe::table1();
         a.name = "from-vehicle".into();
-        a.mass = self.read_param("SIM_MASS").await? as f64;
-        a.gravity = self.read_param("SIM_GRAVITY").await? as f64;
-        a.arm_length = self.read_param("SIM_ARM_LEN").await? as f64;
-        a.rotor_inertia = self.read_param("SIM_ROTOR_INERT").await? as f64;
-        a.inertia = [
-            self.read_param("SIM_IXX").await? as f64,
-            self.read_param("SIM_IYY").await? as f64,
-            self.read_param("SIM_IZZ").await? as f64,
-        ];
-        a.thrust_coefficient = self.read_param("SIM_KF").await? as f64;
-        a.drag_torque_coefficient = self.read_param("SIM_KM").await? as f64;
-        a.rotor_speed_max = self.read_param("SIM_W_MAX").await? as f64;
+        for p in sim_params::with_role(sim_params::Role::Model) {
+            let value = self.read_param(p.name).await?;
+            (p.set)(&mut a, value as f64);
+        }
         a.validate().map_err(FlyError::BadAirframe)?;
         Ok(a)
     }

@@ -6,9 +6,9 @@
 //! - `tcpout:HOST:PORT`: connect to a TCP server.
 //! - `serial:DEV:BAUD`: a serial device (set to raw mode at BAUD with `stty`).
 
-use crate::frame::Item;
 use crate::link::{Link, LinkConfig, LinkStats, Received};
 use crate::tlog::Tlog;
+use crate::wire::Item;
 use crate::Error;
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
@@ -105,7 +105,7 @@ enum Transport {
     Stream {
         reader: Box<dyn tokio::io::AsyncRead + Unpin + Send>,
         writer: Box<dyn tokio::io::AsyncWrite + Unpin + Send>,
-        decoder: crate::frame::StreamDecoder,
+        decoder: crate::wire::StreamDecoder,
         peer: SocketAddr,
     },
 }
@@ -152,7 +152,7 @@ async fn serial(dev: &str, baud: u32) -> Result<Transport, Error> {
     Ok(Transport::Stream {
         reader: Box::new(file),
         writer: Box::new(w),
-        decoder: crate::frame::StreamDecoder::default(),
+        decoder: crate::wire::StreamDecoder::default(),
         peer: SocketAddr::from(([0, 0, 0, 0], 0)),
     })
 }
@@ -197,7 +197,7 @@ impl Connection {
                 Transport::Stream {
                     reader: Box::new(r),
                     writer: Box::new(w),
-                    decoder: crate::frame::StreamDecoder::default(),
+                    decoder: crate::wire::StreamDecoder::default(),
                     peer: *a,
                 }
             }
@@ -301,7 +301,7 @@ impl Connection {
                 decoder.push(&chunk[..n]);
                 // Whole frames only; a partial one waits for the next read.
                 while let Some(bytes) = decoder.next_frame() {
-                    let Some(Item::Frame(f)) = crate::frame::scan_datagram(&bytes).next() else {
+                    let Some(Item::Frame(f)) = crate::wire::scan_datagram(&bytes).next() else {
                         continue;
                     };
                     if let Some(s) = &mut self.signing {

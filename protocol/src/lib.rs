@@ -2,9 +2,10 @@
 //!
 //! - [`frames`]: ENU/FLU (the paper's frames) <-> NED/FRD (MAVLink's), the only place frames are
 //!   converted.
-//! - [`frame`]: MAVLink frames out of bytes (our own scanner: nothing inside a frame that fails
+//! - [`wire`]: MAVLink frames out of bytes (our own scanner: nothing inside a frame that fails
 //!   its checksum is read), raw COMMAND_ACKs for commands the dialect cannot decode.
 //! - [`signing`]: MAVLink 2 message signing: sign what we send, accept only what is signed.
+//! - [`sim_params`]: the `SIM_*` parameters that carry the airframe, one table for both sides.
 //! - [`airframe`]: airframe parameters (paper, Table 1) with units; TOML load and validation.
 //! - [`connection`]: `udpin:`/`udpout:`/`tcpout:`/`serial:` addresses and one connection type.
 //! - [`link`]: the UDP socket, MAVLink 2 codec, peer table and bad-input counters.
@@ -12,6 +13,7 @@
 //! - [`model`]: the quadrotor model both sides share: `W` of eq. (2), its inverse and
 //!   derivative, the gyroscopic torque (6), the mixer (5)/(7) and its inverse.
 //! - [`peer`]: what a non-autopilot peer sends: its HEARTBEAT, COMMAND_LONG.
+//! - [`ports`]: PX4 SITL's port rule (instance `i`: 14580 + i, 14540 + i, 14550).
 //! - [`setpoint`]: validated setpoints and their MAVLink messages.
 //! - [`state`]: the vehicle state a controller reads (from ODOMETRY), in the paper's frames.
 //! - [`tlog`]: `.tlog` recording (both directions, written off the control loop).
@@ -19,17 +21,19 @@
 
 pub mod airframe;
 pub mod connection;
-pub mod frame;
 pub mod frames;
 pub mod link;
 pub mod mode;
 pub mod model;
 pub mod peer;
+pub mod ports;
 pub mod setpoint;
 pub mod signing;
+pub mod sim_params;
 pub mod state;
 pub mod tlog;
 pub mod units;
+pub mod wire;
 
 pub use mavlink;
 

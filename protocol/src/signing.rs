@@ -16,7 +16,7 @@
 //! accept (it has only all-or-nothing `allow_unsigned`), counting what is rejected and why,
 //! signing frames we build ourselves (the raw COMMAND_ACK), loading the key from a file.
 
-use crate::frame::{RawFrame, IFLAG_SIGNED, SIGNATURE_LEN};
+use crate::wire::{RawFrame, IFLAG_SIGNED, SIGNATURE_LEN};
 use crate::Error;
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, Message, SigningConfig, SigningData};
@@ -171,7 +171,7 @@ impl Signing {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::{scan_datagram, Item};
+    use crate::wire::{scan_datagram, Item};
 
     const KEY: &str = "000102030405060708090a0b0c0d0e0f101112131415161718191a1b1c1d1e1f";
 
@@ -241,14 +241,14 @@ mod tests {
         let key = SigningKey::from_hex(KEY).unwrap();
         let tx = Signing::new(&key, 1);
         let mut rx = Signing::new(&key, 0);
-        let ack = crate::frame::command_ack(header(0), 65000, 3, (1, 1));
+        let ack = crate::wire::command_ack(header(0), 65000, 3, (1, 1));
         let signed = tx.sign_frame(&ack);
         let f = first(&signed);
         assert!(f.is_signed());
-        assert_eq!(crate::frame::command_of(&f), None);
+        assert_eq!(crate::wire::command_of(&f), None);
         assert_eq!(&f.payload[..2], &65000u16.to_le_bytes());
         assert_eq!(rx.verify(&f), Verdict::Accepted);
-        let radio = crate::frame::encode_v2(header(1), 109, &[1, 2, 3, 4, 5, 6, 7, 8, 9]);
+        let radio = crate::wire::encode_v2(header(1), 109, &[1, 2, 3, 4, 5, 6, 7, 8, 9]);
         assert_eq!(rx.verify(&first(&radio)), Verdict::AcceptedUnsigned);
     }
 }

@@ -524,7 +524,7 @@ pub fn raw_command(message_id: u32, command: u16, target_system: u8) -> Vec<u8> 
         component_id: 190,
         sequence: 0,
     };
-    protocol::frame::encode_v2(h, message_id, &p)
+    protocol::wire::encode_v2(h, message_id, &p)
 }
 
 /// The COMMAND_ACKs (command id, result) a raw socket receives within `wait`.
@@ -533,8 +533,8 @@ pub async fn raw_acks(sock: &tokio::net::UdpSocket, wait: std::time::Duration) -
     let mut buf = vec![0u8; 65536];
     let until = tokio::time::Instant::now() + wait;
     while let Ok(Ok((n, _))) = tokio::time::timeout_at(until, sock.recv_from(&mut buf)).await {
-        for item in protocol::frame::scan_datagram(&buf[..n]) {
-            if let protocol::frame::Item::Frame(f) = item {
+        for item in protocol::wire::scan_datagram(&buf[..n]) {
+            if let protocol::wire::Item::Frame(f) = item {
                 if f.message_id == 77 {
                     let p: [u8; 3] = f.payload_padded();
                     acks.push((u16::from_le_bytes([p[0], p[1]]), p[2]));

@@ -91,7 +91,7 @@ async fn the_vehicle_binary_answers_unknown_commands_sheds_junk_and_obeys_nothin
         component_id: 190,
         sequence: 1,
     };
-    let mut carrier = protocol::frame::encode_v2(h, 385, &payload);
+    let mut carrier = protocol::wire::encode_v2(h, 385, &payload);
     let k = carrier.len() - 1;
     carrier[k] ^= 0xff;
     let mut rng = vehicle_sim::plant::Rng::new(3, 0);

@@ -132,10 +132,10 @@ fn junk_pool(n: usize) -> Vec<Vec<u8>> {
             1 => {
                 let id = IDS[(rng.next_u64() % IDS.len() as u64) as usize];
                 let len = 1 + (rng.next_u64() % 60) as usize;
-                protocol::frame::encode_v2(h, id, &bytes(len, &mut rng))
+                protocol::wire::encode_v2(h, id, &bytes(len, &mut rng))
             }
             2 => {
-                let f = protocol::frame::encode_v2(h, 30, &bytes(28, &mut rng));
+                let f = protocol::wire::encode_v2(h, 30, &bytes(28, &mut rng));
                 let cut = 1 + (rng.next_u64() as usize % (f.len() - 1));
                 f[..cut].to_vec()
             }
@@ -143,7 +143,7 @@ fn junk_pool(n: usize) -> Vec<Vec<u8>> {
                 let mut payload = bytes(4, &mut rng);
                 payload.extend_from_slice(&arm);
                 payload.resize(120, 0x33);
-                let mut f = protocol::frame::encode_v2(h, 385, &payload);
+                let mut f = protocol::wire::encode_v2(h, 385, &payload);
                 let k = f.len() - 1;
                 f[k] ^= 0xff;
                 f
@@ -151,7 +151,7 @@ fn junk_pool(n: usize) -> Vec<Vec<u8>> {
             4 => v1_heartbeat.clone(),
             _ => {
                 let id = IDS[(rng.next_u64() % IDS.len() as u64) as usize];
-                let mut f = protocol::frame::encode_v2(h, id, &bytes(255, &mut rng));
+                let mut f = protocol::wire::encode_v2(h, id, &bytes(255, &mut rng));
                 f.truncate(f.len()); // 255-byte payload, valid checksum
                 f
             }

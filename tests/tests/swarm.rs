@@ -103,8 +103,8 @@ async fn every_vehicle_of_a_real_time_swarm_streams_as_its_own_system_on_one_clo
         let deadline = tokio::time::Instant::now() + Duration::from_millis(300);
         while let Ok(r) = tokio::time::timeout_at(deadline, l.recv_from(&mut buf)).await {
             let (len, _) = r?;
-            for item in protocol::frame::scan_datagram(&buf[..len]) {
-                let protocol::frame::Item::Frame(f) = item else {
+            for item in protocol::wire::scan_datagram(&buf[..len]) {
+                let protocol::wire::Item::Frame(f) = item else {
                     continue;
                 };
                 assert_eq!(f.header.system_id as usize, k + 1, "listener {k}");

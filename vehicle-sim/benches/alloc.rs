@@ -68,8 +68,8 @@ async fn lockstep_periods(warm: u64, n: u64) -> u64 {
                 .await
                 .expect("lockstep answer")
                 .unwrap();
-            if protocol::frame::scan_datagram(&buf[..len]).any(|i| {
-                matches!(i, protocol::frame::Item::Frame(f) if f.message_id == ODOMETRY_DATA::ID)
+            if protocol::wire::scan_datagram(&buf[..len]).any(|i| {
+                matches!(i, protocol::wire::Item::Frame(f) if f.message_id == ODOMETRY_DATA::ID)
             }) {
                 break;
             }

@@ -84,16 +84,16 @@ fn junk(n: usize) -> Vec<Vec<u8>> {
             match i % 4 {
                 0 => bytes,
                 1 => {
-                    let mut f = protocol::frame::encode_v2(h, 30, &bytes);
+                    let mut f = protocol::wire::encode_v2(h, 30, &bytes);
                     let k = f.len() - 1;
                     f[k] ^= 0x5a;
                     f
                 }
                 2 => {
-                    let f = protocol::frame::encode_v2(h, 33, &bytes);
+                    let f = protocol::wire::encode_v2(h, 33, &bytes);
                     f[..1 + f.len() / 2].to_vec()
                 }
-                _ => protocol::frame::encode_v2(h, 105, &bytes[..len.min(60)]),
+                _ => protocol::wire::encode_v2(h, 105, &bytes[..len.min(60)]),
             }
         })
         .collect()

@@ -76,8 +76,8 @@ fn measure(n: usize) -> (f64, f64) {
                 while !stop.load(std::sync::atomic::Ordering::Relaxed) {
                     if let Ok((len, _)) = s.recv_from(&mut buf) {
                         if counting.load(std::sync::atomic::Ordering::Relaxed) {
-                            let odo = protocol::frame::scan_datagram(&buf[..len])
-                                .filter(|i| matches!(i, protocol::frame::Item::Frame(f) if f.message_id == 331))
+                            let odo = protocol::wire::scan_datagram(&buf[..len])
+                                .filter(|i| matches!(i, protocol::wire::Item::Frame(f) if f.message_id == 331))
                                 .count();
                             count.fetch_add(odo as u64, std::sync::atomic::Ordering::Relaxed);
                         }

@@ -24,8 +24,8 @@ pub mod server;
 pub mod swarm;
 pub mod vehicle;
 
+pub use home::Home;
 use params::Settings;
-use server::Home;
 use std::future::Future;
 use std::net::SocketAddr;
 
@@ -82,14 +82,10 @@ pub struct Config {
 impl Config {
     /// The PX4 SITL defaults for instance `i`.
     pub fn for_instance(i: u8) -> Self {
-        let i16 = i as u16;
         Self {
             instance: i,
-            bind: SocketAddr::from(([0, 0, 0, 0], 14580 + i16)),
-            remotes: vec![
-                SocketAddr::from(([127, 0, 0, 1], 14540 + i16)),
-                SocketAddr::from(([127, 0, 0, 1], 14550)),
-            ],
+            bind: protocol::ports::vehicle_bind(i),
+            remotes: protocol::ports::vehicle_remotes(i).to_vec(),
             system_id: i.saturating_add(1),
             component_id: 1,
             settings: Settings::default(),

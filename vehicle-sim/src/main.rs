@@ -6,9 +6,9 @@ use protocol::Airframe;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
-use vehicle_sim::server::Home;
 use vehicle_sim::swarm::Plan;
 use vehicle_sim::Config;
+use vehicle_sim::Home;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -162,7 +162,7 @@ fn plan(args: Args) -> Result<Plan> {
     config.tlog = args.tlog;
     let mut shared_remotes = Vec::new();
     if !args.no_default_remotes {
-        shared_remotes.push(SocketAddr::from(([127, 0, 0, 1], 14550)));
+        shared_remotes.push(SocketAddr::from(([127, 0, 0, 1], protocol::ports::GCS)));
     }
     shared_remotes.extend(args.remotes);
     Ok(Plan {

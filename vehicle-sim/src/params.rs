@@ -7,6 +7,7 @@
 
 use crate::autopilot::{AttitudeGains, PositionGains};
 use crate::battery::BatterySettings;
+use protocol::sim_params;
 use protocol::Airframe;
 
 /// Mode-logic settings.
@@ -132,45 +133,43 @@ macro_rules! param {
     };
 }
 
+/// An airframe field as `protocol::sim_params` defines it (name, range, field).
+macro_rules! airframe {
+    ($p:path) => {
+        ParamDef {
+            name: $p.name,
+            min: $p.min,
+            max: $p.max,
+            read_only: false,
+            get: |s| ($p.get)(&s.airframe),
+            set: |s, v| ($p.set)(&mut s.airframe, v),
+        }
+    };
+}
+
 /// The parameter table, in index order.
 pub static PARAMS: &[ParamDef] = &[
-    param!("SIM_MASS", 0.01, 100.0, |s| s.airframe.mass),
-    param!("SIM_GRAVITY", 0.1, 100.0, |s| s.airframe.gravity),
-    param!("SIM_ARM_LEN", 0.01, 10.0, |s| s.airframe.arm_length),
-    param!("SIM_ROTOR_INERT", 0.0, 1.0, |s| s.airframe.rotor_inertia),
-    param!("SIM_IXX", 1e-6, 100.0, |s| s.airframe.inertia[0]),
-    param!("SIM_IYY", 1e-6, 100.0, |s| s.airframe.inertia[1]),
-    param!("SIM_IZZ", 1e-6, 100.0, |s| s.airframe.inertia[2]),
-    param!("SIM_KF", 1e-12, 1.0, |s| s.airframe.thrust_coefficient),
-    param!("SIM_KM", 1e-14, 1.0, |s| s.airframe.drag_torque_coefficient),
-    param!("SIM_W_MAX", 1.0, 1e5, |s| s.airframe.rotor_speed_max),
-    param!("SIM_MOTOR_TAU", 0.0, 1.0, |s| s
-        .airframe
-        .motor_time_constant),
-    param!("SIM_DRAG", 0.0, 100.0, |s| s.airframe.linear_drag),
-    param!("SIM_WIND_E", -50.0, 50.0, |s| s.airframe.wind[0]),
-    param!("SIM_WIND_N", -50.0, 50.0, |s| s.airframe.wind[1]),
-    param!("SIM_WIND_U", -50.0, 50.0, |s| s.airframe.wind[2]),
-    param!("SIM_GUST_STD", 0.0, 20.0, |s| s.airframe.gust_std),
-    param!("SIM_GUST_TAU", 0.01, 100.0, |s| s
-        .airframe
-        .gust_time_constant),
-    param!("SIM_NOISE_POS", 0.0, 10.0, |s| s
-        .airframe
-        .sensor_noise
-        .position),
-    param!("SIM_NOISE_VEL", 0.0, 10.0, |s| s
-        .airframe
-        .sensor_noise
-        .velocity),
-    param!("SIM_NOISE_ATT", 0.0, 0.5, |s| s
-        .airframe
-        .sensor_noise
-        .attitude),
-    param!("SIM_NOISE_RATE", 0.0, 5.0, |s| s
-        .airframe
-        .sensor_noise
-        .body_rates),
+    airframe!(sim_params::MASS),
+    airframe!(sim_params::GRAVITY),
+    airframe!(sim_params::ARM_LEN),
+    airframe!(sim_params::ROTOR_INERT),
+    airframe!(sim_params::IXX),
+    airframe!(sim_params::IYY),
+    airframe!(sim_params::IZZ),
+    airframe!(sim_params::KF),
+    airframe!(sim_params::KM),
+    airframe!(sim_params::W_MAX),
+    airframe!(sim_params::MOTOR_TAU),
+    airframe!(sim_params::DRAG),
+    airframe!(sim_params::WIND_E),
+    airframe!(sim_params::WIND_N),
+    airframe!(sim_params::WIND_U),
+    airframe!(sim_params::GUST_STD),
+    airframe!(sim_params::GUST_TAU),
+    airframe!(sim_params::NOISE_POS),
+    airframe!(sim_params::NOISE_VEL),
+    airframe!(sim_params::NOISE_ATT),
+    airframe!(sim_params::NOISE_RATE),
     ParamDef {
         name: "SIM_PHYS_HZ",
         min: 100.0,
@@ -383,5 +382,15 @@ mod tests {
         s.set("MPC_TILTMAX_AIR", 30.0).unwrap();
         assert!((s.position.tilt_max - 30f64.to_radians()).abs() < 1e-12);
         assert!((s.get(index_of("MPC_TILTMAX_AIR").unwrap()).unwrap() - 30.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn every_shared_airframe_parameter_is_served_with_its_shared_range_and_field() {
+        let s = Settings::default();
+        for p in protocol::sim_params::AIRFRAME_PARAMS.iter() {
+            let i = index_of(p.name).unwrap_or_else(|| panic!("{} not served", p.name));
+            assert_eq!((PARAMS[i].min, PARAMS[i].max), (p.min, p.max), "{}", p.name);
+            assert_eq!(s.get(i), Some((p.get)(&s.airframe)), "{}", p.name);
+        }
     }
 }

@@ -18,7 +18,7 @@ use std::net::SocketAddr;
 use std::time::Instant;
 
 /// PX4 SITL's first offboard (MAVSDK) port: instance `k` streams to `14540 + k`.
-pub const DEFAULT_REMOTE_BASE: u16 = 14540;
+pub const DEFAULT_REMOTE_BASE: u16 = protocol::ports::OFFBOARD_BASE;
 
 /// How to lay out a swarm.
 #[derive(Debug, Clone, PartialEq)]

@@ -22,7 +22,7 @@ use crate::scenario::Scenario;
 use crate::trajectory::{Rectangle, Trajectory};
 use crate::FlyError;
 use protocol::connection::Address;
-use protocol::Airframe;
+use protocol::{sim_params, Airframe};
 use session::{Outcome, Scoring, Session};
 use std::future::Future;
 use std::sync::Arc;
@@ -147,22 +147,9 @@ impl FlyConfig {
             || p.motor_time_constant > 0.0
             || !n.is_zero();
         self.vehicle_params = if disturbed {
-            [
-                ("SIM_WIND_E", p.wind[0]),
-                ("SIM_WIND_N", p.wind[1]),
-                ("SIM_WIND_U", p.wind[2]),
-                ("SIM_GUST_STD", p.gust_std),
-                ("SIM_GUST_TAU", p.gust_time_constant),
-                ("SIM_DRAG", p.linear_drag),
-                ("SIM_MOTOR_TAU", p.motor_time_constant),
-                ("SIM_NOISE_POS", n.position),
-                ("SIM_NOISE_VEL", n.velocity),
-                ("SIM_NOISE_ATT", n.attitude),
-                ("SIM_NOISE_RATE", n.body_rates),
-            ]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v as f32))
-            .collect()
+            sim_params::with_role(sim_params::Role::Disturbance)
+                .map(|q| (q.name.to_string(), (q.get)(p) as f32))
+                .collect()
         } else {
             Vec::new()
         };

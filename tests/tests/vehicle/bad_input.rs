@@ -71,7 +71,7 @@ async fn a_command_hidden_inside_a_bad_checksum_frame_is_never_obeyed() -> Resul
         component_id: 190,
         sequence: 9,
     };
-    let mut carrier = protocol::frame::encode_v2(h, 385, &payload);
+    let mut carrier = protocol::wire::encode_v2(h, 385, &payload);
     let n = carrier.len();
     carrier[n - 2] ^= 0x5a;
     for i in 0..200 {

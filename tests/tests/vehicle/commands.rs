@@ -7,7 +7,7 @@ use protocol::mode::FlightMode;
 use std::time::Duration;
 use tests::*;
 use tokio::time::{timeout, Instant};
-use vehicle_sim::server::Home;
+use vehicle_sim::Home;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn arm_disarm_acks_and_immediate_heartbeat() -> Result<()> {

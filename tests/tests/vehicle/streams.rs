@@ -66,8 +66,8 @@ async fn datagrams_for_a_second(batch: bool) -> Result<(Vec<usize>, Vec<u64>)> {
     while let Ok(r) = tokio::time::timeout_at(deadline, listener.recv_from(&mut buf)).await {
         let (len, _) = r?;
         let mut n = 0;
-        for item in protocol::frame::scan_datagram(&buf[..len]) {
-            if let protocol::frame::Item::Frame(f) = item {
+        for item in protocol::wire::scan_datagram(&buf[..len]) {
+            if let protocol::wire::Item::Frame(f) = item {
                 n += 1;
                 if let Ok(MavMessage::ODOMETRY(o)) = f.decode() {
                     stamps.push(o.time_usec);

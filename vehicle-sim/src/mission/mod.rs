@@ -10,9 +10,8 @@
 //! only: fence and rally uploads are refused with MAV_MISSION_UNSUPPORTED.
 
 pub mod runner;
-pub mod transfer;
 
-use crate::server::Home;
+use crate::home::Home;
 use mavlink::dialects::common::{MavCmd, MavFrame, MavMissionResult, MISSION_ITEM_INT_DATA};
 use nalgebra::Vector3;
 

@@ -432,7 +432,7 @@ fn mission_current(c: &Context) -> MavMessage {
     MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
         seq: current as u16,
         total: total as u16,
-        mission_state: super::mission::mission_state(v.mode(), total, current, complete),
+        mission_state: mission_state(v.mode(), total, current, complete),
         mission_mode: u8::from(v.mode() == protocol::mode::FlightMode::Mission),
         mission_id: 0,
         fence_id: 0,
@@ -452,6 +452,26 @@ pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
         id: 0,
         chunk_seq: 0,
     })
+}
+
+/// MISSION_CURRENT's state of a mission.
+fn mission_state(
+    mode: protocol::mode::FlightMode,
+    len: usize,
+    current: usize,
+    complete: bool,
+) -> MissionState {
+    if len == 0 {
+        MissionState::MISSION_STATE_NO_MISSION
+    } else if complete {
+        MissionState::MISSION_STATE_COMPLETE
+    } else if mode == protocol::mode::FlightMode::Mission {
+        MissionState::MISSION_STATE_ACTIVE
+    } else if current == 0 {
+        MissionState::MISSION_STATE_NOT_STARTED
+    } else {
+        MissionState::MISSION_STATE_PAUSED
+    }
 }
 
 #[cfg(test)]

@@ -14,19 +14,18 @@
 //! | [`mission`] | the mission protocol (upload, download, clear, set current), MISSION_CURRENT, MISSION_ITEM_REACHED |
 //! | [`ftp`] | the MAVLink FTP NAK |
 
-pub mod clock;
-pub mod commands;
-pub mod dispatch;
-pub mod ftp;
-pub mod messages;
-pub mod mission;
-pub mod params;
+mod clock;
+mod commands;
+mod dispatch;
+mod ftp;
+mod messages;
+mod mission;
+mod params;
 #[cfg(test)]
 mod properties;
-pub mod setpoints;
-pub mod streams;
+mod setpoints;
+mod streams;
 
-use crate::mission::transfer::Transfer;
 use crate::vehicle::{Event, Vehicle};
 use crate::{Config, Error};
 use clock::RealTime;
@@ -34,6 +33,7 @@ use dispatch::Identity;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use messages::Context;
+use mission::transfer::Transfer;
 use protocol::link::{Link, LinkConfig, LinkStats};
 use setpoints::RejectReports;
 use std::future::Future;
@@ -41,7 +41,7 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use streams::Streams;
 
-pub use crate::home::Home;
+use crate::home::Home;
 
 /// Period of the wall-clock protocol timers, s.
 const HOUSEKEEPING: Duration = Duration::from_millis(50);
@@ -323,7 +323,7 @@ impl Server {
             tracing::info!("command {} from {:?}: unsupported", u.command, u.sender);
             let unsupported = mavlink::dialects::common::MavResult::MAV_RESULT_UNSUPPORTED as u8;
             let header = self.link.next_header();
-            let ack = protocol::frame::command_ack(header, u.command, unsupported, u.sender);
+            let ack = protocol::wire::command_ack(header, u.command, unsupported, u.sender);
             self.link.send_encoded_to(u.from, &ack);
             self.counters.commands_unsupported += 1;
             self.counters.commands += 1;

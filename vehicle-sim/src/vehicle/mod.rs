@@ -4,20 +4,27 @@
 //!
 //! The server feeds it setpoints and commands and steps it; it never reads a clock (time is
 //! the plant's simulated time), so the same inputs give bit-identical results.
+//!
+//! Split as PX4 splits its flight stack: this module holds the state, the physics step and the
+//! choice of control loop; [`commander`] arms, disarms and changes modes; [`navigator`] gives
+//! the autonomous modes their targets; [`failsafe`] reacts to a lost setpoint stream, the battery
+//! and the ground.
 
-use crate::autopilot::{
-    allocate, AttitudeController, AttitudeTarget, PositionController, PositionTarget,
-};
-use crate::battery::{rotor_power, Battery, Charge};
-use crate::mission::runner::{Progress, Rtl, Runner, Situation, Target};
+mod commander;
+mod failsafe;
+mod navigator;
+
+use crate::autopilot::{allocate, AttitudeController, AttitudeTarget, PositionController};
+use crate::battery::{Battery, Charge};
+use crate::mission::runner::{Progress, Rtl, Runner};
 use crate::mission::Mission;
 use crate::params::Settings;
-use crate::plant::{Contact, Ground, Plant, Sensors};
+use crate::plant::{Ground, Plant, Sensors};
 use mavlink::dialects::common::{MavLandedState, MavSeverity};
 use nalgebra::{Vector3, Vector4};
 use protocol::mode::FlightMode;
 use protocol::model::Wrench;
-use protocol::setpoint::{PositionSetpoint, Setpoint};
+use protocol::setpoint::Setpoint;
 use protocol::VehicleState;
 
 /// Something the server should tell the world about.
@@ -184,41 +191,6 @@ impl Vehicle {
         (self.runner.current, self.runner.is_complete())
     }
 
-    /// Replaces the mission (an upload, or MISSION_CLEAR_ALL with an empty one); a mission
-    /// being flown is left for LOITER.
-    pub fn set_mission(&mut self, mission: Mission) {
-        self.mission = mission;
-        self.runner = Runner::new(self.settings.navigation.cruise_speed);
-        if self.mode == FlightMode::Mission {
-            self.text(MavSeverity::MAV_SEVERITY_INFO, "Mission changed: holding");
-            self.switch(FlightMode::Loiter);
-        }
-        self.events.push(Event::MissionCurrent);
-    }
-
-    /// MISSION_SET_CURRENT: fly item `seq` next.
-    pub fn set_mission_current(&mut self, seq: usize) -> Result<(), Refusal> {
-        if seq >= self.mission.len() {
-            return Err(Refusal::Denied(format!(
-                "Mission item {seq} does not exist ({} items)",
-                self.mission.len()
-            )));
-        }
-        self.runner.set_current(seq);
-        self.events.push(Event::MissionCurrent);
-        Ok(())
-    }
-
-    /// Descending to land: in LAND, or in the landing part of a mission or return to launch.
-    fn landing(&self) -> bool {
-        match self.mode {
-            FlightMode::Land => true,
-            FlightMode::Mission => self.runner.landing(),
-            FlightMode::ReturnToLaunch => self.rtl.landing(),
-            _ => false,
-        }
-    }
-
     /// MAVLink's landed state.
     pub fn landed_state(&self) -> MavLandedState {
         if self.landed {
@@ -252,173 +224,9 @@ impl Vehicle {
         self.events.push(Event::Text(severity, text));
     }
 
-    fn setpoints_live(&self) -> bool {
-        self.setpoint.is_some()
-            && self.time() - self.setpoint_time < self.settings.navigation.offboard_loss_timeout
-    }
-
-    fn capture_hold(&mut self) {
-        self.hold = self.plant.state.position;
-        self.hold_yaw = self.plant.state.euler().z;
-    }
-
-    fn switch(&mut self, mode: FlightMode) {
-        if mode != self.mode {
-            tracing::info!("mode {} -> {}", self.mode, mode);
-            self.mode = mode;
-            self.events.push(Event::StateChanged);
-        }
-        if matches!(
-            mode,
-            FlightMode::Loiter | FlightMode::Position | FlightMode::Land | FlightMode::Takeoff
-        ) {
-            self.capture_hold();
-        }
-        if mode == FlightMode::Land {
-            self.touchdown_time = None;
-        }
-    }
-
-    /// Accepts a validated setpoint (the caller checked the target system).
-    pub fn accept_setpoint(&mut self, s: Setpoint) {
-        self.setpoint = Some(s);
-        self.setpoint_time = self.time();
-    }
-
-    /// COMPONENT_ARM_DISARM with param1 = 1.
-    pub fn arm(&mut self) -> Result<(), Refusal> {
-        if self.armed {
-            return Ok(());
-        }
-        if self.mode == FlightMode::Offboard && !self.setpoints_live() {
-            return Err(Refusal::NotNow(
-                "Arming denied: no offboard setpoints".into(),
-            ));
-        }
-        self.armed = true;
-        self.flown_since_arming = false;
-        self.touchdown_time = None;
-        self.attitude.reset();
-        self.position.reset();
-        self.capture_hold();
-        self.text(MavSeverity::MAV_SEVERITY_INFO, "Armed");
-        self.events.push(Event::StateChanged);
-        Ok(())
-    }
-
-    /// COMPONENT_ARM_DISARM with param1 = 0; `force` (param2 = 21196) disarms in the air.
-    pub fn disarm(&mut self, force: bool) -> Result<(), Refusal> {
-        if !self.armed {
-            return Ok(());
-        }
-        if !self.landed && !force {
-            return Err(Refusal::Denied(
-                "Disarming denied: not landed (force with param2 = 21196)".into(),
-            ));
-        }
-        self.do_disarm("Disarmed");
-        Ok(())
-    }
-
-    fn do_disarm(&mut self, why: &str) {
-        self.armed = false;
-        self.rotor_command = Vector4::zeros();
-        self.text(MavSeverity::MAV_SEVERITY_INFO, why.to_string());
-        self.events.push(Event::StateChanged);
-    }
-
-    /// DO_SET_MODE / SET_MODE.
-    pub fn set_mode(&mut self, mode: FlightMode) -> Result<(), Refusal> {
-        match mode {
-            FlightMode::Offboard if !self.setpoints_live() => {
-                return Err(Refusal::NotNow(
-                    "Switching to OFFBOARD denied: no live offboard setpoints".into(),
-                ))
-            }
-            FlightMode::Takeoff => return self.takeoff(None),
-            FlightMode::Mission if self.mission.is_empty() => {
-                return Err(Refusal::Denied(
-                    "Mission denied: no mission uploaded".into(),
-                ))
-            }
-            FlightMode::Mission if self.runner.is_complete() => {
-                // A finished mission flies again from the start.
-                self.runner = Runner::new(self.settings.navigation.cruise_speed);
-                self.events.push(Event::MissionCurrent);
-            }
-            FlightMode::ReturnToLaunch if !self.armed || self.landed => {
-                return Err(Refusal::NotNow(
-                    "Return to launch denied: not flying".into(),
-                ))
-            }
-            FlightMode::ReturnToLaunch => self.rtl = Rtl::default(),
-            _ => {}
-        }
-        self.switch(mode);
-        Ok(())
-    }
-
-    /// NAV_TAKEOFF (or TAKEOFF mode): climb to `altitude` m above the ground (default
-    /// MIS_TAKEOFF_ALT), then LOITER.
-    pub fn takeoff(&mut self, altitude: Option<f64>) -> Result<(), Refusal> {
-        if !self.armed {
-            return Err(Refusal::NotNow("Takeoff denied: arm first".into()));
-        }
-        let alt = altitude.unwrap_or(self.settings.navigation.takeoff_altitude);
-        if !(alt.is_finite() && alt > 0.2 && alt <= 1000.0) {
-            return Err(Refusal::Denied(format!(
-                "Takeoff denied: altitude {alt:.1} m above home is not in (0.2, 1000]"
-            )));
-        }
-        self.takeoff_altitude = alt;
-        self.switch(FlightMode::Takeoff);
-        Ok(())
-    }
-
-    fn hold_target(&self) -> PositionTarget {
-        PositionTarget {
-            position: [Some(self.hold.x), Some(self.hold.y), Some(self.hold.z)],
-            velocity: [None; 3],
-            acceleration: [None; 3],
-            yaw: self.hold_yaw,
-            yaw_rate: None,
-            climb_rate_max: None,
-            xy_speed_max: None,
-        }
-    }
-
-    fn position_target(&self, s: &PositionSetpoint) -> PositionTarget {
-        // A free axis holds where the vehicle was when the setpoint stream began.
-        let mut position = s.position;
-        for i in 0..3 {
-            if position[i].is_none() && s.velocity[i].is_none() {
-                position[i] = Some(self.hold[i]);
-            }
-        }
-        PositionTarget {
-            position,
-            velocity: s.velocity,
-            acceleration: s.acceleration,
-            yaw: s.yaw.unwrap_or(self.hold_yaw),
-            yaw_rate: s.yaw_rate,
-            climb_rate_max: None,
-            xy_speed_max: None,
-        }
-    }
-
     /// One physics step of `dt` seconds: mode logic, onboard loops, plant, ground events.
     pub fn step(&mut self, dt: f64) {
-        // Offboard loss failsafe (also when disarmed, as PX4 does).
-        if self.mode == FlightMode::Offboard && !self.setpoints_live() {
-            self.text(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                format!(
-                    "Offboard setpoints lost for {:.2} s: switching to LOITER",
-                    self.settings.navigation.offboard_loss_timeout
-                ),
-            );
-            self.switch(FlightMode::Loiter);
-        }
+        self.offboard_loss();
         let cmd = if self.armed {
             self.control(dt)
         } else {
@@ -438,47 +246,6 @@ impl Vehicle {
             self.measured = self.sensors.measure(&truth, &noise);
         }
         self.drain_battery(dt);
-    }
-
-    /// The rotors' power drains the battery; a low one is reported, a critical one triggers the
-    /// COM_LOW_BAT_ACT failsafe once (as PX4 does: return or land).
-    fn drain_battery(&mut self, dt: f64) {
-        let power = rotor_power(
-            self.plant.airframe.drag_torque_coefficient,
-            &self.plant.state.rotor_speeds,
-        );
-        let settings = self.settings.battery;
-        self.battery.step(&settings, power, dt);
-        let charge = self.battery.charge(&settings);
-        if charge <= self.battery_reported {
-            return;
-        }
-        self.battery_reported = charge;
-        let percent = self.battery.remaining(&settings) * 100.0;
-        if charge == Charge::Low {
-            self.text(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                format!("Low battery: {percent:.0}% remaining"),
-            );
-            return;
-        }
-        let flying = self.armed && !self.landed;
-        let action = self.settings.low_battery_action.round() as i64;
-        let (mode, words) = match action {
-            1 | 3 => (FlightMode::ReturnToLaunch, "returning"),
-            2 => (FlightMode::Land, "landing"),
-            _ => (self.mode, "land now"),
-        };
-        self.text(
-            MavSeverity::MAV_SEVERITY_CRITICAL,
-            format!("Critical battery: {percent:.0}% remaining, {words}"),
-        );
-        if flying && mode != self.mode {
-            if mode == FlightMode::ReturnToLaunch {
-                self.rtl = Rtl::default();
-            }
-            self.switch(mode);
-        }
     }
 
     fn idle(&self) -> Vector4<f64> {
@@ -536,156 +303,11 @@ impl Vehicle {
         )
     }
 
-    /// The position target of the autonomous modes (`None`: idle on the ground).
-    fn navigation_target(&mut self) -> Option<PositionTarget> {
-        let z = self.plant.state.position.z;
-        match self.mode {
-            FlightMode::Loiter | FlightMode::Position => (!self.landed).then(|| self.hold_target()),
-            FlightMode::Takeoff => {
-                let mut t = self.hold_target();
-                t.position[2] = Some(self.takeoff_altitude);
-                t.climb_rate_max = Some(self.settings.navigation.takeoff_speed);
-                if (z - self.takeoff_altitude).abs() < 0.1 && !self.landed {
-                    self.text(
-                        MavSeverity::MAV_SEVERITY_INFO,
-                        format!("Takeoff to {:.1} m complete", self.takeoff_altitude),
-                    );
-                    self.switch(FlightMode::Loiter);
-                    // Hold the takeoff point itself, not where the climb was when it got close.
-                    self.hold.z = self.takeoff_altitude;
-                }
-                Some(t)
-            }
-            FlightMode::Mission | FlightMode::ReturnToLaunch => self.guidance(),
-            FlightMode::Land => {
-                if self.landed {
-                    return None;
-                }
-                let mut t = self.hold_target();
-                t.position[2] = None;
-                t.velocity[2] = Some(-self.settings.navigation.land_speed);
-                Some(t)
-            }
-            FlightMode::Offboard => None,
-        }
-    }
-
-    /// The position target of a mission or return to launch (`None`: idle on the ground), and
-    /// the mission's progress as events.
-    fn guidance(&mut self) -> Option<PositionTarget> {
-        let nav = self.settings.navigation;
-        let situation = Situation {
-            time: self.time(),
-            position: self.plant.state.position,
-            landed: self.landed,
-            takeoff_altitude: nav.takeoff_altitude,
-            takeoff_speed: nav.takeoff_speed,
-            rtl_altitude: nav.rtl_return_altitude,
-        };
-        let target = if self.mode == FlightMode::Mission {
-            let was_complete = self.runner.is_complete();
-            let t = self
-                .runner
-                .update(&self.mission.steps, &situation, &mut self.progress);
-            self.report_progress();
-            if !was_complete && self.runner.is_complete() && !self.landed {
-                self.text(MavSeverity::MAV_SEVERITY_INFO, "Mission finished: holding");
-                self.switch(FlightMode::Loiter);
-            }
-            t
-        } else {
-            self.rtl.update(&situation, self.runner.cruise).0
-        };
-        let done_on_ground = self.mode == FlightMode::Mission && self.runner.is_complete();
-        if self.landed && (done_on_ground || matches!(target, Target::Descend { .. })) {
-            return None;
-        }
-        Some(self.position_target_of(target))
-    }
-
-    fn report_progress(&mut self) {
-        for p in self.progress.drain(..) {
-            match p {
-                Progress::Reached(seq) => {
-                    self.events.push(Event::MissionItemReached(seq));
-                    self.events.push(Event::MissionCurrent);
-                }
-                Progress::Current(_) | Progress::Complete => {
-                    self.events.push(Event::MissionCurrent)
-                }
-            }
-        }
-    }
-
-    fn position_target_of(&self, target: Target) -> PositionTarget {
-        match target {
-            Target::Position {
-                position,
-                xy_speed,
-                climb_rate,
-                yaw,
-            } => PositionTarget {
-                position: [Some(position.x), Some(position.y), Some(position.z)],
-                velocity: [None; 3],
-                acceleration: [None; 3],
-                yaw: yaw.unwrap_or(self.hold_yaw),
-                yaw_rate: None,
-                climb_rate_max: climb_rate,
-                xy_speed_max: Some(xy_speed),
-            },
-            Target::Descend { x, y } => PositionTarget {
-                position: [Some(x), Some(y), None],
-                velocity: [None, None, Some(-self.settings.navigation.land_speed)],
-                acceleration: [None; 3],
-                yaw: self.hold_yaw,
-                yaw_rate: None,
-                climb_rate_max: None,
-                xy_speed_max: None,
-            },
-        }
-    }
-
     fn ground_idle(&mut self) -> Vector4<f64> {
         self.attitude.reset();
         self.position.reset();
         self.attitude_target = None;
         self.idle()
-    }
-
-    fn on_contact(&mut self, contact: Contact) {
-        match contact {
-            Contact::Airborne => {
-                if self.landed {
-                    tracing::debug!("lift-off at t = {:.3} s", self.time());
-                }
-                self.landed = false;
-                if self.armed {
-                    self.flown_since_arming = true;
-                }
-            }
-            Contact::Resting => self.landed = true,
-            Contact::Touchdown { speed } => {
-                self.landed = true;
-                tracing::info!("touchdown at {speed:.2} m/s");
-            }
-            Contact::Impact { speed } => {
-                self.landed = true;
-                self.text(
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    format!("Hard impact at {speed:.1} m/s"),
-                );
-                if self.armed {
-                    self.do_disarm("Disarmed after impact");
-                }
-            }
-        }
-        if self.landed && self.armed && self.flown_since_arming && self.landing() {
-            let t = self.time();
-            let since = *self.touchdown_time.get_or_insert(t);
-            if t - since >= self.settings.navigation.disarm_after_land {
-                self.do_disarm("Landed: disarmed");
-            }
-        }
     }
 }
 

@@ -1,15 +1,16 @@
 //! The mission protocol on the link: mission messages parsed into a [`MissionRequest`], run
-//! through [`crate::mission::transfer`], and the vehicle's mission replaced when an upload
+//! through [`transfer`], and the vehicle's mission replaced when an upload
 //! completes. Also MISSION_CURRENT and MISSION_ITEM_REACHED.
 
 use super::Server;
-use crate::mission::transfer::{ack, Out, Partner};
+pub mod transfer;
+
 use crate::mission::{step_of, Mission};
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use protocol::link::Received;
-use protocol::mode::FlightMode;
 use std::time::Instant;
+use transfer::{ack, Out, Partner};
 
 /// A mission-protocol message addressed to us.
 #[derive(Debug, Clone, PartialEq)]
@@ -205,20 +206,5 @@ impl Server {
         self.link.send(&MavMessage::MISSION_ITEM_REACHED(
             MISSION_ITEM_REACHED_DATA { seq },
         ));
-    }
-}
-
-/// MISSION_CURRENT's state of a mission.
-pub fn mission_state(mode: FlightMode, len: usize, current: usize, complete: bool) -> MissionState {
-    if len == 0 {
-        MissionState::MISSION_STATE_NO_MISSION
-    } else if complete {
-        MissionState::MISSION_STATE_COMPLETE
-    } else if mode == FlightMode::Mission {
-        MissionState::MISSION_STATE_ACTIVE
-    } else if current == 0 {
-        MissionState::MISSION_STATE_NOT_STARTED
-    } else {
-        MissionState::MISSION_STATE_PAUSED
     }
 }

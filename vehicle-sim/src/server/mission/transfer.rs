@@ -11,7 +11,7 @@
 //!
 //! Every reply is addressed to the partner's system and component (MAVProxy ignores 0/0).
 
-use super::CAPACITY;
+use crate::mission::CAPACITY;
 use mavlink::dialects::common::{
     MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, MISSION_COUNT_DATA,
     MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA,
@@ -344,8 +344,8 @@ impl Transfer {
 
 #[cfg(test)]
 mod tests {
-    use super::super::tests::waypoint;
     use super::*;
+    use crate::mission::tests::waypoint;
 
     fn partner() -> Partner {
         Partner {
