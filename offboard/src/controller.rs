@@ -15,22 +15,31 @@ use protocol::model::{euler_rate_matrix_inverse, Mixer, Wrench};
 use protocol::{Airframe, VehicleState};
 use serde::Serialize;
 
-/// Which attitude law closes the inner loop.
+/// Which attitude law closes the inner loop: `--law` on the command line, `controller.law` in a
+/// scenario file, `"controller"` in a flight's JSON.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
-pub enum ControllerKind {
+pub enum Law {
     /// The paper's proposal: law (22) with the TD (21).
     Td,
     /// "Algorithm A": law (20), timescale separation, no TD.
     Timescale,
 }
 
-impl ControllerKind {
-    /// The law's name as the paper numbers it, for titles and tables.
-    pub fn law(self) -> &'static str {
+impl Law {
+    /// `td` or `timescale`: the value of `--law` and of the scenario key `controller.law`.
+    pub fn name(self) -> &'static str {
         match self {
-            ControllerKind::Td => "law (22) + TD",
-            ControllerKind::Timescale => "law (20), algorithm A",
+            Law::Td => "td",
+            Law::Timescale => "timescale",
+        }
+    }
+
+    /// The law as the paper numbers it, for titles and tables.
+    pub fn title(self) -> &'static str {
+        match self {
+            Law::Td => "law (22) + TD",
+            Law::Timescale => "law (20), algorithm A",
         }
     }
 }
@@ -61,7 +70,7 @@ impl Saturation {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ControllerConfig {
     /// (22) with the TD, or (20).
-    pub kind: ControllerKind,
+    pub law: Law,
     /// `K1`, 1/s.
     pub k1: [f64; 3],
     /// `K2`, 1/s^2.
@@ -82,7 +91,7 @@ impl ControllerConfig {
     /// The paper's proposal: law (22), `K1 = K3 = 2 I`, `K2 = K4 = I`, `f = 10`, `h = 0.01 s`.
     pub fn proposed() -> Self {
         Self {
-            kind: ControllerKind::Td,
+            law: Law::Td,
             k1: [2.0; 3],
             k2: [1.0; 3],
             k3: [2.0; 3],
@@ -96,7 +105,7 @@ impl ControllerConfig {
     /// Algorithm A (reading note 7): law (20) with `K3 = 20 I`, `K4 = 100 I`.
     pub fn algorithm_a() -> Self {
         Self {
-            kind: ControllerKind::Timescale,
+            law: Law::Timescale,
             k3: [20.0; 3],
             k4: [100.0; 3],
             ..Self::proposed()
@@ -106,16 +115,16 @@ impl ControllerConfig {
     /// Law (20) with the proposal's gains `K3 = 2 I`, `K4 = I` (the paper says: unstable).
     pub fn algorithm_a_proposed_gains() -> Self {
         Self {
-            kind: ControllerKind::Timescale,
+            law: Law::Timescale,
             ..Self::proposed()
         }
     }
 
-    /// The defaults for a kind: `td` -> [`Self::proposed`], `timescale` -> [`Self::algorithm_a`].
-    pub fn for_kind(kind: ControllerKind) -> Self {
+    /// The defaults for a law: `td` -> [`Self::proposed`], `timescale` -> [`Self::algorithm_a`].
+    pub fn for_law(kind: Law) -> Self {
         match kind {
-            ControllerKind::Td => Self::proposed(),
-            ControllerKind::Timescale => Self::algorithm_a(),
+            Law::Td => Self::proposed(),
+            Law::Timescale => Self::algorithm_a(),
         }
     }
 
@@ -127,9 +136,9 @@ impl ControllerConfig {
             self.k4[0],
             self.saturation.name()
         );
-        match self.kind {
-            ControllerKind::Td => format!("{}, {gains}, f = {}", self.kind.law(), self.f),
-            ControllerKind::Timescale => format!("{}, {gains}", self.kind.law()),
+        match self.law {
+            Law::Td => format!("{}, {gains}, f = {}", self.law.title(), self.f),
+            Law::Timescale => format!("{}, {gains}", self.law.title()),
         }
     }
 
@@ -236,9 +245,9 @@ impl Controller {
             attitude: AttitudeLaw {
                 k3: config.k3.into(),
                 k4: config.k4.into(),
-                feed_forward: match config.kind {
-                    ControllerKind::Td => FeedForward::TrackingDifferentiator,
-                    ControllerKind::Timescale => FeedForward::None,
+                feed_forward: match config.law {
+                    Law::Td => FeedForward::TrackingDifferentiator,
+                    Law::Timescale => FeedForward::None,
                 },
                 inertia: airframe.inertia.into(),
                 rotor_inertia: airframe.rotor_inertia,
@@ -345,10 +354,11 @@ impl std::fmt::Display for Divergence {
     }
 }
 
-/// Tilt at or past this is divergence, rad.
-pub const DIVERGENCE_TILT: f64 = std::f64::consts::FRAC_PI_2;
-/// Position error past this is divergence, m.
-pub const DIVERGENCE_POSITION_ERROR: f64 = 100.0;
+/// Tilt at or past this is divergence: the flight is stopped (handed to LOITER), rad.
+pub const ABORT_TILT: f64 = std::f64::consts::FRAC_PI_2;
+/// Position error past this is divergence: the flight is stopped, m. (A run is reported as
+/// leaving the track much earlier, at [`crate::report::DIVERGING_FROM_ERROR`].)
+pub const ABORT_POSITION_ERROR: f64 = 100.0;
 
 /// The divergence rule: non-finite state, tilt >= 90 deg, or position error > 100 m.
 pub fn divergence(state: &VehicleState, r: &Reference) -> Option<Divergence> {
@@ -356,11 +366,11 @@ pub fn divergence(state: &VehicleState, r: &Reference) -> Option<Divergence> {
         return Some(Divergence::NonFinite);
     }
     let tilt = state.tilt();
-    if tilt >= DIVERGENCE_TILT {
+    if tilt >= ABORT_TILT {
         return Some(Divergence::Tilt(tilt));
     }
     let e = (r.position - state.position).norm();
-    if e > DIVERGENCE_POSITION_ERROR {
+    if e > ABORT_POSITION_ERROR {
         return Some(Divergence::PositionError(e));
     }
     None

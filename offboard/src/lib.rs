@@ -28,7 +28,7 @@ pub mod scenario;
 pub mod sweep;
 pub mod trajectory;
 
-pub use controller::{Controller, ControllerConfig, ControllerKind};
+pub use controller::{Controller, ControllerConfig, Law};
 
 /// Errors of the `offboard` library.
 #[derive(Debug, thiserror::Error)]
@@ -72,15 +72,11 @@ pub const EXIT_DIVERGED: u8 = 5;
 /// Why a flight ended early. Each has clear words and its own exit code ([`FlyError::exit_code`]).
 #[derive(Debug, thiserror::Error)]
 pub enum FlyError {
-    /// No autopilot HEARTBEAT arrived.
-    #[error("no HEARTBEAT from an autopilot at {address} within {seconds:.0} s (is the vehicle running, and is this the right address?)")]
-    NoHeartbeat {
-        /// The address tried.
-        address: String,
-        /// How long we waited.
-        seconds: f64,
-    },
-    /// The vehicle refused (or never acknowledged) a step of the flight.
+    /// The client protocols failed: no HEARTBEAT, a command or parameter refused or never
+    /// answered, no usable airframe, the link (its own words and exit code).
+    #[error(transparent)]
+    Client(#[from] client::ClientError),
+    /// The vehicle did not do what a step of the flight needs (e.g. land).
     #[error("{what} refused by the vehicle: {reason}")]
     Refused {
         /// What we asked.
@@ -108,23 +104,6 @@ pub enum FlyError {
     /// The link failed.
     #[error("link")]
     Link(#[from] protocol::Error),
-    /// A command got no COMMAND_ACK after every retry: the link or the vehicle is gone.
-    #[error("no COMMAND_ACK for {what} within {seconds:.0} s of retries (link lost?)")]
-    NoAnswer {
-        /// The command.
-        what: String,
-        /// How long we tried.
-        seconds: f64,
-    },
-    /// The vehicle does not publish an airframe parameter.
-    #[error("the vehicle did not answer PARAM_REQUEST_READ {param}; give --airframe FILE")]
-    NoAirframe {
-        /// The parameter asked for.
-        param: String,
-    },
-    /// The vehicle's airframe parameters are unusable.
-    #[error("the vehicle's airframe parameters")]
-    BadAirframe(#[source] protocol::Error),
     /// A setpoint failed validation; it was not sent.
     #[error("refusing to send a bad setpoint")]
     BadSetpoint(#[from] protocol::setpoint::SetpointError),
@@ -147,12 +126,9 @@ impl FlyError {
     /// diverged flight).
     pub fn exit_code(&self) -> u8 {
         match self {
-            FlyError::NoHeartbeat { .. } => 2,
-            FlyError::Refused { .. } | FlyError::NoAirframe { .. } | FlyError::BadAirframe(_) => 3,
-            FlyError::TelemetryLost { .. }
-            | FlyError::NonFiniteTelemetry
-            | FlyError::NoAnswer { .. }
-            | FlyError::Link(_) => 4,
+            FlyError::Client(e) => e.exit_code(),
+            FlyError::Refused { .. } => 3,
+            FlyError::TelemetryLost { .. } | FlyError::NonFiniteTelemetry | FlyError::Link(_) => 4,
             FlyError::Interrupted { .. } => 130,
             FlyError::BadSetpoint(_) | FlyError::Controller(_) | FlyError::Task(_) => 1,
             #[cfg(feature = "sim")]
@@ -169,13 +145,24 @@ mod tests {
     #[test]
     fn exit_codes_come_from_the_variant() {
         assert_eq!(
-            FlyError::NoHeartbeat {
+            FlyError::from(client::ClientError::NoHeartbeat {
                 address: "udpout:127.0.0.1:1".into(),
                 seconds: 1.0
-            }
+            })
             .exit_code(),
             2
         );
+        let no_ack = client::ClientError::NoAnswer {
+            what: "arming".into(),
+            seconds: 5.0,
+        };
+        assert_eq!(FlyError::from(no_ack).exit_code(), 4);
+        let unpublished = client::ClientError::NoAirframe {
+            param: "SIM_MASS".into(),
+        };
+        let e = FlyError::from(unpublished);
+        assert_eq!(e.exit_code(), 3);
+        assert!(e.to_string().contains("give --airframe FILE"), "{e}");
         let refused = FlyError::Refused {
             what: "arming".into(),
             reason: "diverged".into(),

@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
-use offboard::controller::{ControllerKind, Saturation};
+use offboard::controller::{Law, Saturation};
 use offboard::fly::{FlightReport, FlightSummary, Flights, FlyConfig, SetpointKind};
 use offboard::scenario::{Override, Source};
 use offboard::{plot, report, FlyError, EXIT_DIVERGED};
@@ -60,7 +60,7 @@ struct ScenarioArgs {
 struct Gains {
     /// Controller: td (law 22 with the TD; the default) or timescale (algorithm A, law 20).
     #[arg(long, value_enum)]
-    controller: Option<ControllerKind>,
+    controller: Option<Law>,
     /// K1 diagonal: one value or three comma-separated (default 2).
     #[arg(long, value_parser = parse_gain)]
     k1: Option<[f64; 3]>,
@@ -119,10 +119,10 @@ impl Gains {
     }
 }
 
-fn kind_name(k: ControllerKind) -> &'static str {
+fn kind_name(k: Law) -> &'static str {
     match k {
-        ControllerKind::Td => "td",
-        ControllerKind::Timescale => "timescale",
+        Law::Td => "td",
+        Law::Timescale => "timescale",
     }
 }
 
@@ -585,7 +585,7 @@ fn write_flight(
     report::write_csv(&dir.join(format!("{stem}.csv")), &r.samples)?;
     let title = format!(
         "{stem}: {}, {:?} setpoints over MAVLink",
-        config.controller.kind.law(),
+        config.controller.law.title(),
         config.setpoint
     );
     plot::fig3(dir, &stem, &title, &r.samples)?;
@@ -598,11 +598,13 @@ fn write_flight(
 /// A flight's figures in one line for people.
 fn flight_line(r: &FlightReport) -> String {
     format!(
-        "{}: pos RMS {:.4} m, max {:.4} m, overshoot {:.4} m, wall {:.1} s{}",
+        "{}: pos RMS {:.4} m, max {:.4} m, overshoot {}, wall {:.1} s{}",
         r.figures.name,
         r.figures.pos_rms_m,
         r.figures.pos_max_m,
-        r.figures.overshoot_m,
+        r.figures
+            .overshoot_m
+            .map_or_else(|| "-".to_string(), |o| format!("{o:.4} m")),
         r.wall_s,
         r.jitter_ms
             .map(|(a, b)| format!(", control period jitter p50 {a:.3} ms p99 {b:.3} ms"))

@@ -1,5 +1,6 @@
 //! Figures of a run (the keys of `reproduce --json` and `fly --json`), and its CSV time series.
 
+use crate::trajectory::Trajectory;
 use nalgebra::{Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -66,8 +67,10 @@ pub const FIGURE_KEYS: [&str; 12] = [
     "rotor_max_rad_s",
 ];
 
-/// Position error past this marks the start of a divergence, m.
-pub const DIVERGING_POSITION_ERROR: f64 = 10.0;
+/// Position error past which a run is reported as leaving the track (the figure
+/// `diverging_from_s`; nothing is stopped), m. The flight itself is stopped only at
+/// [`crate::controller::ABORT_POSITION_ERROR`].
+pub const DIVERGING_FROM_ERROR: f64 = 10.0;
 
 /// The figures of one run, as `--json` prints them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -78,15 +81,17 @@ pub struct Figures {
     pub stable: bool,
     /// Time of divergence (the rule of [`crate::controller::divergence`]), s, or `null`.
     pub diverged_at_s: Option<f64>,
-    /// The first time the position error exceeded [`DIVERGING_POSITION_ERROR`], s, or `null`:
+    /// The first time the position error exceeded [`DIVERGING_FROM_ERROR`], s, or `null`:
     /// when a run that diverges left the track (the divergence itself comes later).
     pub diverging_from_s: Option<f64>,
     /// RMS of `|p_c - p|`, m.
     pub pos_rms_m: f64,
     /// Largest `|p_c - p|`, m.
     pub pos_max_m: f64,
-    /// Largest excursion past a corner: `x - 20` after t = 20 s, `y - 20` after t = 40 s, m.
-    pub overshoot_m: f64,
+    /// Largest excursion past a corner, as the trajectory defines it
+    /// ([`Trajectory::overshoot`]; the rectangle: `x - 20` after t = 20 s, `y - 20` after
+    /// t = 40 s), m, or `null` for a trajectory without corners.
+    pub overshoot_m: Option<f64>,
     /// Largest `|tau_i|`, [roll, pitch, yaw], N m.
     pub tau_peak_nm: [f64; 3],
     /// `integral |tau|^2 dt`, N^2 m^2 s.
@@ -100,18 +105,18 @@ pub struct Figures {
 }
 
 impl Figures {
-    /// Figures of a sampled run; `origin` is the rectangle's origin (its corners are at
-    /// `origin + (20, 0)`, `(20, 20)`, `(0, 20)`), `dt` the sample period (s).
+    /// Figures of a run sampled every `dt` s while flying `trajectory` (the one flown, with
+    /// its offset: it says what overshooting means).
     pub fn compute(
         name: &str,
         samples: &[Sample],
         dt: f64,
         diverged_at_s: Option<f64>,
-        origin: Vector3<f64>,
+        trajectory: &dyn Trajectory,
     ) -> Self {
         let mut sq = 0.0;
         let mut pos_max: f64 = 0.0;
-        let mut overshoot: f64 = 0.0;
+        let mut overshoot: Option<f64> = None;
         let mut tau_peak = [0.0f64; 3];
         let mut energy = 0.0;
         let mut thrust_peak: f64 = 0.0;
@@ -120,17 +125,13 @@ impl Figures {
         let mut diverging_from = None;
         for s in samples {
             let e = (s.position_command - s.position).norm();
-            if e > DIVERGING_POSITION_ERROR && diverging_from.is_none() {
+            if e > DIVERGING_FROM_ERROR && diverging_from.is_none() {
                 diverging_from = Some(s.t);
             }
             sq += e * e;
             pos_max = pos_max.max(e);
-            let rel = s.position - origin;
-            if s.t >= 20.0 {
-                overshoot = overshoot.max(rel.x - 20.0);
-            }
-            if s.t >= 40.0 {
-                overshoot = overshoot.max(rel.y - 20.0);
+            if let Some(o) = trajectory.overshoot(s.t, &s.position) {
+                overshoot = Some(overshoot.map_or(o, |m: f64| m.max(o)));
             }
             for (peak, tau) in tau_peak.iter_mut().zip(s.torque.iter()) {
                 *peak = peak.max(tau.abs());
@@ -148,7 +149,7 @@ impl Figures {
             diverging_from_s: diverging_from,
             pos_rms_m: (sq / n).sqrt(),
             pos_max_m: pos_max,
-            overshoot_m: overshoot.max(0.0),
+            overshoot_m: overshoot.map(|o| o.max(0.0)),
             tau_peak_nm: tau_peak,
             tau_energy: energy,
             thrust_peak_n: thrust_peak,
@@ -193,12 +194,13 @@ pub fn table(figures: &[Figures]) -> String {
             Some(t) => format!("no@{t:.2}s"),
         };
         out.push_str(&format!(
-            "{:<28} {:>8} {:>9.4} {:>9.4} {:>9.4} {:>26} {:>9.3e} {:>8.3} {:>8.2} {:>8.1}\n",
+            "{:<28} {:>8} {:>9.4} {:>9.4} {:>9} {:>26} {:>9.3e} {:>8.3} {:>8.2} {:>8.1}\n",
             f.name,
             stable,
             f.pos_rms_m,
             f.pos_max_m,
-            f.overshoot_m,
+            f.overshoot_m
+                .map_or_else(|| "-".to_string(), |o| format!("{o:.4}")),
             format!(
                 "{:.2e}/{:.2e}/{:.2e}",
                 f.tau_peak_nm[0], f.tau_peak_nm[1], f.tau_peak_nm[2]
@@ -275,16 +277,44 @@ mod tests {
     }
 
     #[test]
+    fn overshoot_is_null_where_the_trajectory_has_no_corners() {
+        let s = [sample(25.0, 20.5, 5.0, 20.0, 5.0)];
+        let hover = crate::trajectory::Hover {
+            position: Vector3::new(20.0, 5.0, 2.0),
+            yaw: 0.0,
+            duration: 30.0,
+        };
+        let f = Figures::compute("hover", &s, 0.5, None, &hover);
+        assert_eq!(f.overshoot_m, None);
+        assert!(to_json(&f).unwrap().contains(r#""overshoot_m":null"#));
+        assert!(table(&[f]).lines().nth(1).unwrap().contains(" - "));
+        // The same samples against the rectangle shifted 1 m east: 0.5 m short of overshooting
+        // its first corner becomes 0 (never negative).
+        let shifted = crate::trajectory::Shifted {
+            inner: crate::trajectory::Rectangle { altitude: 0.0 },
+            offset: Vector3::new(1.0, 0.0, 0.0),
+        };
+        let g = Figures::compute("r", &s, 0.5, None, &shifted);
+        assert_eq!(g.overshoot_m, Some(0.0));
+    }
+
+    #[test]
     fn figures_of_a_known_series() {
         let s = [
             sample(10.0, 9.0, 0.0, 10.0, 0.0),
             sample(25.0, 20.5, 5.0, 20.0, 5.0),
             sample(45.0, 15.0, 20.2, 15.0, 20.0),
         ];
-        let f = Figures::compute("x", &s, 0.5, None, Vector3::zeros());
+        let f = Figures::compute(
+            "x",
+            &s,
+            0.5,
+            None,
+            &crate::trajectory::Rectangle { altitude: 0.0 },
+        );
         assert!((f.pos_max_m - 1.0).abs() < 1e-12);
         assert!((f.pos_rms_m - ((1.0 + 0.25 + 0.04) / 3.0f64).sqrt()).abs() < 1e-12);
-        assert!((f.overshoot_m - 0.5).abs() < 1e-12);
+        assert!((f.overshoot_m.unwrap() - 0.5).abs() < 1e-12);
         assert_eq!(f.tau_peak_nm, [0.1, 0.2, 0.0]);
         assert!((f.tau_energy - 3.0 * 0.05 * 0.5).abs() < 1e-12);
         assert!(f.stable);

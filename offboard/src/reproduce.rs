@@ -11,7 +11,7 @@ use crate::controller::{divergence, Controller, Divergence, Saturation};
 use crate::report::{Figures, Sample};
 use crate::scenario::{Override, Scenario, ScenarioError, Source};
 use crate::Error;
-use nalgebra::{Vector3, Vector4};
+use nalgebra::Vector4;
 use std::collections::VecDeque;
 use vehicle_sim::plant::{Plant, Sensors};
 
@@ -110,13 +110,7 @@ pub fn simulate(s: &Scenario) -> Result<Run, Error> {
             plant.step(&w, dt);
         }
     }
-    let figures = Figures::compute(
-        &s.name,
-        &samples,
-        h,
-        diverged.map(|d| d.0),
-        Vector3::zeros(),
-    );
+    let figures = Figures::compute(&s.name, &samples, h, diverged.map(|d| d.0), &*s.trajectory);
     Ok(Run {
         name: s.name.clone(),
         samples,
@@ -129,7 +123,7 @@ pub fn simulate(s: &Scenario) -> Result<Run, Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::ControllerKind;
+    use crate::controller::Law;
 
     fn run(i: usize, saturation: &str) -> Run {
         let cases = paper_cases(&[Override::new("controller.saturation", saturation)]).unwrap();
@@ -139,8 +133,8 @@ mod tests {
     #[test]
     fn the_three_cases_are_the_papers() {
         let c = paper_cases(&[]).unwrap();
-        assert_eq!(c[0].controller.kind, ControllerKind::Td);
-        assert_eq!(c[1].controller.kind, ControllerKind::Timescale);
+        assert_eq!(c[0].controller.law, Law::Td);
+        assert_eq!(c[1].controller.law, Law::Timescale);
         assert_eq!(
             (c[1].controller.k3, c[1].controller.k4),
             ([20.0; 3], [100.0; 3])

@@ -311,7 +311,7 @@ pub fn to_csv(result: &SweepResult) -> String {
             opt(f.diverging_from_s),
             f.pos_rms_m,
             f.pos_max_m,
-            f.overshoot_m,
+            opt(f.overshoot_m),
             f.tau_peak_nm[0],
             f.tau_peak_nm[1],
             f.tau_peak_nm[2],

@@ -3,6 +3,7 @@
 
 use anyhow::Result;
 use mavlink::dialects::common::*;
+use offboard::client::ClientError;
 use offboard::controller::ControllerConfig;
 use offboard::fly::{fly, FlyConfig, SetpointKind};
 use offboard::reproduce::{paper_cases, simulate};
@@ -166,7 +167,10 @@ async fn no_heartbeat_is_a_clear_error_not_a_hang() -> Result<()> {
     let t0 = Instant::now();
     let e = fly_within(c, 5 * S).await?.unwrap_err();
     assert!(t0.elapsed() < Duration::from_secs(3));
-    assert!(matches!(e, FlyError::NoHeartbeat { .. }), "{e}");
+    assert!(
+        matches!(e, FlyError::Client(ClientError::NoHeartbeat { .. })),
+        "{e}"
+    );
     assert!(e.to_string().contains("no HEARTBEAT"), "{e}");
     Ok(())
 }
@@ -257,7 +261,10 @@ async fn arming_refused_reports_the_vehicles_reason() -> Result<()> {
     let e = fly_within(real_time_config(addr), 10 * S)
         .await?
         .unwrap_err();
-    assert!(matches!(e, FlyError::Refused { .. }), "{e}");
+    assert!(
+        matches!(e, FlyError::Client(ClientError::Refused { .. })),
+        "{e}"
+    );
     let text = e.to_string();
     assert!(
         text.contains("arming") && text.contains("battery too low") && text.contains("DENIED"),

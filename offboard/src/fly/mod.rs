@@ -183,7 +183,7 @@ pub struct FlightSummary {
     /// `rotor-speed` or `attitude`.
     pub setpoint: SetpointKind,
     /// `td` or `timescale`.
-    pub controller: crate::controller::ControllerKind,
+    pub controller: crate::controller::Law,
     /// `paper` or `guarded`.
     pub saturation: &'static str,
     /// The trajectory's kind.
@@ -206,7 +206,7 @@ impl FlightSummary {
         Self {
             figures: report.figures.clone(),
             setpoint: config.setpoint,
-            controller: config.controller.kind,
+            controller: config.controller.law,
             saturation: config.controller.saturation.name(),
             trajectory: config.trajectory.name().to_string(),
             lockstep: config.lockstep,
@@ -292,7 +292,7 @@ pub async fn fly(config: FlyConfig, shutdown: impl Future) -> Result<FlightRepor
             .follow(&trajectory, duration, Scoring::Scored, shutdown.as_mut())
             .await?;
     }
-    let mut report = session.score(outcome.divergence(), trajectory.offset);
+    let mut report = session.score(outcome.divergence(), &trajectory);
     report.landed = match outcome.divergence() {
         Some((t, why)) => {
             session.hand_over_to_loiter(t, why).await;

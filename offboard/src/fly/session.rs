@@ -397,7 +397,7 @@ impl Session {
     pub fn score(
         &mut self,
         divergence: Option<(f64, Divergence)>,
-        origin: Vector3<f64>,
+        trajectory: &dyn Trajectory,
     ) -> FlightReport {
         let name = match &self.config.label {
             Some(l) => format!("fly-{}-{l}", self.config.setpoint.name()),
@@ -409,7 +409,7 @@ impl Session {
                 &self.samples,
                 self.config.controller.h,
                 divergence.map(|d| d.0),
-                origin,
+                trajectory,
             ),
             samples: std::mem::take(&mut self.samples),
             divergence,

@@ -69,6 +69,12 @@ pub trait Trajectory: Send + Sync {
     fn duration(&self) -> f64;
     /// A short name for reports.
     fn name(&self) -> &str;
+    /// How far `position` (m, ENU) at `t` s is past a corner the trajectory has just turned
+    /// (the overshoot figure), m; `None` where the trajectory has no corners to overshoot.
+    fn overshoot(&self, t: f64, position: &Vector3<f64>) -> Option<f64> {
+        let _ = (t, position);
+        None
+    }
 }
 
 /// `sign(x)` with `sign(0) = 0`, as the paper's `fsg` needs (Rust's `signum(0.0)` is 1).
@@ -121,6 +127,18 @@ impl Trajectory for Rectangle {
     }
     fn name(&self) -> &str {
         "rectangle"
+    }
+    /// Past the corner at (20, 0) after t = 20 s: `x - 20`; past (20, 20) after t = 40 s:
+    /// `y - 20`; the larger (0 before the first corner and when short of it).
+    fn overshoot(&self, t: f64, position: &Vector3<f64>) -> Option<f64> {
+        let mut o: f64 = 0.0;
+        if t >= 20.0 {
+            o = o.max(position.x - 20.0);
+        }
+        if t >= 40.0 {
+            o = o.max(position.y - 20.0);
+        }
+        Some(o)
     }
 }
 
@@ -194,6 +212,9 @@ impl<T: Trajectory + ?Sized> Trajectory for std::sync::Arc<T> {
     fn name(&self) -> &str {
         (**self).name()
     }
+    fn overshoot(&self, t: f64, position: &Vector3<f64>) -> Option<f64> {
+        (**self).overshoot(t, position)
+    }
 }
 
 /// A trajectory moved by a fixed offset (e.g. the paper's rectangle flown from the point the
@@ -217,6 +238,9 @@ impl<T: Trajectory> Trajectory for Shifted<T> {
     }
     fn name(&self) -> &str {
         self.inner.name()
+    }
+    fn overshoot(&self, t: f64, position: &Vector3<f64>) -> Option<f64> {
+        self.inner.overshoot(t, &(position - self.offset))
     }
 }
 

@@ -1,0 +1,225 @@
+//! The MAVLink client side of a flight: handshake, parameters, commands with their ACKs and the
+//! vehicle's reasons, telemetry intake. Works against any vehicle the [`Connection`] reaches.
+//!
+//! | file | concern |
+//! |---|---|
+//! | `mod.rs` | the connection: handshake (the first autopilot HEARTBEAT), our own HEARTBEAT, sending; [`ClientError`] |
+//! | `telemetry.rs` | what the vehicle reports, kept as its latest state; waiting for an answer |
+//! | `commands.rs` | the command protocol (retries, ACKs, reasons), modes, message intervals |
+//! | `params.rs` | the parameter protocol, and the airframe a vehicle publishes |
+
+mod commands;
+mod params;
+mod telemetry;
+
+pub use commands::{arm_disarm, set_mode_params, COMMAND_ATTEMPTS, COMMAND_TIMEOUT};
+pub use params::{PARAM_ATTEMPTS, PARAM_TIMEOUT};
+
+use mavlink::dialects::common::*;
+use protocol::connection::{Address, Connection};
+use protocol::link::Received;
+use protocol::mode::FlightMode;
+use protocol::sim_params;
+use protocol::units::rpm_to_rad_s;
+use protocol::{Airframe, VehicleState};
+use std::collections::VecDeque;
+use std::time::Duration;
+use tokio::time::{timeout, Instant};
+
+/// Our MAVLink identity: an onboard computer.
+pub const OFFBOARD_SYSTEM_ID: u8 = 255;
+/// MAV_COMP_ID_ONBOARD_COMPUTER.
+pub const OFFBOARD_COMPONENT_ID: u8 = 191;
+
+/// What the MAVLink client protocols can fail with; a flight wraps it in
+/// [`crate::FlyError::Client`], with the same words and exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    /// No autopilot HEARTBEAT arrived.
+    #[error("no HEARTBEAT from an autopilot at {address} within {seconds:.0} s (is the vehicle running, and is this the right address?)")]
+    NoHeartbeat {
+        /// The address tried.
+        address: String,
+        /// How long we waited.
+        seconds: f64,
+    },
+    /// The vehicle refused (or never acknowledged) a request.
+    #[error("{what} refused by the vehicle: {reason}")]
+    Refused {
+        /// What we asked.
+        what: String,
+        /// Its answer.
+        reason: String,
+    },
+    /// A command got no COMMAND_ACK after every retry: the link or the vehicle is gone.
+    #[error("no COMMAND_ACK for {what} within {seconds:.0} s of retries (link lost?)")]
+    NoAnswer {
+        /// The command.
+        what: String,
+        /// How long we tried.
+        seconds: f64,
+    },
+    /// The vehicle does not publish an airframe parameter.
+    #[error("the vehicle did not answer PARAM_REQUEST_READ {param}; give --airframe FILE")]
+    NoAirframe {
+        /// The parameter asked for.
+        param: String,
+    },
+    /// The vehicle's airframe parameters are unusable.
+    #[error("the vehicle's airframe parameters")]
+    BadAirframe(#[source] protocol::Error),
+    /// The link failed.
+    #[error("link")]
+    Link(#[from] protocol::Error),
+}
+
+impl ClientError {
+    /// The documented exit code: 2 no heartbeat, 3 refused (or the airframe unavailable), 4 the
+    /// link lost (a command never answered, a socket error).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            ClientError::NoHeartbeat { .. } => 2,
+            ClientError::Refused { .. }
+            | ClientError::NoAirframe { .. }
+            | ClientError::BadAirframe(_) => 3,
+            ClientError::NoAnswer { .. } | ClientError::Link(_) => 4,
+        }
+    }
+}
+
+/// A connected vehicle.
+pub struct Client {
+    conn: Connection,
+    /// The vehicle's system id.
+    pub system_id: u8,
+    /// The vehicle's autopilot component id.
+    pub component_id: u8,
+    /// Last valid ODOMETRY, converted.
+    pub state: Option<VehicleState>,
+    /// When it arrived.
+    pub state_at: Option<Instant>,
+    /// Last HEARTBEAT.
+    pub heartbeat: Option<HEARTBEAT_DATA>,
+    /// When it arrived.
+    pub heartbeat_at: Option<Instant>,
+    /// Rotor speeds from the last ESC_STATUS, rad/s.
+    pub rotor_speeds: Option<nalgebra::Vector4<f64>>,
+    /// Telemetry that could not be used (non-finite, bad frames).
+    pub invalid_telemetry: u64,
+    texts: VecDeque<(Instant, String)>,
+    inbox: VecDeque<MavMessage>,
+    last_heartbeat_sent: Option<Instant>,
+    /// A setpoint kept streaming every period while a command or parameter waits for its
+    /// answer, so the vehicle's OFFBOARD stream stays live through the round trip.
+    pub stream: Option<(MavMessage, Duration)>,
+    stream_sent: Option<Instant>,
+    /// Frames of the last datagram (reused: receiving allocates nothing).
+    rx: Vec<Received>,
+}
+
+impl std::fmt::Debug for Client {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Client(system {})", self.system_id)
+    }
+}
+
+impl Client {
+    /// Opens `address`, recording every frame to `tlog` if given, signing with `signing_key` if
+    /// given (then only signed frames are accepted), and waits up to `wait` for an autopilot's
+    /// HEARTBEAT.
+    pub async fn connect(
+        address: &Address,
+        wait: Duration,
+        tlog: Option<protocol::tlog::Tlog>,
+        signing_key: Option<&protocol::signing::SigningKey>,
+    ) -> Result<Self, ClientError> {
+        let mut conn = Connection::open(address, OFFBOARD_SYSTEM_ID, OFFBOARD_COMPONENT_ID).await?;
+        if let Some(t) = tlog {
+            conn.set_tlog(t);
+        }
+        if let Some(key) = signing_key {
+            conn.set_signing(protocol::signing::Signing::new(key, 1));
+        }
+        let mut c = Self {
+            conn,
+            system_id: 0,
+            component_id: 0,
+            state: None,
+            state_at: None,
+            heartbeat: None,
+            heartbeat_at: None,
+            rotor_speeds: None,
+            invalid_telemetry: 0,
+            texts: VecDeque::new(),
+            inbox: VecDeque::new(),
+            last_heartbeat_sent: None,
+            stream: None,
+            stream_sent: None,
+            rx: Vec::new(),
+        };
+        let deadline = Instant::now() + wait;
+        loop {
+            // Say hello too, so a vehicle we send to learns our address (udpout).
+            c.keepalive().await?;
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(ClientError::NoHeartbeat {
+                    address: address.to_string(),
+                    seconds: wait.as_secs_f64(),
+                });
+            }
+            match timeout(left.min(Duration::from_millis(500)), c.conn.recv()).await {
+                Ok(Ok(frames)) => {
+                    for r in frames {
+                        if let MavMessage::HEARTBEAT(h) = &r.message {
+                            if h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+                                && c.system_id == 0
+                            {
+                                c.system_id = r.sender().0;
+                                c.component_id = r.header.component_id;
+                                tracing::info!(
+                                    "vehicle: system {} component {} ({:?}) at {}",
+                                    c.system_id,
+                                    c.component_id,
+                                    h.autopilot,
+                                    r.from
+                                );
+                            }
+                        }
+                        c.absorb(r);
+                    }
+                    if c.system_id != 0 {
+                        return Ok(c);
+                    }
+                }
+                Ok(Err(e)) => return Err(e.into()),
+                Err(_) => {}
+            }
+        }
+    }
+
+    /// Sends our HEARTBEAT at 1 Hz (call often).
+    pub async fn keepalive(&mut self) -> Result<(), ClientError> {
+        if self
+            .last_heartbeat_sent
+            .is_some_and(|t| t.elapsed() < Duration::from_secs(1))
+        {
+            return Ok(());
+        }
+        self.last_heartbeat_sent = Some(Instant::now());
+        self.send(&protocol::peer::heartbeat(
+            MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        ))
+        .await
+    }
+
+    /// Sends a message.
+    pub async fn send(&mut self, m: &MavMessage) -> Result<(), ClientError> {
+        Ok(self.conn.send(m).await?)
+    }
+
+    /// Closes the `.tlog`, if recording (flushed), returning its record count.
+    pub fn close_tlog(&mut self) -> Result<Option<u64>, ClientError> {
+        Ok(self.conn.close_tlog()?)
+    }
+}
