@@ -17,7 +17,8 @@ use serde::Serialize;
 
 /// Which attitude law closes the inner loop: `--law` on the command line, `controller.law` in a
 /// scenario file, `"controller"` in a flight's JSON.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Law {
     /// The paper's proposal: law (22) with the TD (21).
@@ -45,7 +46,8 @@ impl Law {
 }
 
 /// What the controller does where the paper's formulas leave the physical region.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Saturation {
     /// The paper read literally: no floor on `U3 + g` in (14)/(17), no floor on `T` (13), rotor

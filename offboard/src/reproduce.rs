@@ -38,9 +38,32 @@ pub fn paper_case_overrides(name: &str) -> Option<Vec<Override>> {
 
 /// The paper's three cases, each with `extra` overrides after its own (e.g. the saturation).
 pub fn paper_cases(extra: &[Override]) -> Result<Vec<Scenario>, ScenarioError> {
+    paper_cases_named(&[], extra)
+}
+
+/// The paper's cases named in `names` (all three when empty), in the paper's order whatever
+/// the order of `names`, each with `extra` overrides after its own: what `reproduce --case`
+/// runs. A name that is not one of [`PAPER_CASES`] is refused.
+pub fn paper_cases_named(
+    names: &[String],
+    extra: &[Override],
+) -> Result<Vec<Scenario>, ScenarioError> {
     let src = Source::paper();
+    if let Some(bad) = names.iter().find(|n| !PAPER_CASES.contains(&n.as_str())) {
+        return Err(ScenarioError {
+            file: src.file.clone(),
+            line: None,
+            key: "name".into(),
+            reason: format!(
+                "{bad:?} is not one of the paper's cases ({})",
+                PAPER_CASES.join(", ")
+            ),
+            via: None,
+        });
+    }
     PAPER_CASES
         .iter()
+        .filter(|n| names.is_empty() || names.iter().any(|c| c == *n))
         .map(|name| {
             let mut o = paper_case_overrides(name).expect("a paper case");
             o.extend_from_slice(extra);
@@ -128,6 +151,23 @@ mod tests {
     fn run(i: usize, saturation: &str) -> Run {
         let cases = paper_cases(&[Override::new("controller.saturation", saturation)]).unwrap();
         simulate(&cases[i]).unwrap()
+    }
+
+    #[test]
+    fn cases_are_picked_by_name_in_the_papers_order_and_unknown_names_refused() {
+        let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let picked =
+            paper_cases_named(&names(&["algorithm-a-proposed-gains", "proposed"]), &[]).unwrap();
+        assert_eq!(
+            picked.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
+            ["proposed", "algorithm-a-proposed-gains"]
+        );
+        let guarded = [Override::new("controller.saturation", "guarded")];
+        let one = paper_cases_named(&names(&["algorithm-a"]), &guarded).unwrap();
+        assert_eq!(one.len(), 1);
+        assert_eq!(one[0].controller.saturation, Saturation::Guarded);
+        let e = paper_cases_named(&names(&["proposed", "nope"]), &[]).unwrap_err();
+        assert!(e.to_string().contains("\"nope\" is not one of"), "{e}");
     }
 
     #[test]

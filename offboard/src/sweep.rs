@@ -358,6 +358,51 @@ pub fn table(result: &SweepResult) -> String {
     out
 }
 
+/// The varied keys of a (merged) result, slowest first: the fewer times a key's value changes
+/// from one case to the next, the slower it varies in the grid (what a merge of shards, which
+/// does not carry the axes, plots by).
+pub fn grid_order(result: &SweepResult) -> Vec<String> {
+    let mut keys: Vec<String> = result
+        .cases
+        .first()
+        .map(|c| c.params.keys().cloned().collect())
+        .unwrap_or_default();
+    let changes = |k: &String| {
+        result
+            .cases
+            .windows(2)
+            .filter(|w| w[0].params.get(k) != w[1].params.get(k))
+            .count()
+    };
+    keys.sort_by_key(changes);
+    keys
+}
+
+/// The distinct values of `key` over the cases, in first-seen order, as text (strings without
+/// their quotes): one axis of a heat map.
+pub fn distinct_values(result: &SweepResult, key: &str) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for c in &result.cases {
+        let value = c.params.get(key).cloned().unwrap_or_default();
+        let s = value.to_string().trim_matches('"').to_string();
+        if !v.contains(&s) {
+            v.push(s);
+        }
+    }
+    v
+}
+
+/// The heat map of a two-key grid, `slow` the slower key (first in grid order, on y): its
+/// axes `(x values, y values)`, or `None` when the cases are not the full grid (a shard).
+pub fn heatmap_axes(
+    result: &SweepResult,
+    slow: &str,
+    fast: &str,
+) -> Option<(Vec<String>, Vec<String>)> {
+    let (ys, xs) = (distinct_values(result, slow), distinct_values(result, fast));
+    (xs.len() * ys.len() == result.cases.len()).then_some((xs, ys))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -415,6 +460,60 @@ mod tests {
         assert_eq!(at(2), ("1".into(), "3".into()));
         assert_eq!(at(3), ("2".into(), "1".into()));
         assert_eq!(s.indices(Some(Shard { index: 1, count: 4 })), vec![1, 5]);
+    }
+
+    /// A result of the grid `slow` x `fast` (first key slowest), figures left empty.
+    fn grid(slow: &[f64], fast: &[&str]) -> SweepResult {
+        let figures = Figures::compute(
+            "c",
+            &[],
+            0.01,
+            None,
+            &crate::trajectory::Rectangle { altitude: 0.0 },
+        );
+        let mut cases = Vec::new();
+        for a in slow {
+            for b in fast {
+                let params = BTreeMap::from([
+                    ("trajectory.kind".to_string(), serde_json::json!(b)),
+                    ("controller.f".to_string(), serde_json::json!(a)),
+                ]);
+                cases.push(CaseResult {
+                    index: cases.len(),
+                    params,
+                    figures: figures.clone(),
+                    saturation: "guarded".into(),
+                });
+            }
+        }
+        SweepResult { cases }
+    }
+
+    #[test]
+    fn a_merged_grid_is_ordered_slowest_key_first_and_gives_its_heat_map_axes() {
+        let r = grid(&[3.0, 10.0], &["circle", "hover", "rectangle"]);
+        // Alphabetical order would put controller.f first anyway: check a grid where it is not.
+        assert_eq!(grid_order(&r), ["controller.f", "trajectory.kind"]);
+        let swapped = SweepResult {
+            cases: {
+                let mut c = r.cases.clone();
+                c.sort_by_key(|c| c.params["trajectory.kind"].to_string());
+                c
+            },
+        };
+        assert_eq!(grid_order(&swapped), ["trajectory.kind", "controller.f"]);
+        let (xs, ys) = heatmap_axes(&r, "controller.f", "trajectory.kind").unwrap();
+        assert_eq!(ys, ["3.0", "10.0"]);
+        assert_eq!(
+            xs,
+            ["circle", "hover", "rectangle"],
+            "strings lose their quotes"
+        );
+        let shard = SweepResult {
+            cases: r.cases[..4].to_vec(),
+        };
+        assert!(heatmap_axes(&shard, "controller.f", "trajectory.kind").is_none());
+        assert!(grid_order(&SweepResult { cases: vec![] }).is_empty());
     }
 
     #[test]

@@ -6,6 +6,7 @@
 //!   its checksum is read), raw COMMAND_ACKs for commands the dialect cannot decode.
 //! - [`signing`]: MAVLink 2 message signing: sign what we send, accept only what is signed.
 //! - [`sim_params`]: the `SIM_*` parameters that carry the airframe, one table for both sides.
+//! - `cli` (feature `cli`, for the binaries only): logging, the runtime choice, number lists.
 //! - [`airframe`]: airframe parameters (paper, Table 1) with units; TOML load and validation.
 //! - [`connection`]: `udpin:`/`udpout:`/`tcpout:`/`serial:` addresses and one connection type.
 //! - [`link`]: the UDP socket, MAVLink 2 codec, peer table and bad-input counters.
@@ -20,6 +21,8 @@
 //! - [`units`]: unit conversions of the wire (rotor speeds in rpm).
 
 pub mod airframe;
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod connection;
 pub mod frames;
 pub mod link;

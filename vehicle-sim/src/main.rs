@@ -1,4 +1,5 @@
-//! `vehicle-sim`: parse arguments, start tracing, run the vehicle until Ctrl-C.
+//! `vehicle-sim`: parse arguments, start logging, run the vehicle (or a swarm) until Ctrl-C;
+//! the library knows nothing of the command line.
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -80,10 +81,7 @@ struct Args {
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
-        .collect::<Result<_, _>>()?;
+    let v = protocol::cli::parse_numbers(s, &[3]).map_err(|e| format!("LAT,LON,ALT: {e}"))?;
     match v.as_slice() {
         [lat, lon, alt] => Ok(Home {
             latitude: *lat,
@@ -95,30 +93,13 @@ fn parse_home(s: &str) -> Result<Home, String> {
 }
 
 fn main() -> Result<()> {
-    use std::io::IsTerminal;
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_writer(std::io::stderr)
-        .init();
+    protocol::cli::init_tracing("info");
     let args = Args::parse();
     let plan = plan(args)?;
     let configs = plan.configs().context("vehicle-sim")?;
-    // One vehicle: one thread, so a datagram wakes the task that reads it directly (no hand-over
-    // between an I/O thread and a worker, which doubles a lockstep round trip). A swarm: every
-    // core.
-    let runtime = if configs.len() == 1 {
-        tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()?
-    } else {
-        tokio::runtime::Builder::new_multi_thread()
-            .enable_all()
-            .build()?
-    };
-    runtime.block_on(run(configs))
+    // One vehicle: one thread (a datagram wakes the task that reads it directly). A swarm:
+    // every core.
+    protocol::cli::runtime(configs.len(), 0)?.block_on(run(configs))
 }
 
 /// The swarm (of one, by default) the arguments describe.

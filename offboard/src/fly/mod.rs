@@ -29,7 +29,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 /// How the offboard commands the vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum SetpointKind {
     /// The whole paper in the offboard; HIL_ACTUATOR_CONTROLS rotor speeds.
