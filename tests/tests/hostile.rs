@@ -260,6 +260,94 @@ fn cpu_seconds() -> f64 {
     ticks / 100.0
 }
 
+/// `count` sources, each its own loopback address and port, each sending one HEARTBEAT to `to`,
+/// spread over about `count / 4` ms; the task answers how many were sent.
+fn spray_of_new_sources(to: std::net::SocketAddr, count: u32) -> tokio::task::JoinHandle<u32> {
+    tokio::spawn(async move {
+        let frame = {
+            let mut f = Vec::new();
+            let h = mavlink::MavHeader {
+                system_id: 200,
+                component_id: 190,
+                sequence: 0,
+            };
+            mavlink::write_v2_msg(&mut f, h, &gcs_heartbeat()).unwrap();
+            f
+        };
+        let mut sent = 0u32;
+        for i in 0..count {
+            let ip = std::net::Ipv4Addr::new(127, 0, 1 + (i / 40_000) as u8, 2);
+            let Ok(s) = std::net::UdpSocket::bind((ip, 20_000 + (i % 40_000) as u16)) else {
+                continue;
+            };
+            if s.send_to(&frame, to).is_ok() {
+                sent += 1;
+            }
+            // Spread over about 5 s, so that a table that lets newcomers in by evicting the
+            // longest silent would have the GCS out for almost all of it.
+            if i % 4 == 0 {
+                tokio::time::sleep(Duration::from_millis(1)).await;
+            }
+        }
+        sent
+    })
+}
+
+/// `t`, the times a HEARTBEAT was heard by `who` between `start` and `end`: at least one a
+/// second, never a gap of 1.5 s.
+fn assert_heard_every_second(
+    who: &str,
+    t: &[tokio::time::Instant],
+    start: tokio::time::Instant,
+    end: tokio::time::Instant,
+) {
+    let window = (end - start).as_secs_f64();
+    // The gaps from the spray's start to the end, both included.
+    let mut times = vec![start];
+    times.extend(t.iter().copied());
+    times.push(end);
+    let gaps: Vec<f64> = times
+        .windows(2)
+        .map(|w| (w[1] - w[0]).as_secs_f64())
+        .collect();
+    let worst = gaps.iter().cloned().fold(0.0, f64::max);
+    println!(
+        "{who}: {} HEARTBEATs in {window:.1} s, longest gap {worst:.2} s",
+        t.len()
+    );
+    assert!(
+        t.len() as f64 >= window - 1.5,
+        "{who} heard {} HEARTBEATs",
+        t.len()
+    );
+    assert!(worst < 1.5, "{who} went {worst:.2} s without a HEARTBEAT");
+}
+
+/// Waits up to 20 ms for a frame on the GCS's link or the remote's, noting when each heard one
+/// of the vehicle's HEARTBEATs.
+async fn note_heartbeats(
+    g: &mut Gcs,
+    remote: &mut protocol::link::Link,
+    gcs_beats: &mut Vec<tokio::time::Instant>,
+    remote_beats: &mut Vec<tokio::time::Instant>,
+) {
+    let vehicle_beat = |r: &protocol::link::Received| {
+        matches!(r.message, MavMessage::HEARTBEAT(_)) && r.header.component_id == 1
+    };
+    tokio::select! {
+        r = g.next(Duration::from_millis(20)) => if let Ok(r) = r {
+            if vehicle_beat(&r) {
+                gcs_beats.push(tokio::time::Instant::now());
+            }
+        },
+        frames = remote.recv() => for r in frames {
+            if vehicle_beat(&r) {
+                remote_beats.push(tokio::time::Instant::now());
+            }
+        },
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_station() -> Result<()>
 {
@@ -277,35 +365,7 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
         tokio::time::sleep(Duration::from_millis(500)).await;
     }
     let rss0 = rss_kb();
-    let to = v.addr;
-    let spray = tokio::spawn(async move {
-        let frame = {
-            let mut f = Vec::new();
-            let h = mavlink::MavHeader {
-                system_id: 200,
-                component_id: 190,
-                sequence: 0,
-            };
-            mavlink::write_v2_msg(&mut f, h, &gcs_heartbeat()).unwrap();
-            f
-        };
-        let mut sent = 0u32;
-        for i in 0..20_000u32 {
-            let ip = std::net::Ipv4Addr::new(127, 0, 1 + (i / 40_000) as u8, 2);
-            let Ok(s) = std::net::UdpSocket::bind((ip, 20_000 + (i % 40_000) as u16)) else {
-                continue;
-            };
-            if s.send_to(&frame, to).is_ok() {
-                sent += 1;
-            }
-            // Spread over about 5 s, so that a table that lets newcomers in by evicting the
-            // longest silent would have the GCS out for almost all of it.
-            if i % 4 == 0 {
-                tokio::time::sleep(Duration::from_millis(1)).await;
-            }
-        }
-        sent
-    });
+    let spray = spray_of_new_sources(v.addr, 20_000);
     // Meanwhile, and for 6 s after: the GCS keeps talking; both must keep hearing HEARTBEATs.
     let mut remote = remote;
     let start = tokio::time::Instant::now();
@@ -341,44 +401,14 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
             talk(&mut g);
             last_talk = tokio::time::Instant::now();
         }
-        tokio::select! {
-            r = g.next(Duration::from_millis(20)) => if let Ok(r) = r {
-                if matches!(r.message, MavMessage::HEARTBEAT(_)) && r.header.component_id == 1 {
-                    gcs_beats.1.push(tokio::time::Instant::now());
-                }
-            },
-            frames = remote.recv() => for r in frames {
-                if matches!(r.message, MavMessage::HEARTBEAT(_)) && r.header.component_id == 1 {
-                    remote_beats.1.push(tokio::time::Instant::now());
-                }
-            },
-        }
+        note_heartbeats(&mut g, &mut remote, &mut gcs_beats.1, &mut remote_beats.1).await;
     }
     let rss1 = rss_kb();
     let s = v.stop().await?;
     assert!(spray_done.is_some(), "the spray finished within 60 s");
     let end = tokio::time::Instant::now();
-    let window = (end - start).as_secs_f64();
     for (who, t) in [&gcs_beats, &remote_beats] {
-        // The gaps from the spray's start to the end, both included.
-        let mut times = vec![start];
-        times.extend(t.iter().copied());
-        times.push(end);
-        let gaps: Vec<f64> = times
-            .windows(2)
-            .map(|w| (w[1] - w[0]).as_secs_f64())
-            .collect();
-        let worst = gaps.iter().cloned().fold(0.0, f64::max);
-        println!(
-            "{who}: {} HEARTBEATs in {window:.1} s, longest gap {worst:.2} s",
-            t.len()
-        );
-        assert!(
-            t.len() as f64 >= window - 1.5,
-            "{who} heard {} HEARTBEATs",
-            t.len()
-        );
-        assert!(worst < 1.5, "{who} went {worst:.2} s without a HEARTBEAT");
+        assert_heard_every_second(who, t, start, end);
     }
     let idle = cpu_idle.expect("measured");
     println!(
@@ -398,6 +428,43 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
 }
 
 const KEY: &str = "a3f1c2d4e5f60718293a4b5c6d7e8f90112233445566778899aabbccddeeff00";
+
+/// The COMMAND_ACK of an arm or disarm command.
+fn arm_ack(m: &MavMessage) -> Option<MavResult> {
+    match m {
+        MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+            Some(a.result)
+        }
+        _ => None,
+    }
+}
+
+/// An unsigned ground station and one signing with another key: neither is answered, not even
+/// with a HEARTBEAT.
+async fn assert_strangers_unanswered(addr: std::net::SocketAddr) -> Result<()> {
+    use protocol::signing::{Signing, SigningKey};
+    for other in [None, Some(SigningKey([9; 32]))] {
+        let mut stranger = Gcs::connect(addr).await?;
+        if let Some(k) = &other {
+            stranger.link.set_signing(Signing::new(k, 0));
+        }
+        stranger.send(&command_long(
+            1,
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        let heard = stranger.wait_for(Duration::from_millis(800), |m| match m {
+            MavMessage::COMMAND_ACK(_) | MavMessage::HEARTBEAT(_) => Some(()),
+            _ => None,
+        });
+        assert!(
+            heard.await.is_err(),
+            "a stranger ({:?}) got an answer",
+            other.is_some()
+        );
+    }
+    Ok(())
+}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn signing_flies_signed_peers_and_rejects_the_unsigned_the_forged_and_replays() -> Result<()>
@@ -430,14 +497,7 @@ async fn signing_flies_signed_peers_and_rejects_the_unsigned_the_forged_and_repl
         [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     ));
     g.send_raw(&arm);
-    let ack = g
-        .wait_for(2 * S, |m| match m {
-            MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
-                Some(a.result)
-            }
-            _ => None,
-        })
-        .await?;
+    let ack = g.wait_for(2 * S, arm_ack).await?;
     assert_eq!(ack, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(
         g.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])
@@ -446,14 +506,7 @@ async fn signing_flies_signed_peers_and_rejects_the_unsigned_the_forged_and_repl
     );
     g.drain().await;
     g.send_raw(&arm); // the replay
-    let replayed = g
-        .wait_for(700 * Duration::from_millis(1), |m| match m {
-            MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
-                Some(a.result)
-            }
-            _ => None,
-        })
-        .await;
+    let replayed = g.wait_for(700 * Duration::from_millis(1), arm_ack).await;
     assert!(
         replayed.is_err(),
         "a replayed command is not answered: {replayed:?}"
@@ -465,26 +518,7 @@ async fn signing_flies_signed_peers_and_rejects_the_unsigned_the_forged_and_repl
         .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
 
     // An unsigned ground station and one with another key are not answered at all.
-    for other in [None, Some(SigningKey([9; 32]))] {
-        let mut stranger = Gcs::connect(v.addr).await?;
-        if let Some(k) = &other {
-            stranger.link.set_signing(Signing::new(k, 0));
-        }
-        stranger.send(&command_long(
-            1,
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
-        let heard = stranger.wait_for(Duration::from_millis(800), |m| match m {
-            MavMessage::COMMAND_ACK(_) | MavMessage::HEARTBEAT(_) => Some(()),
-            _ => None,
-        });
-        assert!(
-            heard.await.is_err(),
-            "a stranger ({:?}) got an answer",
-            other.is_some()
-        );
-    }
+    assert_strangers_unanswered(v.addr).await?;
     // The signed GCS is told, at most once a second.
     let texts = {
         let t0 = tokio::time::Instant::now();

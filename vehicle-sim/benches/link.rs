@@ -155,36 +155,41 @@ fn main() {
 
     // The shed rate (skipped when criterion is only listing or testing).
     if std::env::args().any(|a| a == "--bench") {
-        // Shed rate: flood a real-time vehicle as fast as one thread can send, for 3 s.
-        let mut config = Config::for_instance(0);
-        config.bind = "127.0.0.1:0".parse().unwrap();
-        config.remotes.clear();
-        let server = rt.block_on(Server::bind(config)).unwrap();
-        let to = server.local_addr();
-        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-        let handle = rt.spawn(server.run(async move {
-            let _ = rx.await;
-        }));
-        let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        let (mut sent, t0) = (0u64, Instant::now());
-        while t0.elapsed() < Duration::from_secs(3) {
-            for d in &pool {
-                if sock.send_to(d, to).is_ok() {
-                    sent += 1;
-                }
+        shed_rate(&rt, &pool);
+    }
+}
+
+/// Floods a real-time vehicle as fast as one thread can send, for 3 s, and prints what it read.
+fn shed_rate(rt: &tokio::runtime::Runtime, pool: &[Vec<u8>]) {
+    // Shed rate: flood a real-time vehicle as fast as one thread can send, for 3 s.
+    let mut config = Config::for_instance(0);
+    config.bind = "127.0.0.1:0".parse().unwrap();
+    config.remotes.clear();
+    let server = rt.block_on(Server::bind(config)).unwrap();
+    let to = server.local_addr();
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    let handle = rt.spawn(server.run(async move {
+        let _ = rx.await;
+    }));
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (mut sent, t0) = (0u64, Instant::now());
+    while t0.elapsed() < Duration::from_secs(3) {
+        for d in pool {
+            if sock.send_to(d, to).is_ok() {
+                sent += 1;
             }
         }
-        let wall = t0.elapsed().as_secs_f64();
-        std::thread::sleep(Duration::from_millis(200));
-        let _ = tx.send(());
-        let summary = rt.block_on(handle).unwrap().unwrap();
-        println!(
-            "shed/flood (3 s, one sender thread): sent {:.0} datagrams/s, the vehicle read {:.0}/s ({} frames, {} rejected, {} bad datagrams), the kernel dropped the rest",
-            sent as f64 / wall,
-            summary.link.datagrams_in as f64 / wall,
-            summary.link.frames_in,
-            summary.link.rejected_frames,
-            summary.link.bad_datagrams
-        );
     }
+    let wall = t0.elapsed().as_secs_f64();
+    std::thread::sleep(Duration::from_millis(200));
+    let _ = tx.send(());
+    let summary = rt.block_on(handle).unwrap().unwrap();
+    println!(
+        "shed/flood (3 s, one sender thread): sent {:.0} datagrams/s, the vehicle read {:.0}/s ({} frames, {} rejected, {} bad datagrams), the kernel dropped the rest",
+        sent as f64 / wall,
+        summary.link.datagrams_in as f64 / wall,
+        summary.link.frames_in,
+        summary.link.rejected_frames,
+        summary.link.bad_datagrams
+    );
 }

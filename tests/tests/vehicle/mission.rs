@@ -95,18 +95,15 @@ async fn upload_download_and_clear_round_trip() -> Result<()> {
     Ok(())
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn bad_uploads_are_refused_and_the_previous_mission_stays() -> Result<()> {
+/// One-item missions the vehicle must refuse, and the MISSION_ACK each gets.
+fn bad_items() -> Vec<(&'static str, Vec<MISSION_ITEM_INT_DATA>, MavMissionResult)> {
     use MavMissionResult::*;
-    let (v, mut g) = vehicle_and_gcs().await?;
-    let good = mavsdk_mission()[..2].to_vec();
-    assert_eq!(g.upload_mission(&good).await?, MAV_MISSION_ACCEPTED);
     let wp = |f: &dyn Fn(&mut MISSION_ITEM_INT_DATA)| {
         let mut i = mission_item(0, MAV_CMD_NAV_WAYPOINT, [0.0; 4], 1.0, 1.0, 3.0);
         f(&mut i);
         vec![i]
     };
-    let cases: Vec<(&str, Vec<MISSION_ITEM_INT_DATA>, MavMissionResult)> = vec![
+    vec![
         (
             "NaN altitude",
             wp(&|i| i.z = f32::NAN),
@@ -137,8 +134,16 @@ async fn bad_uploads_are_refused_and_the_previous_mission_stays() -> Result<()> 
             wp(&|i| i.frame = MavFrame::MAV_FRAME_LOCAL_NED),
             MAV_MISSION_UNSUPPORTED_FRAME,
         ),
-    ];
-    for (what, items, expect) in cases {
+    ]
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_uploads_are_refused_and_the_previous_mission_stays() -> Result<()> {
+    use MavMissionResult::*;
+    let (v, mut g) = vehicle_and_gcs().await?;
+    let good = mavsdk_mission()[..2].to_vec();
+    assert_eq!(g.upload_mission(&good).await?, MAV_MISSION_ACCEPTED);
+    for (what, items, expect) in bad_items() {
         assert_eq!(g.upload_mission(&items).await?, expect, "{what}");
     }
     // Over the capacity.

@@ -6,9 +6,11 @@ use protocol::Airframe;
 use tests::*;
 use tokio::time::timeout;
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn parameter_list_read_and_set() -> Result<()> {
-    let (v, mut g) = vehicle_and_gcs().await?;
+/// PARAM_REQUEST_LIST, then every PARAM_VALUE until each index has come: the count and the
+/// (name, value) of each index.
+async fn read_the_whole_list(
+    g: &mut Gcs,
+) -> Result<(u16, std::collections::BTreeMap<u16, (String, f32)>)> {
     g.send(&MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
         target_system: 1,
         target_component: 1,
@@ -41,6 +43,13 @@ async fn parameter_list_read_and_set() -> Result<()> {
         }
     })
     .await??;
+    Ok((count, seen))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parameter_list_read_and_set() -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    let (count, seen) = read_the_whole_list(&mut g).await?;
     assert!(count > 40);
     assert_eq!(
         seen.keys().copied().collect::<Vec<_>>(),

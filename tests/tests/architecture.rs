@@ -1,0 +1,212 @@
+//! The invariants of ARCHITECTURE.md that a later change could break quietly, checked on the
+//! sources and on the dependency graph:
+//! - the vehicle's domain (plant, autopilot, mission, battery, home, params, vehicle) names no
+//!   `crate::server` and no `tokio`: no I/O, no clock, no wire endpoint;
+//! - `offboard` without its `sim` feature links no simulator, and the libraries built without
+//!   their `cli` feature compile no clap;
+//! - no source file over 600 lines outside its `#[cfg(test)]` module, and the `offboard` binary
+//!   under 80 lines (functions over 80 lines are clippy's `too_many_lines`, denied in CI).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ is inside the workspace")
+        .to_path_buf()
+}
+
+/// Every `.rs` file under `dir` (or `dir` itself if it is one), sorted.
+fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    if dir.is_file() {
+        return vec![dir.to_path_buf()];
+    }
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap_or_else(|e| panic!("{}: {e}", d.display())) {
+            let p = entry.expect("a directory entry").path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The code of a file without its comments (line comments and doc comments), so prose may name
+/// what the code must not.
+fn code_of(text: &str) -> String {
+    text.lines()
+        .map(|l| match l.find("//") {
+            Some(i) => &l[..i],
+            None => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The names a domain file must not use, and whether `code` uses one.
+fn forbidden_in(code: &str) -> Option<&'static str> {
+    let words: Vec<&str> = code
+        .split(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+        .collect();
+    for w in words {
+        if w.starts_with("crate::server") || w.starts_with("vehicle_sim::server") {
+            return Some("crate::server");
+        }
+        if w == "tokio" || w.starts_with("tokio::") {
+            return Some("tokio");
+        }
+    }
+    // `use crate::{server, ...}` and `use super::server`.
+    let flat: String = code.split_whitespace().collect();
+    if flat.contains("crate::{server") || flat.contains(",server,") || flat.contains(",server}") {
+        return Some("crate::{server}");
+    }
+    None
+}
+
+#[test]
+fn the_vehicles_domain_names_no_server_and_no_tokio() {
+    let src = root().join("vehicle-sim/src");
+    let domain = [
+        "plant",
+        "autopilot",
+        "mission",
+        "vehicle",
+        "battery.rs",
+        "home.rs",
+        "params.rs",
+    ];
+    let mut checked = 0;
+    for part in domain {
+        for f in rust_files(&src.join(part)) {
+            let text = std::fs::read_to_string(&f).expect("readable");
+            if let Some(what) = forbidden_in(&code_of(&text)) {
+                panic!("{} uses {what}: the domain knows no I/O", f.display());
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 15, "only {checked} domain files found: moved?");
+    // The check itself catches what it is for.
+    assert_eq!(
+        forbidden_in("use crate::server::Home;"),
+        Some("crate::server")
+    );
+    assert_eq!(
+        forbidden_in("let t = tokio::time::Instant::now();"),
+        Some("tokio")
+    );
+    assert_eq!(
+        forbidden_in("use crate::{home::Home, server, plant};"),
+        Some("crate::{server}")
+    );
+    assert_eq!(forbidden_in(&code_of("// no tokio here\nlet x = 1;")), None);
+}
+
+/// `cargo tree` of `args`, one package name a line; killed after a minute.
+fn cargo_tree(args: &[&str]) -> Vec<String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let manifest = root().join("Cargo.toml");
+    let mut child = Command::new(cargo)
+        .args(["tree", "--offline", "--locked", "-e", "normal"])
+        .args(["--prefix", "none", "--format", "{p}", "--manifest-path"])
+        .arg(&manifest)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("cargo runs");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while child.try_wait().expect("waitable").is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("cargo tree {args:?} took over a minute");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().expect("output");
+    assert!(
+        out.status.success(),
+        "cargo tree {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .collect()
+}
+
+#[test]
+fn offboard_without_sim_links_no_simulator_and_libraries_compile_no_clap() {
+    let fly_only = cargo_tree(&[
+        "-p",
+        "offboard",
+        "--no-default-features",
+        "--features",
+        "cli",
+    ]);
+    assert!(
+        fly_only.iter().any(|p| p == "clap"),
+        "the cli feature brings clap"
+    );
+    assert!(
+        !fly_only.iter().any(|p| p == "vehicle-sim"),
+        "offboard without `sim` links vehicle-sim: {fly_only:?}"
+    );
+    for lib in ["offboard", "vehicle-sim"] {
+        let deps = cargo_tree(&["-p", lib, "--no-default-features"]);
+        assert!(deps.iter().any(|p| p == "protocol"), "{lib}: {deps:?}");
+        for bin_only in ["clap", "anyhow", "indicatif", "tracing-subscriber"] {
+            assert!(
+                !deps.iter().any(|p| p == bin_only),
+                "the {lib} library compiles {bin_only}"
+            );
+        }
+    }
+    let full = cargo_tree(&["-p", "offboard"]);
+    assert!(
+        full.iter().any(|p| p == "vehicle-sim"),
+        "default offboard has `sim`"
+    );
+}
+
+/// Lines of `text` before its `#[cfg(test)]` module (the tests sit at the end of a file).
+fn lines_outside_tests(text: &str) -> usize {
+    let lines: Vec<&str> = text.lines().collect();
+    lines
+        .windows(2)
+        .position(|w| {
+            w[0].trim() == "#[cfg(test)]"
+                && !w[0].starts_with(' ')
+                && (w[1].starts_with("mod ") || w[1].contains(" mod "))
+        })
+        .unwrap_or(lines.len())
+}
+
+#[test]
+fn no_source_file_over_600_lines_and_the_offboard_binary_is_thin() {
+    let mut longest = (0, PathBuf::new());
+    for krate in ["protocol", "vehicle-sim", "offboard", "tests"] {
+        for f in rust_files(&root().join(krate).join("src")) {
+            let text = std::fs::read_to_string(&f).expect("readable");
+            let n = lines_outside_tests(&text);
+            assert!(n <= 600, "{}: {n} lines outside its tests", f.display());
+            if n > longest.0 {
+                longest = (n, f);
+            }
+        }
+    }
+    println!("longest: {} ({} lines)", longest.1.display(), longest.0);
+    let main = std::fs::read_to_string(root().join("offboard/src/main.rs")).expect("readable");
+    assert!(main.lines().count() < 80, "offboard/src/main.rs grew");
+    assert_eq!(lines_outside_tests("a\n#[cfg(test)]\nmod tests {\n}\n"), 1);
+    assert_eq!(lines_outside_tests("a\nb\n"), 2);
+}
