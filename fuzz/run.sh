@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs every fuzz target for SECONDS (default 30) each, from the checked-in seeds (fuzz/seeds/)
+# Runs every fuzz target for SECONDS (default 30) each, side by side, from the checked-in seeds (fuzz/seeds/)
 # and the working corpus (fuzz/corpus/, not checked in), and prints libFuzzer's final figures.
 # Needs the nightly toolchain (rustup has it here) and cargo-fuzz (installed if missing).
 # Exits non-zero on the first crash; the input is in fuzz/artifacts/<target>/.
@@ -14,11 +14,36 @@ fi
 # guidance and runs several times faster than AddressSanitizer.
 FLAGS=(-O -s none)
 cargo +nightly fuzz build "${FLAGS[@]}"
-for t in vehicle_ingress offboard_intake address config_toml; do
+# The targets run side by side, one per core (FUZZ_JOBS to change it): each still gets SECONDS of
+# its own, and the whole run takes a core's share of the total.
+JOBS="${FUZZ_JOBS:-$(nproc)}"
+TARGETS=(vehicle_ingress offboard_intake peer_table address config_toml)
+run_one() {
+  local t="$1" log
+  log="$(mktemp)"
   mkdir -p "corpus/$t"
-  echo "== fuzz $t for ${SECONDS_EACH} s =="
+  set +e
   cargo +nightly fuzz run "${FLAGS[@]}" "$t" "corpus/$t" "seeds/$t" -- \
-    -max_total_time="$SECONDS_EACH" -print_final_stats=1 2>&1 \
-    | grep -E "DONE|^Done|stat::number_of_executed_units|stat::peak_rss|panicked|ERROR|SUMMARY|Test unit written" || true
-  test "${PIPESTATUS[0]}" -eq 0
+    -max_total_time="$SECONDS_EACH" -print_final_stats=1 >"$log" 2>&1
+  local rc=$?
+  set -e
+  { echo "== fuzz $t for ${SECONDS_EACH} s (exit $rc) =="
+    grep -E "DONE|^Done|stat::number_of_executed_units|stat::peak_rss|panicked|ERROR|SUMMARY|Test unit written" "$log" || true
+  } | cat
+  rm -f "$log"
+  return "$rc"
+}
+status=0
+pids=()
+for t in "${TARGETS[@]}"; do
+  run_one "$t" &
+  pids+=("$!")
+  if [ "${#pids[@]}" -ge "$JOBS" ]; then
+    wait "${pids[0]}" || status=1
+    pids=("${pids[@]:1}")
+  fi
 done
+for p in "${pids[@]}"; do
+  wait "$p" || status=1
+done
+exit "$status"

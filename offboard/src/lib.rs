@@ -5,13 +5,19 @@
 //! - [`law`]: position law (9), attitude commands (14)/(17), thrust (13), TD (21), torque law
 //!   (22), algorithm A (20) — pure math.
 //! - [`controller`]: the laws composed as Fig. 2 with the mixer inverse; the divergence rule.
-//! - [`client`]: handshake, parameters, commands with ACKs and reasons, telemetry intake.
+//! - [`client`]: handshake, parameters, commands with ACKs and reasons, telemetry intake, and
+//!   their [`client::ClientError`].
+//! - [`scenario`]: one experiment in TOML, checked before anything runs.
 //! - [`fly`]: the flight over MAVLink (rotor-speed or attitude setpoints, lockstep or real time).
 //! - `demo` (feature `sim`): vehicle-sim and the offboard side by side over loopback UDP (the
 //!   main job).
 //! - `reproduce` (feature `sim`): the closed loop of Section 5 in one process on
 //!   `vehicle-sim`'s plant.
+//! - `sweep` (feature `sim`): grids of scenario keys across cores, shards and their merge.
 //! - [`report`], [`plot`]: figures, CSV, and Fig. 3 as PNG/SVG.
+//!
+//! The library knows nothing of the command line: the `offboard` binary (`main.rs` and `cli/`,
+//! feature `cli`) parses arguments and calls it.
 
 pub mod client;
 pub mod controller;

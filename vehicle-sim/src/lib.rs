@@ -6,13 +6,16 @@
 //! - [`battery`]: a LiPo battery drained by the rotors' power (for BATTERY_STATUS, SYS_STATUS and
 //!   the low-battery failsafe).
 //! - [`home`]: the local origin on the Earth (local <-> latitude/longitude).
-//! - [`mission`]: missions (items, validation, the transfer protocol, flying them, RTL).
+//! - [`mission`]: missions (items, validation, flying them, RTL); the transfer protocol is the
+//!   server's.
 //! - [`params`]: every tunable and the PARAM-protocol table.
-//! - [`vehicle`]: plant + loops + the mode state machine, without I/O.
+//! - [`vehicle`]: plant + loops + the mode state machine, without I/O (commander, navigator,
+//!   failsafes).
 //! - [`server`]: the MAVLink endpoint (link, dispatch, commands, streams, real time / lockstep).
 //! - [`swarm`]: several vehicles in one process (`--count`), their ports and one clock.
 //!
-//! The binary parses arguments and calls [`run`].
+//! The binary (`main.rs`, feature `cli`) parses arguments and calls [`swarm::run`]; the library
+//! knows nothing of the command line.
 
 pub mod autopilot;
 pub mod battery;

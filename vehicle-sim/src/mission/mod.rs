@@ -1,7 +1,8 @@
 //! Missions as PX4 flies them, without I/O: the items as they were uploaded (returned on
 //! download exactly as received), validated and turned into local [`Step`]s the vehicle flies.
 //!
-//! - [`transfer`]: the MAVLink mission protocol's upload and download state machine.
+//! - the MAVLink mission protocol's upload and download state machine is wire code and lives
+//!   with the server (`server/mission/transfer.rs`).
 //! - [`runner`]: flying the steps (and return to launch) with the onboard position loop.
 //!
 //! Supported: NAV_WAYPOINT (hold time, acceptance radius, yaw), NAV_TAKEOFF, NAV_LAND,
