@@ -8,8 +8,18 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-echo "== cargo build (the binaries the tests run) =="
-cargo build --workspace --bins --locked
+# One build for the tests and the binaries they run: `cargo test` builds vehicle-sim's and
+# offboard's executables into target/debug/ for their own integration tests, with the same
+# features as everything else, so nothing is compiled twice (a separate `cargo build --bins`
+# compiled every dependency of tokio again without the tests' dev-dependency features).
+echo "== cargo test --no-run (the tests, and the binaries they run) =="
+cargo test --workspace --all-targets --locked --no-run
+for bin in vehicle-sim offboard; do
+    if [ ! -x "target/debug/$bin" ]; then
+        echo "target/debug/$bin was not built" >&2
+        exit 1
+    fi
+done
 
 echo "== cargo test (workspace) =="
 cargo test --workspace --all-targets --locked
