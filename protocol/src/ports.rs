@@ -10,19 +10,6 @@ pub const VEHICLE_BASE: u16 = 14580;
 pub const OFFBOARD_BASE: u16 = 14540;
 /// The ground station's port, one for every instance (QGroundControl, MAVProxy).
 pub const GCS: u16 = 14550;
-/// The first instance whose vehicle port meets another instance's offboard port
-/// (`14540 + i == 14580 + j` for `i = j + 40`).
-pub const FIRST_CLASH: u16 = VEHICLE_BASE - OFFBOARD_BASE;
-
-/// Instance `i`'s vehicle port, `14580 + i` (`None` past 65535).
-pub fn vehicle(i: u16) -> Option<u16> {
-    VEHICLE_BASE.checked_add(i)
-}
-
-/// Instance `i`'s offboard port, `14540 + i` (`None` past 65535).
-pub fn offboard(i: u16) -> Option<u16> {
-    OFFBOARD_BASE.checked_add(i)
-}
 
 /// Where instance `i` binds by default: every interface, its vehicle port.
 pub fn vehicle_bind(i: u8) -> SocketAddr {
@@ -47,15 +34,10 @@ mod tests {
 
     #[test]
     fn instance_ports_follow_px4_sitl() {
-        assert_eq!(vehicle(0), Some(14580));
-        assert_eq!(offboard(3), Some(14543));
         assert_eq!(vehicle_bind(2).port(), 14582);
         let [o, g] = vehicle_remotes(7);
         assert_eq!((o.port(), g.port()), (14547, 14550));
         assert!(o.ip().is_loopback() && g.ip().is_loopback());
-        assert_eq!(vehicle(u16::MAX), None);
-        // Instance 40's offboard port is instance 0's vehicle port.
-        assert_eq!(offboard(FIRST_CLASH), vehicle(0));
         assert_eq!(
             DEFAULT_VEHICLE_ADDRESS,
             format!("udpout:127.0.0.1:{}", VEHICLE_BASE)

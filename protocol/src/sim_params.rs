@@ -270,11 +270,6 @@ pub fn with_role(role: Role) -> impl Iterator<Item = &'static AirframeParam> {
     AIRFRAME_PARAMS.iter().filter(move |p| p.role == role)
 }
 
-/// The named parameter.
-pub fn by_name(name: &str) -> Option<&'static AirframeParam> {
-    AIRFRAME_PARAMS.iter().find(|p| p.name == name)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -307,9 +302,7 @@ mod tests {
             assert!(AIRFRAME_PARAMS[..i].iter().all(|q| q.name != p.name));
             let v = (p.get)(&a);
             assert!(p.min <= v && v <= p.max, "{} = {v}", p.name);
-            assert_eq!(by_name(p.name).map(|q| q.name), Some(p.name));
         }
-        assert!(by_name("SIM_NOPE").is_none());
     }
 
     #[test]

@@ -151,7 +151,7 @@ fn plan(args: Args) -> Result<Plan> {
         count: args.count,
         remote_base: args
             .remote_base_port
-            .or((!args.no_default_remotes).then_some(vehicle_sim::swarm::DEFAULT_REMOTE_BASE)),
+            .or((!args.no_default_remotes).then_some(protocol::ports::OFFBOARD_BASE)),
         shared_remotes,
         spacing: args.spacing,
     })

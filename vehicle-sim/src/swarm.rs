@@ -17,9 +17,6 @@ use std::future::Future;
 use std::net::SocketAddr;
 use std::time::Instant;
 
-/// PX4 SITL's first offboard (MAVSDK) port: instance `k` streams to `14540 + k`.
-pub const DEFAULT_REMOTE_BASE: u16 = protocol::ports::OFFBOARD_BASE;
-
 /// How to lay out a swarm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
@@ -218,7 +215,9 @@ mod tests {
 
     #[test]
     fn the_px4_rule_for_the_first_forty() {
-        let c = plan(40, Some(DEFAULT_REMOTE_BASE)).configs().unwrap();
+        let c = plan(40, Some(protocol::ports::OFFBOARD_BASE))
+            .configs()
+            .unwrap();
         assert_eq!(c.len(), 40);
         for (k, v) in c.iter().enumerate() {
             assert_eq!(v.instance as usize, k);
@@ -236,7 +235,9 @@ mod tests {
 
     #[test]
     fn instance_forty_clashes_with_a_clear_error_and_a_remote_base_fixes_it() {
-        let e = plan(41, Some(DEFAULT_REMOTE_BASE)).configs().unwrap_err();
+        let e = plan(41, Some(protocol::ports::OFFBOARD_BASE))
+            .configs()
+            .unwrap_err();
         let msg = e.to_string();
         assert!(
             msg.contains("instance 40") && msg.contains("instance 0"),
