@@ -345,7 +345,7 @@ impl Connection {
                     sequence: self.sequence,
                 };
                 self.sequence = self.sequence.wrapping_add(1);
-                let frame = match &self.signing {
+                let frame = match &mut self.signing {
                     Some(s) => s.encode(header, message),
                     None => {
                         let mut frame = Vec::with_capacity(300);

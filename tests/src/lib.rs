@@ -99,10 +99,16 @@ pub struct Gcs {
     inbox: VecDeque<Received>,
     /// Every STATUSTEXT received so far, in order (whatever a wait was looking for).
     pub texts: Vec<String>,
+    /// When our last HEARTBEAT went out (a GCS sends one a second while it waits).
+    beat: Instant,
+    /// HEARTBEATs we sent of our own accord (the two hellos, the 1 Hz ones).
+    pub heartbeats_sent: u64,
 }
 
 impl Gcs {
-    /// Binds a loopback port and says hello, so the vehicle adds us as a peer.
+    /// Binds a loopback port and says hello, so the vehicle adds us as a peer: two HEARTBEATs
+    /// (the vehicle streams to a young peer from its second datagram, as a GCS sends its
+    /// requests right after the greeting), then one a second whenever [`Self::next`] waits.
     pub async fn connect(to: SocketAddr) -> Result<Self> {
         let link = Link::bind(LinkConfig::loopback(255, 190)).await?;
         let mut g = Self {
@@ -110,9 +116,21 @@ impl Gcs {
             to,
             inbox: VecDeque::new(),
             texts: Vec::new(),
+            beat: Instant::now(),
+            heartbeats_sent: 2,
         };
         g.send(&gcs_heartbeat());
+        g.send(&gcs_heartbeat());
         Ok(g)
+    }
+
+    /// Our 1 Hz HEARTBEAT, if one is due.
+    fn keep_beating(&mut self) {
+        if self.beat.elapsed() >= Duration::from_secs(1) {
+            self.beat = Instant::now();
+            self.heartbeats_sent += 1;
+            self.send(&gcs_heartbeat());
+        }
     }
 
     /// Sends one message to the vehicle.
@@ -132,10 +150,17 @@ impl Gcs {
             if let Some(r) = self.inbox.pop_front() {
                 return Ok(r);
             }
+            self.keep_beating();
             let left = deadline.saturating_duration_since(Instant::now());
-            let frames = timeout(left, self.link.recv())
-                .await
-                .map_err(|_| anyhow!("nothing received within {wait:?}"))?;
+            if left.is_zero() {
+                bail!("nothing received within {wait:?}");
+            }
+            let beat_due = (self.beat + Duration::from_secs(1))
+                .saturating_duration_since(Instant::now())
+                .max(Duration::from_millis(1));
+            let Ok(frames) = timeout(left.min(beat_due), self.link.recv()).await else {
+                continue;
+            };
             for r in &frames {
                 if let MavMessage::STATUSTEXT(t) = &r.message {
                     let text = t.text.to_str().unwrap_or("").trim_end_matches('\0');

@@ -260,9 +260,20 @@ fn cpu_seconds() -> f64 {
     ticks / 100.0
 }
 
+/// What a spray of spoofed sources sent, and the sockets of every [`KEPT_EVERY`]th source, kept
+/// open to see what the vehicle sends them.
+struct Spray {
+    sent: u32,
+    frame_len: usize,
+    kept: Vec<std::net::UdpSocket>,
+}
+
+/// One spoofed source in this many keeps its socket (the file limit is 20,000 here).
+const KEPT_EVERY: u32 = 20;
+
 /// `count` sources, each its own loopback address and port, each sending one HEARTBEAT to `to`,
-/// spread over about `count / 4` ms; the task answers how many were sent.
-fn spray_of_new_sources(to: std::net::SocketAddr, count: u32) -> tokio::task::JoinHandle<u32> {
+/// spread over about `count / 4` ms.
+fn spray_of_new_sources(to: std::net::SocketAddr, count: u32) -> tokio::task::JoinHandle<Spray> {
     tokio::spawn(async move {
         let frame = {
             let mut f = Vec::new();
@@ -274,14 +285,21 @@ fn spray_of_new_sources(to: std::net::SocketAddr, count: u32) -> tokio::task::Jo
             mavlink::write_v2_msg(&mut f, h, &gcs_heartbeat()).unwrap();
             f
         };
-        let mut sent = 0u32;
+        let mut spray = Spray {
+            sent: 0,
+            frame_len: frame.len(),
+            kept: Vec::new(),
+        };
         for i in 0..count {
             let ip = std::net::Ipv4Addr::new(127, 0, 1 + (i / 40_000) as u8, 2);
             let Ok(s) = std::net::UdpSocket::bind((ip, 20_000 + (i % 40_000) as u16)) else {
                 continue;
             };
             if s.send_to(&frame, to).is_ok() {
-                sent += 1;
+                spray.sent += 1;
+                if i % KEPT_EVERY == 0 && s.set_nonblocking(true).is_ok() {
+                    spray.kept.push(s);
+                }
             }
             // Spread over about 5 s, so that a table that lets newcomers in by evicting the
             // longest silent would have the GCS out for almost all of it.
@@ -289,8 +307,31 @@ fn spray_of_new_sources(to: std::net::SocketAddr, count: u32) -> tokio::task::Jo
                 tokio::time::sleep(Duration::from_millis(1)).await;
             }
         }
-        sent
+        spray
     })
+}
+
+/// Everything the kept spoofed sources were sent: (datagrams, bytes, datagrams that are not one
+/// HEARTBEAT of system 1).
+fn what_the_spoofed_got(kept: &[std::net::UdpSocket]) -> (usize, usize, usize) {
+    let (mut datagrams, mut bytes, mut other) = (0, 0, 0);
+    let mut buf = [0u8; 2048];
+    for s in kept {
+        while let Ok(n) = s.recv(&mut buf) {
+            datagrams += 1;
+            bytes += n;
+            let items: Vec<_> = protocol::wire::scan_datagram(&buf[..n]).collect();
+            let heartbeat = matches!(
+                &items[..],
+                [protocol::wire::Item::Frame(f)]
+                    if f.header.system_id == 1 && matches!(f.decode(), Ok(MavMessage::HEARTBEAT(_)))
+            );
+            if !heartbeat || n > 40 {
+                other += 1;
+            }
+        }
+    }
+    (datagrams, bytes, other)
 }
 
 /// `t`, the times a HEARTBEAT was heard by `who` between `start` and `end`: at least one a
@@ -311,16 +352,25 @@ fn assert_heard_every_second(
         .map(|w| (w[1] - w[0]).as_secs_f64())
         .collect();
     let worst = gaps.iter().cloned().fold(0.0, f64::max);
+    // The rate from the first to the last: 1 Hz within 10 %, and no burst.
+    let rate = match (t.first(), t.last()) {
+        (Some(a), Some(b)) if t.len() > 1 => (t.len() - 1) as f64 / (*b - *a).as_secs_f64(),
+        _ => 0.0,
+    };
+    let shortest = gaps[1..gaps.len() - 1]
+        .iter()
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
     println!(
-        "{who}: {} HEARTBEATs in {window:.1} s, longest gap {worst:.2} s",
+        "{who}: {} HEARTBEATs in {window:.1} s ({rate:.3} Hz), gaps {shortest:.2} to {worst:.2} s",
         t.len()
     );
-    assert!(
-        t.len() as f64 >= window - 1.5,
-        "{who} heard {} HEARTBEATs",
-        t.len()
-    );
+    assert!((0.9..=1.1).contains(&rate), "{who}: {rate:.3} Hz");
     assert!(worst < 1.5, "{who} went {worst:.2} s without a HEARTBEAT");
+    assert!(
+        shortest > 0.5,
+        "{who}: two HEARTBEATs {shortest:.2} s apart"
+    );
 }
 
 /// Waits up to 20 ms for a frame on the GCS's link or the remote's, noting when each heard one
@@ -364,10 +414,16 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
         talk(&mut g);
         tokio::time::sleep(Duration::from_millis(500)).await;
     }
+    // What came during the warm-up is not counted.
+    g.drain().await;
+    let mut remote = remote;
+    while tokio::time::timeout(Duration::from_millis(5), remote.recv())
+        .await
+        .is_ok()
+    {}
     let rss0 = rss_kb();
     let spray = spray_of_new_sources(v.addr, 20_000);
-    // Meanwhile, and for 6 s after: the GCS keeps talking; both must keep hearing HEARTBEATs.
-    let mut remote = remote;
+    // Meanwhile, and for 7 s after: the GCS keeps talking; both must keep hearing HEARTBEATs.
     let start = tokio::time::Instant::now();
     let mut spray_done = None;
     let mut spray = Some(spray);
@@ -376,15 +432,16 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
     let mut cpu_idle = None;
     while start.elapsed() < 60 * S {
         if spray.as_ref().is_some_and(|h| h.is_finished()) {
-            let sent = spray.take().unwrap().await?;
+            let done = spray.take().unwrap().await?;
             println!(
-                "spray: {sent} sources, one HEARTBEAT each, in {:?}",
+                "spray: {} sources, one HEARTBEAT each, in {:?}",
+                done.sent,
                 start.elapsed()
             );
-            assert!(sent >= 19_000, "{sent}");
-            spray_done = Some(tokio::time::Instant::now());
+            assert!(done.sent >= 19_000, "{}", done.sent);
+            spray_done = Some((tokio::time::Instant::now(), done));
         }
-        if let Some(done) = spray_done {
+        if let Some((done, _)) = &spray_done {
             if cpu_mark.is_none() && done.elapsed() >= 5 * S {
                 cpu_mark = Some((tokio::time::Instant::now(), cpu_seconds()));
             }
@@ -405,11 +462,33 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
     }
     let rss1 = rss_kb();
     let s = v.stop().await?;
-    assert!(spray_done.is_some(), "the spray finished within 60 s");
     let end = tokio::time::Instant::now();
+    let (_, spray) = spray_done.expect("the spray finished within 60 s");
     for (who, t) in [&gcs_beats, &remote_beats] {
         assert_heard_every_second(who, t, start, end);
     }
+    // The spoofed sources: a greeting at most, of their own frame's size, to a few of them.
+    let (datagrams, bytes, other) = what_the_spoofed_got(&spray.kept);
+    let sent_bytes = spray.kept.len() * spray.frame_len;
+    println!(
+        "{} kept spoofed sources sent {sent_bytes} B, were sent {datagrams} datagrams, {bytes} B; \
+         the vehicle greeted {} newcomers in all",
+        spray.kept.len(),
+        s.link.greetings
+    );
+    assert_eq!(other, 0, "only greetings");
+    assert!(
+        bytes < sent_bytes,
+        "{bytes} B out against {sent_bytes} B in"
+    );
+    assert!(datagrams <= spray.kept.len());
+    // Greetings in all: the bucket (10) and 10 a second for the ~12 s the test ran, plus the GCS.
+    let ran = (end - start).as_secs_f64();
+    assert!(
+        (s.link.greetings as f64) <= 12.0 + 10.0 * ran,
+        "{} greetings in {ran:.1} s",
+        s.link.greetings
+    );
     let idle = cpu_idle.expect("measured");
     println!(
         "memory {} -> {} kB; CPU {:.1} % of a core 5-6 s after the spray; {} peers refused",

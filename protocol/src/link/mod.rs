@@ -31,7 +31,10 @@ mod peers;
 mod receive;
 mod send;
 
-pub use peers::{Noted, Peer, PeerTable, ESTABLISHED_AFTER, LIVELY_WITHIN};
+pub use peers::{
+    Noted, Peer, PeerTable, ESTABLISHED_AFTER, GREETINGS_PER_SECOND, LIVELY_WITHIN,
+    YOUNG_AFTER_DATAGRAMS, YOUNG_LAPSE,
+};
 
 /// Largest UDP datagram we read, bytes.
 const MAX_DATAGRAM: usize = 65_536;
@@ -46,6 +49,9 @@ pub const MAX_DRAIN: usize = 64;
 pub const MAX_FRAMES_PER_WAKE: usize = 1024;
 /// Items (frames, rejected frames, garbage runs) scanned in one datagram at most.
 const MAX_ITEMS_PER_DATAGRAM: usize = 512;
+/// Greetings waiting for [`Link::take_greetings`] at most (a link nobody takes them from, the
+/// offboard's, keeps no more).
+pub const MAX_PENDING_GREETINGS: usize = 64;
 
 /// Where and as whom a link talks.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -99,6 +105,8 @@ pub struct LinkStats {
     pub datagrams_out: u64,
     /// Sends that failed (buffer full, unreachable).
     pub send_errors: u64,
+    /// Newcomers the peer table said to greet ([`PeerTable::greet`]).
+    pub greetings: u64,
 }
 
 /// A COMMAND_LONG or COMMAND_INT with a valid checksum that the dialect could not decode (a
@@ -157,6 +165,8 @@ pub struct Link {
     batch: Option<Batch>,
     /// Scratch for one encoded frame (reused: sending allocates nothing).
     tx: Vec<u8>,
+    /// Newcomers to greet, since [`Self::take_greetings`] last took them.
+    greetings: Vec<SocketAddr>,
 }
 
 /// Frames queued for every peer and remote, sent as one datagram by [`Link::flush`].
@@ -188,6 +198,7 @@ impl Link {
             signing: None,
             batch: None,
             tx: Vec::with_capacity(MAX_FRAME),
+            greetings: Vec::new(),
         })
     }
 
@@ -225,6 +236,13 @@ impl Link {
     /// The undecodable commands received since the last call (to be answered UNSUPPORTED).
     pub fn take_unknown_commands(&mut self) -> Vec<UnknownCommand> {
         std::mem::take(&mut self.unknown_commands)
+    }
+
+    /// The newcomers to greet since the last call (at most [`MAX_PENDING_GREETINGS`]; the peer
+    /// table's bucket allows [`GREETINGS_PER_SECOND`]), moved into `out`.
+    pub fn take_greetings(&mut self, out: &mut Vec<SocketAddr>) {
+        out.clear();
+        out.append(&mut self.greetings);
     }
 
     /// Peers heard from so far.

@@ -10,6 +10,19 @@
 //!   established nor a configured remote; if there is none, it is refused (its frames are still
 //!   delivered, it is just not remembered);
 //! - so newcomers churn only among themselves, and established peers and remotes stay.
+//!
+//! And the policy that keeps the vehicle from being an amplifier of spoofed traffic (a source
+//! address is easy to forge, so a frame from a new address proves nothing):
+//! - what is sent to everyone ([`PeerTable::broadcast`]: telemetry streams, events) goes to the
+//!   remotes, the established peers, and the young peers that have sent at least
+//!   [`YOUNG_AFTER_DATAGRAMS`] datagrams and were heard within [`YOUNG_LAPSE`]; a source that
+//!   sent one datagram gets nothing of it;
+//! - a newcomer is greeted ([`PeerTable::greet`]: one HEARTBEAT, to it alone, never to the other
+//!   peers) once while it is remembered, and greetings in total are a token bucket of
+//!   [`GREETINGS_PER_SECOND`] (at most that many in any second after a burst of as many);
+//! - so a spray of one-datagram spoofed sources costs each at most one greeting of the size of
+//!   its own frame, in total at most [`GREETINGS_PER_SECOND`] a second, and nothing to anyone
+//!   else.
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
@@ -18,6 +31,12 @@ use std::time::{Duration, Instant};
 pub const ESTABLISHED_AFTER: Duration = Duration::from_secs(2);
 /// An established peer silent for longer than this may be replaced, s.
 pub const LIVELY_WITHIN: Duration = Duration::from_secs(10);
+/// Datagrams a young (not yet established) peer must have sent before it is sent broadcasts.
+pub const YOUNG_AFTER_DATAGRAMS: u64 = 2;
+/// A young peer silent for longer than this is sent no broadcasts, s.
+pub const YOUNG_LAPSE: Duration = Duration::from_secs(3);
+/// Greetings to newcomers in total: a bucket of this many, refilled at this many a second.
+pub const GREETINGS_PER_SECOND: u32 = 10;
 
 /// A peer that sent us a valid frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,6 +51,8 @@ pub struct Peer {
     pub frames: u64,
     /// The system id of its last frame.
     pub system_id: u8,
+    /// When it was greeted (see [`PeerTable::greet`]).
+    pub greeted: Option<Instant>,
 }
 
 impl Peer {
@@ -40,6 +61,14 @@ impl Peer {
         self.frames >= 3
             && self.last_heard.duration_since(self.first_heard) >= ESTABLISHED_AFTER
             && now.saturating_duration_since(self.last_heard) <= LIVELY_WITHIN
+    }
+
+    /// Sent what goes to everyone: established, or young with [`YOUNG_AFTER_DATAGRAMS`]
+    /// datagrams and heard within [`YOUNG_LAPSE`].
+    pub fn receives_broadcasts(&self, now: Instant) -> bool {
+        self.is_established(now)
+            || (self.frames >= YOUNG_AFTER_DATAGRAMS
+                && now.saturating_duration_since(self.last_heard) <= YOUNG_LAPSE)
     }
 }
 
@@ -62,6 +91,8 @@ pub enum Noted {
 pub struct PeerTable {
     peers: Vec<Peer>,
     capacity: usize,
+    /// Greetings left in the bucket, and when it was last refilled.
+    greetings: (f64, Option<Instant>),
 }
 
 impl PeerTable {
@@ -70,6 +101,7 @@ impl PeerTable {
         Self {
             peers: Vec::new(),
             capacity: capacity.max(1),
+            greetings: (f64::from(GREETINGS_PER_SECOND), None),
         }
     }
 
@@ -125,18 +157,55 @@ impl PeerTable {
             last_heard: now,
             frames: 1,
             system_id,
+            greeted: None,
         });
         Noted::Added { replaced }
     }
 
-    /// Every remote, then every peer that is not a remote: where a frame for everyone goes.
+    /// Whether to greet the peer `addr` at `now` (and if so, noted as greeted): only a peer in
+    /// the table, never greeted before, not established, and only while the bucket of
+    /// [`GREETINGS_PER_SECOND`] has a token.
+    pub fn greet(&mut self, addr: SocketAddr, now: Instant) -> bool {
+        let Some(i) = self.peers.iter().position(|p| p.addr == addr) else {
+            return false;
+        };
+        if self.peers[i].greeted.is_some() || self.peers[i].is_established(now) {
+            return false;
+        }
+        let rate = f64::from(GREETINGS_PER_SECOND);
+        let (tokens, refilled) = self.greetings;
+        let elapsed = refilled.map_or(0.0, |t| now.saturating_duration_since(t).as_secs_f64());
+        let tokens = (tokens + elapsed * rate).min(rate);
+        if tokens < 1.0 {
+            self.greetings = (tokens, Some(now));
+            return false;
+        }
+        self.greetings = (tokens - 1.0, Some(now));
+        self.peers[i].greeted = Some(now);
+        true
+    }
+
+    /// Is `addr` sent what goes to everyone at `now` (a remote, or a peer that
+    /// [`Peer::receives_broadcasts`])?
+    pub fn in_broadcast(&self, addr: SocketAddr, now: Instant, remotes: &[SocketAddr]) -> bool {
+        remotes.contains(&addr)
+            || self
+                .peers
+                .iter()
+                .any(|p| p.addr == addr && p.receives_broadcasts(now))
+    }
+
+    /// Every remote, then every peer that is not a remote and [`Peer::receives_broadcasts`] at
+    /// `now`: where a frame for everyone goes.
     pub fn broadcast<'a>(
         &'a self,
         remotes: &'a [SocketAddr],
+        now: Instant,
     ) -> impl Iterator<Item = SocketAddr> + 'a {
         let others = self
             .peers
             .iter()
+            .filter(move |p| p.receives_broadcasts(now))
             .map(|p| p.addr)
             .filter(|a| !remotes.contains(a));
         remotes.iter().copied().chain(others)
@@ -257,9 +326,108 @@ mod tests {
         let t0 = Instant::now();
         let remotes = [addr(1), addr(2)];
         let mut t = PeerTable::new(4);
-        t.note(addr(2), 1, t0, &remotes);
-        t.note(addr(3), 1, t0, &remotes);
-        let to: Vec<_> = t.broadcast(&remotes).collect();
+        for _ in 0..YOUNG_AFTER_DATAGRAMS {
+            t.note(addr(2), 1, t0, &remotes);
+            t.note(addr(3), 1, t0, &remotes);
+        }
+        let to: Vec<_> = t.broadcast(&remotes, t0).collect();
         assert_eq!(to, vec![addr(1), addr(2), addr(3)]);
+    }
+
+    #[test]
+    fn a_source_of_one_datagram_is_sent_no_broadcast_and_a_young_one_lapses_after_3_s() {
+        let t0 = Instant::now();
+        let remotes = [addr(14540)];
+        let mut t = PeerTable::new(8);
+        t.note(addr(1), 200, t0, &remotes);
+        assert!(!t.in_broadcast(addr(1), t0, &remotes));
+        assert_eq!(t.broadcast(&remotes, t0).collect::<Vec<_>>(), remotes);
+        // Its second datagram: a client that keeps talking (a HEARTBEAT, then a command).
+        let t1 = t0 + Duration::from_millis(300);
+        t.note(addr(1), 200, t1, &remotes);
+        assert!(t.in_broadcast(addr(1), t1, &remotes));
+        // Young and silent past YOUNG_LAPSE: no more broadcasts.
+        let late = t1 + YOUNG_LAPSE + Duration::from_millis(1);
+        assert!(!t.in_broadcast(addr(1), late, &remotes));
+        // Established and silent as long: still sent them (until LIVELY_WITHIN).
+        let g = addr(14550);
+        let est = establish(&mut t, g, t0);
+        assert!(t.in_broadcast(g, est + YOUNG_LAPSE + Duration::from_millis(1), &remotes));
+        assert!(
+            t.in_broadcast(addr(14540), late, &remotes),
+            "a remote, always"
+        );
+    }
+
+    #[test]
+    fn a_newcomer_is_greeted_once_and_greetings_in_total_are_a_bucket_of_ten_a_second() {
+        let t0 = Instant::now();
+        let mut t = PeerTable::new(64);
+        assert!(!t.greet(addr(1), t0), "not in the table: not greeted");
+        t.note(addr(1), 1, t0, &[]);
+        assert!(t.greet(addr(1), t0));
+        assert!(
+            !t.greet(addr(1), t0 + Duration::from_secs(5)),
+            "once per source"
+        );
+        // A burst of 40 newcomers within a millisecond: the rest of the bucket (9) is greeted.
+        let greeted = (2..42u16)
+            .filter(|&k| {
+                t.note(addr(k), 1, t0, &[]);
+                t.greet(addr(k), t0)
+            })
+            .count();
+        assert_eq!(greeted, GREETINGS_PER_SECOND as usize - 1);
+        // Half a second on: five tokens back; a second on from empty: ten, never more.
+        let half = t0 + Duration::from_millis(500);
+        let later: Vec<bool> = (100..110u16)
+            .map(|k| {
+                t.note(addr(k), 1, half, &[]);
+                t.greet(addr(k), half)
+            })
+            .collect();
+        assert_eq!(later.iter().filter(|g| **g).count(), 5, "{later:?}");
+        let much_later = half + Duration::from_secs(60);
+        let n = (200..240u16)
+            .filter(|&k| {
+                t.note(addr(k), 1, much_later, &[]);
+                t.greet(addr(k), much_later)
+            })
+            .count();
+        assert_eq!(n, GREETINGS_PER_SECOND as usize);
+        // An established peer is never greeted (it hears the streams).
+        let mut u = PeerTable::new(4);
+        let est = establish(&mut u, addr(9), t0);
+        assert!(!u.greet(addr(9), est));
+    }
+
+    #[test]
+    fn a_spray_of_20_000_one_datagram_sources_gets_at_most_ten_greetings_a_second_and_no_broadcast()
+    {
+        // The policy alone: 20,000 sources over 4 s (one every 200 µs), each greeted if the
+        // table says so; an established GCS and a remote meanwhile.
+        let t0 = Instant::now();
+        let remotes = [addr(14540)];
+        let gcs = addr(14550);
+        let mut t = PeerTable::new(32);
+        let start = establish(&mut t, gcs, t0);
+        let (mut greetings, mut in_broadcast) = (0u32, 0u32);
+        for k in 0..20_000u32 {
+            let now = start + Duration::from_micros(200 * u64::from(k));
+            let a = SocketAddr::from(([127, 1, (k >> 8) as u8, k as u8], 20_000));
+            t.note(a, 200, now, &remotes);
+            greetings += u32::from(t.greet(a, now));
+            in_broadcast += u32::from(t.broadcast(&remotes, now).any(|b| b == a));
+            t.note(gcs, 255, now, &remotes); // the GCS keeps talking
+        }
+        // 10 at once, then 10 a second over 4 s.
+        assert!(greetings <= 10 + 40 + 1, "{greetings}");
+        assert!(greetings >= 40, "{greetings}");
+        assert_eq!(in_broadcast, 0);
+        let end = start + Duration::from_secs(4);
+        assert_eq!(
+            t.broadcast(&remotes, end).collect::<Vec<_>>(),
+            vec![addr(14540), gcs]
+        );
     }
 }

@@ -157,6 +157,10 @@ impl Link {
             Noted::Added { .. } => {
                 tracing::info!("new peer {addr} (system {system_id})");
                 self.stats.peers_added += 1;
+                if self.greetings.len() < MAX_PENDING_GREETINGS && self.peers.greet(addr, now) {
+                    self.greetings.push(addr);
+                    self.stats.greetings += 1;
+                }
             }
             Noted::Refused => self.stats.peers_refused += 1,
         }

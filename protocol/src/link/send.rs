@@ -26,7 +26,7 @@ impl Link {
         if batch.frames == 0 {
             return;
         }
-        for addr in self.peers.broadcast(&self.config.remotes) {
+        for addr in self.peers.broadcast(&self.config.remotes, Instant::now()) {
             if Self::send_datagram(&self.raw, &mut self.stats, &batch.bytes, addr) {
                 self.stats.frames_out += batch.frames - 1;
             }
@@ -51,7 +51,7 @@ impl Link {
     pub fn send_encoded_to(&mut self, addr: SocketAddr, frame: &[u8]) {
         self.flush();
         let signed;
-        let frame = match &self.signing {
+        let frame = match &mut self.signing {
             Some(s) => {
                 signed = s.sign_frame(frame);
                 &signed[..]
@@ -76,7 +76,7 @@ impl Link {
     fn encode_into(&mut self, message: &MavMessage, buf: &mut Vec<u8>) {
         let header = self.next_header();
         let start = buf.len();
-        match &self.signing {
+        match &mut self.signing {
             Some(s) => buf.extend_from_slice(&s.encode(header, message)),
             None => {
                 // Writing to a Vec cannot fail.
@@ -127,6 +127,25 @@ impl Link {
         self.tx = tx;
     }
 
+    /// Sends a message to everyone ([`Self::send`]) and to `addr` as well when it is not among
+    /// them (a young peer's answer: the lockstep setpoint's), one frame either way.
+    pub fn send_and_to(&mut self, addr: SocketAddr, message: &MavMessage) {
+        if self
+            .peers
+            .in_broadcast(addr, Instant::now(), &self.config.remotes)
+        {
+            self.send(message);
+            return;
+        }
+        self.flush();
+        let mut tx = std::mem::take(&mut self.tx);
+        tx.clear();
+        self.encode_into(message, &mut tx);
+        self.send_everyone(&tx);
+        Self::send_datagram(&self.raw, &mut self.stats, &tx, addr);
+        self.tx = tx;
+    }
+
     /// Sends raw bytes (a frame, or anything) to one address, alone in its datagram.
     pub fn send_raw_to(&mut self, addr: SocketAddr, bytes: &[u8]) {
         self.flush();
@@ -148,7 +167,7 @@ impl Link {
     }
 
     fn send_everyone(&mut self, datagram: &[u8]) {
-        for addr in self.peers.broadcast(&self.config.remotes) {
+        for addr in self.peers.broadcast(&self.config.remotes, Instant::now()) {
             Self::send_datagram(&self.raw, &mut self.stats, datagram, addr);
         }
     }

@@ -18,17 +18,20 @@ async fn answers_every_peer_not_just_the_last() {
     let mut a = Link::bind(cfg(200)).await.unwrap();
     let mut b = Link::bind(cfg(201)).await.unwrap();
     let to = server.local_addr();
-    a.send_to(to, &heartbeat());
-    b.send_to(to, &heartbeat());
-    // One wake-up may drain both datagrams.
+    // Two datagrams each: a peer of one datagram is sent no broadcast (the peer table's policy).
+    for _ in 0..peers::YOUNG_AFTER_DATAGRAMS {
+        a.send_to(to, &heartbeat());
+        b.send_to(to, &heartbeat());
+    }
+    // One wake-up may drain several datagrams.
     let mut frames = 0;
-    while frames < 2 {
+    while frames < 4 {
         let got = tokio::time::timeout(Duration::from_secs(2), server.recv())
             .await
             .unwrap();
         frames += got.len();
     }
-    assert_eq!(frames, 2);
+    assert_eq!(frames, 4);
     assert_eq!(server.peers().len(), 2);
     server.send(&heartbeat());
     for l in [&mut a, &mut b] {
@@ -37,6 +40,37 @@ async fn answers_every_peer_not_just_the_last() {
             .unwrap();
         assert_eq!(got[0].header.system_id, 1);
         assert!(matches!(got[0].message, MavMessage::HEARTBEAT(_)));
+    }
+}
+
+#[tokio::test]
+async fn a_source_of_one_datagram_is_greeted_once_alone_and_sent_no_broadcast() {
+    let mut server = Link::bind(cfg(1)).await.unwrap();
+    let mut gcs = Link::bind(cfg(255)).await.unwrap();
+    let mut stranger = Link::bind(cfg(200)).await.unwrap();
+    let to = server.local_addr();
+    let wait = Duration::from_secs(2);
+    for k in 0..3 {
+        let l = if k < 2 { &mut gcs } else { &mut stranger };
+        l.send_to(to, &heartbeat());
+        tokio::time::timeout(wait, server.recv()).await.unwrap();
+    }
+    let mut greet = Vec::new();
+    server.take_greetings(&mut greet);
+    assert_eq!(greet, vec![gcs.local_addr(), stranger.local_addr()]);
+    server.take_greetings(&mut greet);
+    assert!(greet.is_empty(), "taken once");
+    assert_eq!(server.stats().greetings, 2);
+    server.send(&heartbeat());
+    let got = tokio::time::timeout(wait, gcs.recv()).await.unwrap();
+    assert!(matches!(got[0].message, MavMessage::HEARTBEAT(_)));
+    let nothing = tokio::time::timeout(Duration::from_millis(200), stranger.recv()).await;
+    assert!(nothing.is_err(), "the stranger was sent {nothing:?}");
+    // An answer to it goes to everyone and to it: one frame each.
+    server.send_and_to(stranger.local_addr(), &heartbeat());
+    for l in [&mut gcs, &mut stranger] {
+        let got = tokio::time::timeout(wait, l.recv()).await.unwrap();
+        assert_eq!(got.len(), 1);
     }
 }
 

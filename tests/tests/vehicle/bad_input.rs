@@ -102,8 +102,8 @@ async fn a_command_hidden_inside_a_bad_checksum_frame_is_never_obeyed() -> Resul
         .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
     let s = v.stop().await?;
     // Every carrier that reached the vehicle was rejected: the bare ones (bad datagrams) and the
-    // ones after a HEARTBEAT (every valid frame but our first hello).
-    let carriers_in = s.link.bad_datagrams + s.link.frames_in - 1;
+    // ones after a HEARTBEAT (every valid frame but the GCS's own HEARTBEATs).
+    let carriers_in = s.link.bad_datagrams + s.link.frames_in - g.heartbeats_sent;
     assert_eq!(s.link.rejected_frames, carriers_in, "{:?}", s.link);
     assert!(carriers_in >= 300, "most of the 400 arrived: {:?}", s.link);
     Ok(())

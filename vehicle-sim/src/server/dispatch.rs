@@ -161,7 +161,9 @@ impl Server {
     /// Carries out a request from the sender of `r`, through the module of its concern.
     fn apply(&mut self, request: Request, r: &Received) {
         match request {
-            Request::Setpoint(kind, stamp, s) => self.on_setpoint(kind, stamp, s),
+            Request::Setpoint(kind, stamp, s) => {
+                self.on_setpoint(kind, stamp, s, (r.from, r.sender()));
+            }
             Request::Command(c) => self.handle_command(c, r.from, r.sender()),
             Request::SetMode { custom_mode } => match FlightMode::from_custom_mode(custom_mode) {
                 Some(mode) => {

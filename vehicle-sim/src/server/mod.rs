@@ -106,8 +106,11 @@ pub struct Server {
     /// Frames of the last wake-up (reused: receiving allocates nothing).
     inbox: Vec<protocol::link::Received>,
     transfer: Transfer,
-    /// The kind and timestamp of the last lockstep setpoint (a repeat is answered, not run).
-    last_lockstep_stamp: Option<(&'static str, u64)>,
+    /// The kind, timestamp and sender of the last lockstep setpoint (a repeat is answered, not
+    /// run).
+    last_lockstep_stamp: Option<setpoints::LastStep>,
+    /// Newcomers to greet (reused).
+    greet: Vec<SocketAddr>,
     /// Signing rejections reported so far, and when.
     signing_reported: (protocol::signing::SigningStats, Option<Instant>),
 }
@@ -159,6 +162,7 @@ impl Server {
             housekept: None,
             transfer: Transfer::default(),
             last_lockstep_stamp: None,
+            greet: Vec::new(),
             signing_reported: Default::default(),
         })
     }
@@ -197,8 +201,6 @@ impl Server {
         // Announce ourselves at once (MAVSDK never speaks first).
         self.send_due();
         loop {
-            // Decoding happens inside the receive: note the peer count before it.
-            let peers = self.link.stats().peers_added;
             let mut received = false;
             tokio::select! {
                 _ = &mut shutdown => break,
@@ -208,7 +210,7 @@ impl Server {
                         // A setpoint acts at the simulated time it arrives.
                         self.real_time_tick(&mut clock, dt);
                     }
-                    self.on_frames(&mut inbox, peers);
+                    self.on_frames(&mut inbox);
                 }
                 _ = &mut wake, if !lockstep => self.real_time_tick(&mut clock, dt),
                 _ = wall_heartbeat.tick(), if lockstep => {
@@ -242,18 +244,28 @@ impl Server {
         })
     }
 
-    /// Handles the frames of one wake-up; a peer new since `peers_before` is greeted.
-    fn on_frames(&mut self, inbox: &mut Vec<protocol::link::Received>, peers_before: u64) {
+    /// Handles the frames of one wake-up, then greets the newcomers the peer table allows.
+    fn on_frames(&mut self, inbox: &mut Vec<protocol::link::Received>) {
         for r in inbox.drain(..) {
             self.handle(r);
         }
         self.answer_unknown_commands();
-        if self.link.stats().peers_added > peers_before {
-            // Greet a new peer at once: in lockstep, time (and with it every stream) stands
-            // still until its first setpoint.
+        self.greet_newcomers();
+    }
+
+    /// One HEARTBEAT to each newcomer the peer table says to greet, to it alone (in lockstep,
+    /// time and every stream stand still until its first setpoint; and a young peer is sent no
+    /// broadcast: `protocol::link::PeerTable`'s policy, no amplifier of spoofed sources).
+    fn greet_newcomers(&mut self) {
+        let mut greet = std::mem::take(&mut self.greet);
+        self.link.take_greetings(&mut greet);
+        if !greet.is_empty() {
             let hb = messages::heartbeat(&self.vehicle);
-            self.link.send(&hb);
+            for &addr in &greet {
+                self.link.send_to(addr, &hb);
+            }
         }
+        self.greet = greet;
     }
 
     /// Lockstep: the next setpoint usually follows an answer within microseconds, so wait for
@@ -261,11 +273,10 @@ impl Server {
     /// run loop's other duties get their turn).
     fn spin_for_setpoints(&mut self, inbox: &mut Vec<protocol::link::Received>) {
         for _ in 0..LOCKSTEP_SPIN_ROUNDS {
-            let peers = self.link.stats().peers_added;
             if !self.link.spin_recv_into(inbox, self.config.lockstep_spin) {
                 return;
             }
-            self.on_frames(inbox, peers);
+            self.on_frames(inbox);
             self.flush_events();
             self.link.flush();
         }
@@ -340,6 +351,7 @@ impl Server {
             self.handle(r);
         }
         self.answer_unknown_commands();
+        self.greet_newcomers();
         let dt = 1.0 / self.vehicle.settings.simulation.physics_hz;
         for _ in 0..steps {
             self.step_physics(dt);
@@ -384,22 +396,24 @@ impl Server {
         self.counters.physics_steps += 1;
     }
 
-    /// Lockstep: one setpoint advances `SIM_LOCKSTEP_DT` and is answered with the new state.
-    fn lockstep_advance(&mut self) {
+    /// Lockstep: one setpoint (from `from`) advances `SIM_LOCKSTEP_DT` and is answered with the
+    /// new state.
+    fn lockstep_advance(&mut self, from: SocketAddr) {
         let s = self.vehicle.settings.simulation;
         let dt = 1.0 / s.physics_hz;
         for _ in 0..clock::lockstep_steps(s.lockstep_dt, s.physics_hz) {
             self.step_physics(dt);
             self.send_due_except(Some(ODOMETRY_DATA::ID));
         }
-        self.lockstep_answer();
+        self.lockstep_answer(from);
         self.flush_events();
     }
 
-    /// The answer to a lockstep setpoint: ODOMETRY stamped with the current simulated time.
-    fn lockstep_answer(&mut self) {
+    /// The answer to a lockstep setpoint from `from`: ODOMETRY stamped with the current
+    /// simulated time, to everyone and to `from` (a young peer is sent no broadcast yet).
+    fn lockstep_answer(&mut self, from: SocketAddr) {
         if let Some(m) = self.build(ODOMETRY_DATA::ID) {
-            self.link.send(&m);
+            self.link.send_and_to(from, &m);
         }
     }
 

@@ -5,7 +5,14 @@
 use super::Server;
 use mavlink::dialects::common::MavSeverity;
 use protocol::setpoint::{Setpoint, SetpointError};
+use std::net::SocketAddr;
 use std::time::Instant;
+
+/// Who sent a setpoint: its address and its (system, component) id.
+pub type Source = (SocketAddr, (u8, u8));
+
+/// The last lockstep setpoint run: its kind, timestamp (µs) and sender.
+pub type LastStep = (&'static str, u64, Source);
 
 /// Rejected-setpoint reports are at most this frequent, s.
 pub const REJECT_REPORT_PERIOD: f64 = 1.0;
@@ -33,33 +40,35 @@ impl RejectReports {
 }
 
 impl Server {
-    /// A setpoint message, validated by `protocol::setpoint` (`kind` names it in the logs).
-    /// A setpoint from a peer. In lockstep each one advances the vehicle one period and is
-    /// answered with the new ODOMETRY, except a repeat: a setpoint of the same kind whose
+    /// A setpoint message from `source`, validated by `protocol::setpoint` (`kind` names it in
+    /// the logs). In lockstep each one advances the vehicle one period and is answered with the
+    /// new ODOMETRY, except a repeat: a setpoint of the same kind from the same sender whose
     /// non-zero timestamp is not newer than the last one run, by less than [`REPEAT_WINDOW_US`]
     /// (a client resending because an answer was lost, or a resend overtaken by its successor).
-    /// A repeat does not advance time again; it only has the answer sent again. A timestamp
-    /// further back starts a new stream (another client), and 0 means "no timestamp": run.
+    /// A repeat does not advance time again; it only has the answer sent again. Another sender
+    /// (a new client), a timestamp further back (a client starting its stamps again) and 0 ("no
+    /// timestamp") are run.
     pub(super) fn on_setpoint(
         &mut self,
         kind: &'static str,
         stamp: u64,
         s: Result<Setpoint, SetpointError>,
+        source: Source,
     ) {
         match s {
             Ok(s) => {
                 if self.config.lockstep {
-                    if is_repeat(self.last_lockstep_stamp, kind, stamp) {
+                    if is_repeat(self.last_lockstep_stamp, kind, stamp, source) {
                         self.counters.lockstep_repeats += 1;
-                        self.lockstep_answer();
+                        self.lockstep_answer(source.0);
                         return;
                     }
-                    self.last_lockstep_stamp = Some((kind, stamp));
+                    self.last_lockstep_stamp = Some((kind, stamp, source));
                 }
                 self.counters.setpoints_accepted += 1;
                 self.vehicle.accept_setpoint(s);
                 if self.config.lockstep {
-                    self.lockstep_advance();
+                    self.lockstep_advance(source.0);
                 }
             }
             Err(e) => {
@@ -80,10 +89,11 @@ impl Server {
 /// periods at 100 Hz: further back it is a new client starting its own stamps).
 pub const REPEAT_WINDOW_US: u64 = 100_000;
 
-/// Whether a lockstep setpoint of `kind` stamped `stamp` (µs) repeats one already run.
-pub fn is_repeat(last: Option<(&'static str, u64)>, kind: &str, stamp: u64) -> bool {
+/// Whether a lockstep setpoint of `kind` stamped `stamp` (µs) from `source` repeats the one
+/// run last.
+pub fn is_repeat(last: Option<LastStep>, kind: &str, stamp: u64, source: Source) -> bool {
     match last {
-        Some((k, last)) if k == kind && stamp != 0 => {
+        Some((k, last, from)) if k == kind && from == source && stamp != 0 => {
             stamp <= last && last - stamp < REPEAT_WINDOW_US
         }
         _ => false,
@@ -95,34 +105,41 @@ mod tests {
     use super::*;
     use std::time::Duration;
 
+    const HIL: &str = "HIL_ACTUATOR_CONTROLS";
+
+    fn client(port: u16, system: u8) -> Source {
+        (SocketAddr::from(([127, 0, 0, 1], port)), (system, 190))
+    }
+
     #[test]
-    fn repeats_are_the_same_or_older_stamps_of_the_same_kind_within_a_second() {
-        let last = Some(("HIL_ACTUATOR_CONTROLS", 50_000));
-        assert!(is_repeat(last, "HIL_ACTUATOR_CONTROLS", 50_000));
+    fn repeats_are_the_same_or_older_stamps_of_the_same_kind_and_sender_within_100_ms() {
+        let a = client(40_000, 255);
+        let last = Some((HIL, 50_000, a));
+        assert!(is_repeat(last, HIL, 50_000, a));
+        assert!(is_repeat(last, HIL, 40_000, a), "overtaken");
+        assert!(!is_repeat(last, HIL, 60_000, a), "newer: run");
         assert!(
-            is_repeat(last, "HIL_ACTUATOR_CONTROLS", 40_000),
-            "overtaken"
-        );
-        assert!(
-            !is_repeat(last, "HIL_ACTUATOR_CONTROLS", 60_000),
-            "newer: run"
-        );
-        assert!(
-            !is_repeat(last, "SET_ATTITUDE_TARGET", 50_000),
+            !is_repeat(last, "SET_ATTITUDE_TARGET", 50_000, a),
             "another kind"
         );
-        assert!(!is_repeat(last, "HIL_ACTUATOR_CONTROLS", 0), "no timestamp");
-        let late = Some(("HIL_ACTUATOR_CONTROLS", 5_000_000));
-        assert!(
-            !is_repeat(late, "HIL_ACTUATOR_CONTROLS", 10_000),
-            "a new client"
-        );
-        assert!(!is_repeat(
-            Some(("HIL_ACTUATOR_CONTROLS", 150_000)),
-            "HIL_ACTUATOR_CONTROLS",
-            10_000
-        ));
-        assert!(!is_repeat(None, "HIL_ACTUATOR_CONTROLS", 10_000));
+        assert!(!is_repeat(last, HIL, 0, a), "no timestamp");
+        let late = Some((HIL, 5_000_000, a));
+        assert!(!is_repeat(late, HIL, 10_000, a), "stamps started again");
+        assert!(!is_repeat(Some((HIL, 150_000, a)), HIL, 10_000, a));
+        assert!(!is_repeat(None, HIL, 10_000, a));
+    }
+
+    #[test]
+    fn a_new_clients_first_steps_are_never_repeats_even_with_the_same_stamps() {
+        // The last client flew to 50 ms; a new one (another port, or another system id on the
+        // same port) starts its own stamps at 10 ms: each of its steps runs.
+        let old = client(40_000, 255);
+        let last = Some((HIL, 50_000, old));
+        for new in [client(40_001, 255), client(40_000, 254)] {
+            for stamp in (10_000..=50_000).step_by(10_000) {
+                assert!(!is_repeat(last, HIL, stamp, new), "{new:?} at {stamp}");
+            }
+        }
     }
 
     #[test]
