@@ -64,7 +64,7 @@ def cpu_seconds(pid):
 
 def start_swarm(count, base, remote_base, extra=()):
     proc = subprocess.Popen(
-        [str(BIN / "vehicle-sim"), "--count", str(count), "--bind", f"127.0.0.1:{base}",
+        [str(BIN / "vehicle-sim"), "--count", str(count), "--bind", f"127.0.0.1:{base}", "--data-dir", "none",
          "--no-default-remotes", "--remote-base-port", str(remote_base), *extra],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )

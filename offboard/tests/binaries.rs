@@ -53,6 +53,8 @@ fn two_processes_fly_the_rectangle_in_lockstep() {
             "--bind",
             &format!("127.0.0.1:{port}"),
             "--no-default-remotes",
+            "--data-dir",
+            "none",
         ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -422,6 +424,8 @@ fn a_vehicle_killed_mid_flight_ends_the_flight_with_exit_4_and_a_restarted_one_f
             "--bind",
             &format!("127.0.0.1:{port}"),
             "--no-default-remotes",
+            "--data-dir",
+            "none",
         ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())

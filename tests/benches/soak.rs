@@ -197,6 +197,7 @@ fn spawn_vehicles(bin: &PathBuf, o: &Options, dir: &std::path::Path) -> Child {
         .args(["--count", &o.vehicles.to_string()])
         .args(["--no-default-remotes", "--remote-base-port"])
         .arg((o.port + 1000).to_string())
+        .args(["--data-dir", "none"])
         .current_dir(dir)
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(dir.join("vehicle-sim.log")).expect("log"))

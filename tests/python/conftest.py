@@ -76,6 +76,8 @@ class Vehicle:
                 "--bind", f"127.0.0.1:{self.port}",
                 "--no-default-remotes",
                 "--remote", f"127.0.0.1:{self.client_port}",
+                # Each test its own data folder (PX4 SITL keeps its state the same way).
+                "--data-dir", str(tmp / f"data-{self.port}"),
                 *extra,
             ],
             stdout=subprocess.DEVNULL,

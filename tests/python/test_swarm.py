@@ -73,7 +73,7 @@ def test_ten_vehicles_in_one_process_two_flown_at_once_by_real_clients(tmp_path)
     log = open(tmp_path / "swarm.log", "w")
     proc = subprocess.Popen(
         [str(binary("vehicle-sim")), "--count", str(COUNT), "--bind", f"127.0.0.1:{base}",
-         "--no-default-remotes", "--remote-base-port", str(remote_base)],
+         "--no-default-remotes", "--remote-base-port", str(remote_base), "--data-dir", "none"],
         stdout=subprocess.DEVNULL, stderr=log,
     )
     try:

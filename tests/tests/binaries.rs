@@ -45,6 +45,11 @@ impl Binary {
                 &format!("127.0.0.1:{port}"),
                 "--no-default-remotes",
             ])
+            .args(if extra.contains(&"--data-dir") {
+                &[][..]
+            } else {
+                &["--data-dir", "none"][..]
+            })
             .args(extra)
             .stdout(Stdio::null())
             .stderr(Stdio::null())

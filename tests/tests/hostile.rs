@@ -398,6 +398,31 @@ async fn note_heartbeats(
     }
 }
 
+/// The spoofed sources were sent a greeting at most, of their own frame's size, and the vehicle
+/// greeted no more than its bucket allows over `ran` seconds.
+fn assert_the_spoofed_got_little(spray: &Spray, s: &vehicle_sim::Summary, ran: f64) {
+    let (datagrams, bytes, other) = what_the_spoofed_got(&spray.kept);
+    let sent_bytes = spray.kept.len() * spray.frame_len;
+    println!(
+        "{} kept spoofed sources sent {sent_bytes} B, were sent {datagrams} datagrams, {bytes} B; \
+         the vehicle greeted {} newcomers in all",
+        spray.kept.len(),
+        s.link.greetings
+    );
+    assert_eq!(other, 0, "only greetings");
+    assert!(
+        bytes < sent_bytes,
+        "{bytes} B out against {sent_bytes} B in"
+    );
+    assert!(datagrams <= spray.kept.len());
+    // Greetings in all: the bucket (10) and 10 a second for the ~12 s the test ran, plus the GCS.
+    assert!(
+        (s.link.greetings as f64) <= 12.0 + 10.0 * ran,
+        "{} greetings in {ran:.1} s",
+        s.link.greetings
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_station() -> Result<()>
 {
@@ -467,28 +492,7 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
     for (who, t) in [&gcs_beats, &remote_beats] {
         assert_heard_every_second(who, t, start, end);
     }
-    // The spoofed sources: a greeting at most, of their own frame's size, to a few of them.
-    let (datagrams, bytes, other) = what_the_spoofed_got(&spray.kept);
-    let sent_bytes = spray.kept.len() * spray.frame_len;
-    println!(
-        "{} kept spoofed sources sent {sent_bytes} B, were sent {datagrams} datagrams, {bytes} B; \
-         the vehicle greeted {} newcomers in all",
-        spray.kept.len(),
-        s.link.greetings
-    );
-    assert_eq!(other, 0, "only greetings");
-    assert!(
-        bytes < sent_bytes,
-        "{bytes} B out against {sent_bytes} B in"
-    );
-    assert!(datagrams <= spray.kept.len());
-    // Greetings in all: the bucket (10) and 10 a second for the ~12 s the test ran, plus the GCS.
-    let ran = (end - start).as_secs_f64();
-    assert!(
-        (s.link.greetings as f64) <= 12.0 + 10.0 * ran,
-        "{} greetings in {ran:.1} s",
-        s.link.greetings
-    );
+    assert_the_spoofed_got_little(&spray, &s, (end - start).as_secs_f64());
     let idle = cpu_idle.expect("measured");
     println!(
         "memory {} -> {} kB; CPU {:.1} % of a core 5-6 s after the spray; {} peers refused",

@@ -24,6 +24,7 @@ pub mod mission;
 pub mod params;
 pub mod plant;
 pub mod server;
+pub mod store;
 pub mod swarm;
 pub mod vehicle;
 
@@ -43,6 +44,9 @@ pub enum Error {
     /// The shared protocol layer failed (bind, airframe file).
     #[error(transparent)]
     Protocol(#[from] protocol::Error),
+    /// The data folder: a file that does not load (named with its line), or the disk.
+    #[error(transparent)]
+    Store(#[from] store::StoreError),
 }
 
 /// How to run one vehicle.
@@ -80,6 +84,12 @@ pub struct Config {
     /// simulated time; a received setpoint is still taken at once, at the simulated time it
     /// arrives. `--tick-ms 1` wakes at every physics step (PX4 SITL-like, 1 kHz wake-ups).
     pub tick: std::time::Duration,
+    /// The data folder: parameters, mission, geofence, rally points and the signing timestamp
+    /// kept across restarts ([`store`]); `None` keeps nothing.
+    pub data_dir: Option<std::path::PathBuf>,
+    /// A file of the data folder that does not load is moved aside (`NAME.bad`) and its
+    /// defaults used, instead of refusing to start.
+    pub reset_bad_data: bool,
 }
 
 impl Config {
@@ -99,6 +109,8 @@ impl Config {
             batch: true,
             lockstep_spin: std::time::Duration::ZERO,
             tick: std::time::Duration::from_millis(40),
+            data_dir: None,
+            reset_bad_data: false,
         }
     }
 

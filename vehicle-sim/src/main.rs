@@ -78,6 +78,15 @@ struct Args {
     /// A swarm's vehicles start this far apart, east, m (each its own home and local frame).
     #[arg(long, default_value_t = 2.0)]
     spacing: f64,
+    /// What the vehicle keeps across restarts (parameters, mission, geofence, rally points,
+    /// signing timestamp), as PX4 SITL keeps its working directory: instance i in DIR/i.
+    /// `none` keeps nothing.
+    #[arg(long, value_name = "DIR", default_value = "vehicle-sim-data")]
+    data_dir: String,
+    /// A file of the data folder that does not load is moved aside (NAME.bad) and its defaults
+    /// used (without this, the vehicle refuses to start and names the file and line).
+    #[arg(long)]
+    reset_bad_data: bool,
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -141,6 +150,8 @@ fn plan(args: Args) -> Result<Plan> {
     }
     config.batch = !args.one_frame_per_datagram;
     config.tlog = args.tlog;
+    config.data_dir = (args.data_dir != "none").then(|| PathBuf::from(&args.data_dir));
+    config.reset_bad_data = args.reset_bad_data;
     let mut shared_remotes = Vec::new();
     if !args.no_default_remotes {
         shared_remotes.push(SocketAddr::from(([127, 0, 0, 1], protocol::ports::GCS)));

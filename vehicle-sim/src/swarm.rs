@@ -103,6 +103,8 @@ impl Plan {
                 c.tlog = Some(per_instance(t, k));
             }
         }
+        // The plan's data folder is the root of every instance's own, as PX4 SITL's are.
+        c.data_dir = self.first.data_dir.as_ref().map(|d| d.join(k.to_string()));
         Ok(c)
     }
 }

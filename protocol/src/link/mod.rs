@@ -228,6 +228,18 @@ impl Link {
         self.signing = Some(signing);
     }
 
+    /// Our signed frames are stamped after `timestamp` from now on (one kept across a restart).
+    pub fn restore_signing(&mut self, timestamp: u64) {
+        if let Some(s) = &mut self.signing {
+            s.restore(timestamp);
+        }
+    }
+
+    /// The timestamp of our last signed frame (`None` when signing is off).
+    pub fn signing_last_sent(&self) -> Option<u64> {
+        self.signing.as_ref().map(|s| s.last_sent())
+    }
+
     /// What signing has rejected so far (`None` when signing is off).
     pub fn signing_stats(&self) -> Option<crate::signing::SigningStats> {
         self.signing.as_ref().map(|s| s.stats)

@@ -50,6 +50,10 @@ impl From<&COMMAND_INT_DATA> for RawCommand {
 pub enum Command {
     /// COMPONENT_ARM_DISARM, param1 = 1.
     Arm,
+    /// PREFLIGHT_STORAGE, param1 (PREFLIGHT_STORAGE_PARAMETER_ACTION): 0 read the stored
+    /// parameters, 1 write them, 2 or 4 reset them to the defaults, 3 reset sensor calibration
+    /// (we have none). Mission storage (param2) is ignored, as PX4 ignores it.
+    PreflightStorage(u8),
     /// COMPONENT_ARM_DISARM, param1 = 0; `force` when param2 is PX4's 21196.
     Disarm {
         /// Disarm even in the air.
@@ -176,6 +180,12 @@ impl Command {
             MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => Command::RequestMessage {
                 id: AUTOPILOT_VERSION_DATA::ID,
             },
+            MavCmd::MAV_CMD_PREFLIGHT_STORAGE => match p[0] {
+                a if a == 0.0 || a == 1.0 || a == 2.0 || a == 3.0 || a == 4.0 => {
+                    Command::PreflightStorage(a as u8)
+                }
+                a => return Err(denied(format!("Storage action {a} unknown"))),
+            },
             _ => return Err(CommandError::Unsupported),
         })
     }
@@ -206,7 +216,15 @@ fn parse_mode(base: f32, main: f32, sub: f32) -> Result<FlightMode, CommandError
 impl Server {
     /// Handles one command addressed to us and sends exactly one COMMAND_ACK to the sender.
     pub(super) fn handle_command(&mut self, raw: RawCommand, from: SocketAddr, sender: (u8, u8)) {
-        let outcome = Command::parse(&raw).and_then(|c| self.execute(c));
+        // A stored change is acknowledged once it is on disk.
+        let mut stored = None;
+        let outcome = Command::parse(&raw).and_then(|c| match c {
+            Command::PreflightStorage(action) => {
+                stored = self.preflight_storage(action)?;
+                Ok(None)
+            }
+            c => self.execute(c),
+        });
         let (result, reply, text) = match outcome {
             Ok(reply) => (MavResult::MAV_RESULT_ACCEPTED, reply, None),
             Err(e) => {
@@ -217,17 +235,18 @@ impl Server {
         tracing::debug!("command {:?} from {from}: {:?}", raw.id, result);
         self.counters.commands += 1;
         self.counters.acks_sent += 1;
-        self.link.send_to(
-            from,
-            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-                command: raw.id,
-                result,
-                progress: 0,
-                result_param2: 0,
-                target_system: sender.0,
-                target_component: sender.1,
-            }),
-        );
+        let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command: raw.id,
+            result,
+            progress: 0,
+            result_param2: 0,
+            target_system: sender.0,
+            target_component: sender.1,
+        });
+        match stored {
+            Some(generation) => self.after_saved(generation, Some(from), ack),
+            None => self.link.send_to(from, &ack),
+        }
         // A requested message follows its ACK, as PX4 sends it.
         if let Some(m) = reply {
             self.link.send_to(from, &m);
@@ -239,9 +258,42 @@ impl Server {
         self.flush_events();
     }
 
+    /// PREFLIGHT_STORAGE's parameter action (disarmed only: parameters do not jump in flight);
+    /// the generation whose write the ACK waits for.
+    fn preflight_storage(&mut self, action: u8) -> Result<Option<u64>, CommandError> {
+        if self.vehicle.armed() {
+            return Err(CommandError::Refused(Refusal::NotNow(
+                "Storage: disarm first".into(),
+            )));
+        }
+        match action {
+            0 => {
+                let Some(dir) = self.store.as_ref().map(|s| s.dir().to_path_buf()) else {
+                    return Err(denied("Storage: no data folder".into()));
+                };
+                let loaded = super::storage::load(&dir, &self.defaults, &self.home, false)
+                    .map_err(|e| denied(format!("{e}").chars().take(50).collect()))?;
+                self.vehicle.settings = loaded.settings.unwrap_or_else(|| self.defaults.clone());
+                self.vehicle.apply_settings();
+                Ok(None)
+            }
+            1 => match self.save_params() {
+                Some(g) => Ok(Some(g)),
+                None => Err(denied("Storage: no data folder".into())),
+            },
+            2 | 4 => {
+                self.vehicle.settings = self.defaults.clone();
+                self.vehicle.apply_settings();
+                Ok(self.save_params())
+            }
+            _ => Ok(None), // 3: no sensor calibration to reset
+        }
+    }
+
     /// Carries out a command; `Ok(Some(m))` is a message to send after the ACK.
     fn execute(&mut self, c: Command) -> Result<Option<MavMessage>, CommandError> {
         match c {
+            Command::PreflightStorage(_) => {}
             Command::Arm => self.vehicle.arm()?,
             Command::Disarm { force } => self.vehicle.disarm(force)?,
             Command::SetMode(mode) => self.vehicle.set_mode(mode)?,

@@ -13,6 +13,7 @@
 //! | [`streams`] | which messages are due when (SET_MESSAGE_INTERVAL) |
 //! | [`mission`] | the mission protocol (upload, download, clear, set current), MISSION_CURRENT, MISSION_ITEM_REACHED |
 //! | [`ftp`] | the MAVLink FTP NAK |
+//! | [`storage`] | the data folder: loaded at start, written on change, acknowledgments held until on disk |
 
 mod clock;
 mod commands;
@@ -24,6 +25,7 @@ mod params;
 #[cfg(test)]
 mod properties;
 mod setpoints;
+mod storage;
 mod streams;
 
 use crate::vehicle::{Event, Vehicle};
@@ -111,6 +113,18 @@ pub struct Server {
     last_lockstep_stamp: Option<setpoints::LastStep>,
     /// Newcomers to greet (reused).
     greet: Vec<SocketAddr>,
+    /// The data folder's writer (`None`: keep nothing).
+    store: Option<crate::store::Store>,
+    /// The settings before anything stored was applied: what "changed" is measured from, and
+    /// what PREFLIGHT_STORAGE resets to.
+    defaults: crate::params::Settings,
+    /// The geofence and the rally points (stored and served; not enforced).
+    fence: Vec<MISSION_ITEM_INT_DATA>,
+    rally: Vec<MISSION_ITEM_INT_DATA>,
+    /// Acknowledgments waiting for their write.
+    held: Vec<storage::Held>,
+    /// The signing timestamp on disk.
+    signing_reserved: u64,
     /// Signing rejections reported so far, and when.
     signing_reported: (protocol::signing::SigningStats, Option<Instant>),
 }
@@ -137,7 +151,15 @@ impl Server {
         link.set_batching(config.batch);
         let mut settings = config.settings.clone();
         settings.simulation.lockstep = config.lockstep;
+        let defaults = settings.clone();
         let vehicle = Vehicle::new(settings);
+        let (store, loaded) = match &config.data_dir {
+            Some(dir) => {
+                let loaded = storage::load(dir, &defaults, &config.home, config.reset_bad_data)?;
+                (Some(crate::store::Store::open(dir)?), loaded)
+            }
+            None => (None, storage::Loaded::default()),
+        };
         tracing::info!(
             "vehicle-sim system {} on {} ({}), streaming to {:?}",
             config.system_id,
@@ -149,7 +171,7 @@ impl Server {
             },
             config.remotes
         );
-        Ok(Self {
+        Self {
             link,
             vehicle,
             streams: Streams::default(),
@@ -163,8 +185,23 @@ impl Server {
             transfer: Transfer::default(),
             last_lockstep_stamp: None,
             greet: Vec::new(),
+            store,
+            defaults,
+            fence: Vec::new(),
+            rally: Vec::new(),
+            held: Vec::new(),
+            signing_reserved: 0,
             signing_reported: Default::default(),
-        })
+        }
+        .loaded(loaded)
+    }
+
+    /// The server with what the data folder held applied.
+    fn loaded(mut self, loaded: storage::Loaded) -> Result<Self, Error> {
+        let kept = loaded.signing;
+        self.apply_loaded(loaded);
+        self.start_signing_store(kept)?;
+        Ok(self)
     }
 
     /// The bound address.
@@ -220,6 +257,9 @@ impl Server {
                     self.link.send(&hb);
                 }
                 _ = housekeeping.tick(), if lockstep => self.housekeeping(),
+                (generation, error) = storage::next_saved(&mut self.store) => {
+                    self.on_saved(generation, error);
+                }
             }
             self.flush_events();
             self.link.flush();
@@ -286,6 +326,7 @@ impl Server {
     fn housekeeping(&mut self) {
         self.mission_tick();
         self.report_signing_rejects();
+        self.renew_signing_reserve();
     }
 
     /// The simulated time of the next real-time wake-up: the next stream message due, but no

@@ -93,9 +93,12 @@ impl Server {
             Ok(i) => {
                 self.vehicle.apply_settings();
                 tracing::info!("{name} = {value}");
-                // Everyone hears a changed value (PX4 broadcasts it).
+                // Everyone hears a changed value (PX4 broadcasts it), once it is on disk.
                 let v = self.param_value(i);
-                self.link.send(&v);
+                match self.save_params() {
+                    Some(generation) => self.after_saved(generation, None, v),
+                    None => self.link.send(&v),
+                }
             }
             Err(e) => {
                 self.status_text(

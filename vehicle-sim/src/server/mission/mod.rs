@@ -100,6 +100,37 @@ impl MissionRequest {
     }
 }
 
+/// Checks one uploaded item of `kind`: a mission step we can fly, a fence vertex or circle,
+/// a rally point (each with a finite position).
+pub(super) fn validate(
+    kind: MavMissionType,
+    item: &MISSION_ITEM_INT_DATA,
+    home: &crate::home::Home,
+) -> Result<(), MavMissionResult> {
+    use MavCmd::*;
+    let fence = matches!(
+        item.command,
+        MAV_CMD_NAV_FENCE_RETURN_POINT
+            | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+            | MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+            | MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+            | MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+    );
+    let finite = [item.param1, item.param2, item.param3, item.z]
+        .iter()
+        .all(|v| v.is_finite() || v.is_nan());
+    match kind {
+        MavMissionType::MAV_MISSION_TYPE_MISSION => step_of(item, home).map(|_| ()),
+        MavMissionType::MAV_MISSION_TYPE_FENCE if fence && finite => Ok(()),
+        MavMissionType::MAV_MISSION_TYPE_RALLY
+            if item.command == MAV_CMD_NAV_RALLY_POINT && item.z.is_finite() =>
+        {
+            Ok(())
+        }
+        _ => Err(MavMissionResult::MAV_MISSION_UNSUPPORTED),
+    }
+}
+
 fn partner_of(r: &Received) -> Partner {
     let (system_id, component_id) = r.sender();
     Partner {
@@ -120,17 +151,20 @@ impl Server {
                 count,
                 mission_type,
             } => self.transfer.count(partner, count, mission_type, now),
-            MissionRequest::Item(item) => self
-                .transfer
-                .item(partner, &item, now, |i| step_of(i, &home).map(|_| ())),
-            MissionRequest::RequestList { mission_type } => {
-                let items = &self.vehicle.mission().items;
+            MissionRequest::Item(item) => {
+                let kind = item.mission_type;
                 self.transfer
-                    .request_list(partner, mission_type, items, now)
+                    .item(partner, &item, now, |i| validate(kind, i, &home))
+            }
+            MissionRequest::RequestList { mission_type } => {
+                let items = self.list(mission_type);
+                self.transfer
+                    .request_list(partner, mission_type, &items, now)
             }
             MissionRequest::Request { seq } => {
-                let items = &self.vehicle.mission().items;
-                self.transfer.request(partner, seq, items, now)
+                let kind = self.transfer.sending();
+                let items = self.list(kind);
+                self.transfer.request(partner, seq, kind, &items, now)
             }
             MissionRequest::Ack => {
                 self.transfer.partner_ack(partner);
@@ -149,41 +183,89 @@ impl Server {
         self.flush_events();
     }
 
+    /// The stored items of `kind` (mission, fence, rally; none for another type).
+    fn list(&self, kind: MavMissionType) -> Vec<MISSION_ITEM_INT_DATA> {
+        match kind {
+            MavMissionType::MAV_MISSION_TYPE_MISSION => self.vehicle.mission().items.clone(),
+            MavMissionType::MAV_MISSION_TYPE_FENCE => self.fence.clone(),
+            MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally.clone(),
+            _ => Vec::new(),
+        }
+    }
+
     fn clear_all(&mut self, partner: Partner, mission_type: MavMissionType) -> Vec<Out> {
         use MavMissionType::*;
-        if matches!(
-            mission_type,
-            MAV_MISSION_TYPE_MISSION | MAV_MISSION_TYPE_ALL
-        ) {
-            self.vehicle.set_mission(Mission::default());
+        let all = mission_type == MAV_MISSION_TYPE_ALL;
+        let mut outs = Vec::new();
+        for kind in [
+            MAV_MISSION_TYPE_MISSION,
+            MAV_MISSION_TYPE_FENCE,
+            MAV_MISSION_TYPE_RALLY,
+        ] {
+            if all || kind == mission_type {
+                outs.push(Out::Upload(kind, Vec::new()));
+            }
         }
-        vec![ack(
+        outs.push(ack(
             &partner,
             MavMissionResult::MAV_MISSION_ACCEPTED,
             mission_type,
-        )]
+        ));
+        outs
     }
 
-    /// Sends the replies; makes a completed upload the mission.
+    /// Sends the replies; makes a completed upload the list of its type, stored: the
+    /// MISSION_ACK of a stored change goes out once it is on disk ([`crate::store`]).
     pub(super) fn carry_out(&mut self, partner: Partner, outs: Vec<Out>) {
+        let mut stored = None;
         for out in outs {
             match out {
-                Out::Reply(m) => self.link.send_to(partner.addr, &m),
-                Out::Upload(items) => match Mission::from_items(items, &self.home) {
-                    Ok(mission) => {
-                        let n = mission.len();
-                        self.vehicle.set_mission(mission);
-                        self.status_text(
-                            MavSeverity::MAV_SEVERITY_INFO,
-                            &format!("Mission uploaded: {n} items"),
-                        );
+                Out::Reply(m) => match (stored, &m) {
+                    (Some(generation), MavMessage::MISSION_ACK(_)) => {
+                        self.after_saved(generation, Some(partner.addr), m);
                     }
-                    // Each item was validated as it came; this cannot fail, but if it did the
-                    // previous mission would stay.
-                    Err(e) => tracing::warn!("uploaded mission refused: {e:?}"),
+                    _ => self.link.send_to(partner.addr, &m),
                 },
+                Out::Upload(kind, items) => {
+                    if self.replace_list(kind, items) {
+                        stored = self.save_lists();
+                    }
+                }
             }
         }
+    }
+
+    /// Makes `items` the list of `kind`; false if refused (the list stays).
+    fn replace_list(&mut self, kind: MavMissionType, items: Vec<MISSION_ITEM_INT_DATA>) -> bool {
+        let n = items.len();
+        match kind {
+            MavMissionType::MAV_MISSION_TYPE_MISSION => {
+                match Mission::from_items(items, &self.home) {
+                    Ok(mission) => self.vehicle.set_mission(mission),
+                    // Each item was validated as it came; this cannot fail, but if it did the
+                    // previous mission would stay.
+                    Err(e) => {
+                        tracing::warn!("uploaded mission refused: {e:?}");
+                        return false;
+                    }
+                }
+            }
+            MavMissionType::MAV_MISSION_TYPE_FENCE => self.fence = items,
+            MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally = items,
+            _ => return false,
+        }
+        if n > 0 {
+            let what = match kind {
+                MavMissionType::MAV_MISSION_TYPE_MISSION => "Mission",
+                MavMissionType::MAV_MISSION_TYPE_FENCE => "Geofence",
+                _ => "Rally points",
+            };
+            self.status_text(
+                MavSeverity::MAV_SEVERITY_INFO,
+                &format!("{what} uploaded: {n} items"),
+            );
+        }
+        true
     }
 
     /// Timers of a transfer under way (wall clock: lockstep time may stand still).

@@ -10,6 +10,8 @@
 //!   goes idle on the next request or after [`GIVE_UP`]).
 //!
 //! Every reply is addressed to the partner's system and component (MAVProxy ignores 0/0).
+//! Missions, geofences and rally points each have their own list (`mission_type`), transferred
+//! the same way; one transfer is under way at a time.
 
 use crate::mission::CAPACITY;
 use mavlink::dialects::common::{
@@ -42,8 +44,9 @@ pub struct Partner {
 pub enum Out {
     /// Send this to the partner.
     Reply(MavMessage),
-    /// An upload completed with these items (already validated): make them the mission.
-    Upload(Vec<MISSION_ITEM_INT_DATA>),
+    /// An upload completed with these items (already validated): make them the list of that
+    /// type. Its MISSION_ACK follows.
+    Upload(MavMissionType, Vec<MISSION_ITEM_INT_DATA>),
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -51,6 +54,7 @@ enum State {
     Idle,
     Receiving {
         partner: Partner,
+        kind: MavMissionType,
         count: u16,
         items: Vec<MISSION_ITEM_INT_DATA>,
         heard: Instant,
@@ -58,6 +62,7 @@ enum State {
     },
     Sending {
         partner: Partner,
+        kind: MavMissionType,
         heard: Instant,
     },
 }
@@ -66,9 +71,9 @@ enum State {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Transfer {
     state: State,
-    /// The last completed upload (partner, count, when), to acknowledge a repeated last item
-    /// whose ACK was lost.
-    completed: Option<(Partner, u16, Instant)>,
+    /// The last completed upload (partner, type, count, when), to acknowledge a repeated last
+    /// item whose ACK was lost.
+    completed: Option<(Partner, MavMissionType, u16, Instant)>,
 }
 
 impl Default for Transfer {
@@ -91,16 +96,23 @@ pub fn ack(partner: &Partner, result: MavMissionResult, mission_type: MavMission
     }))
 }
 
-fn request(partner: &Partner, seq: u16) -> Out {
+fn request(partner: &Partner, seq: u16, mission_type: MavMissionType) -> Out {
     Out::Reply(MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
         seq,
         target_system: partner.system_id,
         target_component: partner.component_id,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        mission_type,
     }))
 }
 
-const MISSION: MavMissionType = MavMissionType::MAV_MISSION_TYPE_MISSION;
+/// The three lists a vehicle keeps: mission, geofence, rally points.
+pub fn is_list(mission_type: MavMissionType) -> bool {
+    use MavMissionType::*;
+    matches!(
+        mission_type,
+        MAV_MISSION_TYPE_MISSION | MAV_MISSION_TYPE_FENCE | MAV_MISSION_TYPE_RALLY
+    )
+}
 
 impl Transfer {
     /// The partner of a transfer under way.
@@ -120,42 +132,45 @@ impl Transfer {
         now: Instant,
     ) -> Vec<Out> {
         use MavMissionResult::*;
-        if mission_type != MISSION {
+        if !is_list(mission_type) {
             return vec![ack(&partner, MAV_MISSION_UNSUPPORTED, mission_type)];
         }
         if let State::Receiving {
             partner: p,
+            kind,
             count: c,
             items,
             ..
         } = &self.state
         {
-            if *p == partner && *c == count && items.is_empty() {
+            if *p == partner && *c == count && *kind == mission_type && items.is_empty() {
                 // The same MISSION_COUNT again before any item: our request was lost.
                 self.touch(now);
-                return vec![request(&partner, 0)];
+                return vec![request(&partner, 0, mission_type)];
             }
+            let kind = *kind;
             self.state = State::Idle;
-            return vec![ack(&partner, MAV_MISSION_ERROR, MISSION)];
+            return vec![ack(&partner, MAV_MISSION_ERROR, kind)];
         }
         if count as usize > CAPACITY {
-            return vec![ack(&partner, MAV_MISSION_NO_SPACE, MISSION)];
+            return vec![ack(&partner, MAV_MISSION_NO_SPACE, mission_type)];
         }
         if count == 0 {
-            self.completed = Some((partner, 0, now));
+            self.completed = Some((partner, mission_type, 0, now));
             return vec![
-                Out::Upload(Vec::new()),
-                ack(&partner, MAV_MISSION_ACCEPTED, MISSION),
+                Out::Upload(mission_type, Vec::new()),
+                ack(&partner, MAV_MISSION_ACCEPTED, mission_type),
             ];
         }
         self.state = State::Receiving {
             partner,
+            kind: mission_type,
             count,
             items: Vec::with_capacity(count as usize),
             heard: now,
             requested: now,
         };
-        vec![request(&partner, 0)]
+        vec![request(&partner, 0, mission_type)]
     }
 
     /// MISSION_ITEM_INT: the next item of an upload, checked by `validate`.
@@ -169,6 +184,7 @@ impl Transfer {
         use MavMissionResult::*;
         let State::Receiving {
             partner: p,
+            kind,
             count,
             items,
             heard,
@@ -177,7 +193,8 @@ impl Transfer {
         else {
             return self.repeated_last_item(partner, item, now);
         };
-        if *p != partner || item.mission_type != MISSION {
+        let kind = *kind;
+        if *p != partner || item.mission_type != kind {
             return Vec::new();
         }
         let next = items.len() as u16;
@@ -185,28 +202,28 @@ impl Transfer {
             // A retransmission of one we have: ask again for the one we need.
             *heard = now;
             *requested = now;
-            return vec![request(&partner, next)];
+            return vec![request(&partner, next, kind)];
         }
         if item.seq > next {
             self.state = State::Idle;
-            return vec![ack(&partner, MAV_MISSION_INVALID_SEQUENCE, MISSION)];
+            return vec![ack(&partner, MAV_MISSION_INVALID_SEQUENCE, kind)];
         }
         if let Err(result) = validate(item) {
             self.state = State::Idle;
-            return vec![ack(&partner, result, MISSION)];
+            return vec![ack(&partner, result, kind)];
         }
         items.push(item.clone());
         *heard = now;
         *requested = now;
         if items.len() < *count as usize {
-            return vec![request(&partner, next + 1)];
+            return vec![request(&partner, next + 1, kind)];
         }
         let items = std::mem::take(items);
-        self.completed = Some((partner, items.len() as u16, now));
+        self.completed = Some((partner, kind, items.len() as u16, now));
         self.state = State::Idle;
         vec![
-            Out::Upload(items),
-            ack(&partner, MAV_MISSION_ACCEPTED, MISSION),
+            Out::Upload(kind, items),
+            ack(&partner, MAV_MISSION_ACCEPTED, kind),
         ]
     }
 
@@ -218,33 +235,31 @@ impl Transfer {
         now: Instant,
     ) -> Vec<Out> {
         match self.completed {
-            Some((p, n, at)) if p == partner && item.seq + 1 == n && now - at < GIVE_UP => {
-                vec![ack(
-                    &partner,
-                    MavMissionResult::MAV_MISSION_ACCEPTED,
-                    MISSION,
-                )]
+            Some((p, kind, n, at))
+                if p == partner
+                    && kind == item.mission_type
+                    && item.seq + 1 == n
+                    && now - at < GIVE_UP =>
+            {
+                vec![ack(&partner, MavMissionResult::MAV_MISSION_ACCEPTED, kind)]
             }
             _ => Vec::new(),
         }
     }
 
-    /// MISSION_REQUEST_LIST: start a download of `mission` (fence and rally: none).
+    /// MISSION_REQUEST_LIST: start a download of `list`, the items of `mission_type`.
     pub fn request_list(
         &mut self,
         partner: Partner,
         mission_type: MavMissionType,
-        mission: &[MISSION_ITEM_INT_DATA],
+        list: &[MISSION_ITEM_INT_DATA],
         now: Instant,
     ) -> Vec<Out> {
-        let count = if mission_type == MISSION {
-            mission.len() as u16
-        } else {
-            0
-        };
+        let count = list.len() as u16;
         if count > 0 {
             self.state = State::Sending {
                 partner,
+                kind: mission_type,
                 heard: now,
             };
         }
@@ -257,19 +272,29 @@ impl Transfer {
         }))]
     }
 
-    /// MISSION_REQUEST_INT (or the legacy MISSION_REQUEST): item `seq` of `mission`, as stored.
+    /// The list being downloaded (the mission when none is).
+    pub fn sending(&self) -> MavMissionType {
+        match &self.state {
+            State::Sending { kind, .. } => *kind,
+            _ => MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }
+    }
+
+    /// MISSION_REQUEST_INT (or the legacy MISSION_REQUEST): item `seq` of `list` (of
+    /// `mission_type`), as stored.
     pub fn request(
         &mut self,
         partner: Partner,
         seq: u16,
-        mission: &[MISSION_ITEM_INT_DATA],
+        mission_type: MavMissionType,
+        list: &[MISSION_ITEM_INT_DATA],
         now: Instant,
     ) -> Vec<Out> {
-        let Some(stored) = mission.get(seq as usize) else {
+        let Some(stored) = list.get(seq as usize) else {
             return vec![ack(
                 &partner,
                 MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
-                MISSION,
+                mission_type,
             )];
         };
         if let State::Sending { heard, .. } = &mut self.state {
@@ -279,7 +304,7 @@ impl Transfer {
         item.seq = seq;
         item.target_system = partner.system_id;
         item.target_component = partner.component_id;
-        item.mission_type = MISSION;
+        item.mission_type = mission_type;
         vec![Out::Reply(MavMessage::MISSION_ITEM_INT(item))]
     }
 
@@ -307,24 +332,25 @@ impl Transfer {
             }
             State::Receiving {
                 partner,
+                kind,
                 items,
                 heard,
                 requested,
                 ..
             } => {
-                let partner = *partner;
+                let (partner, kind) = (*partner, *kind);
                 if now - *heard > GIVE_UP {
                     tracing::info!("mission upload from {} given up: silent", partner.addr);
                     self.state = State::Idle;
                     return vec![ack(
                         &partner,
                         MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
-                        MISSION,
+                        kind,
                     )];
                 }
                 if now - *requested >= RETRY {
                     *requested = now;
-                    return vec![request(&partner, items.len() as u16)];
+                    return vec![request(&partner, items.len() as u16, kind)];
                 }
                 Vec::new()
             }
@@ -346,6 +372,9 @@ impl Transfer {
 mod tests {
     use super::*;
     use crate::mission::tests::waypoint;
+
+    const MISSION: MavMissionType = MavMissionType::MAV_MISSION_TYPE_MISSION;
+    const FENCE: MavMissionType = MavMissionType::MAV_MISSION_TYPE_FENCE;
 
     fn partner() -> Partner {
         Partner {
@@ -386,7 +415,7 @@ mod tests {
             if seq < 2 {
                 assert_eq!(requested(&out), Some(seq + 1));
             } else {
-                assert!(matches!(&out[0], Out::Upload(items) if items.len() == 3));
+                assert!(matches!(&out[0], Out::Upload(MISSION, items) if items.len() == 3));
                 assert_eq!(acked(&out), Some(MavMissionResult::MAV_MISSION_ACCEPTED));
             }
         }
@@ -425,14 +454,18 @@ mod tests {
         });
         assert_eq!(acked(&out), Some(MAV_MISSION_INVALID_PARAM7));
         assert!(
-            !out.iter().any(|o| matches!(o, Out::Upload(_))),
+            !out.iter().any(|o| matches!(o, Out::Upload(..))),
             "nothing committed"
         );
         let out = Transfer::default().count(partner(), 10_000, MISSION, now);
         assert_eq!(acked(&out), Some(MAV_MISSION_NO_SPACE));
-        let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
-        let out = Transfer::default().count(partner(), 2, fence, now);
-        assert_eq!(acked(&out), Some(MAV_MISSION_UNSUPPORTED));
+        let all = MavMissionType::MAV_MISSION_TYPE_ALL;
+        let out = Transfer::default().count(partner(), 2, all, now);
+        assert_eq!(
+            acked(&out),
+            Some(MAV_MISSION_UNSUPPORTED),
+            "ALL is no list to upload"
+        );
         // A second MISSION_COUNT mid-upload.
         let mut t = Transfer::default();
         t.count(partner(), 3, MISSION, now);
@@ -452,18 +485,50 @@ mod tests {
         assert!(
             matches!(&out[0], Out::Reply(MavMessage::MISSION_COUNT(c)) if c.count == 2 && c.target_system == 245)
         );
-        let out = t.request(partner(), 1, &mission, now);
+        let out = t.request(partner(), 1, MISSION, &mission, now);
         let Out::Reply(MavMessage::MISSION_ITEM_INT(i)) = &out[0] else {
             panic!("{out:?}")
         };
         assert_eq!((i.seq, i.x, i.y, i.z), (1, mission[1].x, mission[1].y, 6.0));
         assert!(i.param4.is_nan(), "params returned as received");
         assert_eq!(
-            acked(&t.request(partner(), 7, &mission, now)),
+            acked(&t.request(partner(), 7, MISSION, &mission, now)),
             Some(MavMissionResult::MAV_MISSION_INVALID_SEQUENCE)
         );
-        let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
-        let out = t.request_list(partner(), fence, &mission, now);
+        let out = t.request_list(partner(), FENCE, &[], now);
         assert!(matches!(&out[0], Out::Reply(MavMessage::MISSION_COUNT(c)) if c.count == 0));
+    }
+
+    #[test]
+    fn a_fence_uploads_and_downloads_as_its_own_list() {
+        let now = Instant::now();
+        let mut t = Transfer::default();
+        let out = t.count(partner(), 2, FENCE, now);
+        let Out::Reply(MavMessage::MISSION_REQUEST_INT(r)) = &out[0] else {
+            panic!("{out:?}")
+        };
+        assert_eq!((r.seq, r.mission_type), (0, FENCE));
+        let mut v = waypoint(0, 1.0, 2.0, 0.0);
+        v.mission_type = MISSION;
+        assert!(
+            t.item(partner(), &v, now, ok).is_empty(),
+            "a mission item mid-fence"
+        );
+        v.mission_type = FENCE;
+        t.item(partner(), &v, now, ok);
+        v.seq = 1;
+        let out = t.item(partner(), &v, now, ok);
+        assert!(matches!(&out[0], Out::Upload(FENCE, items) if items.len() == 2));
+        let Out::Reply(MavMessage::MISSION_ACK(a)) = &out[1] else {
+            panic!("{out:?}")
+        };
+        assert_eq!(a.mission_type, FENCE);
+        let fence = vec![v.clone(), v];
+        t.request_list(partner(), FENCE, &fence, now);
+        assert_eq!(t.sending(), FENCE);
+        let out = t.request(partner(), 0, FENCE, &fence, now);
+        assert!(
+            matches!(&out[0], Out::Reply(MavMessage::MISSION_ITEM_INT(i)) if i.mission_type == FENCE)
+        );
     }
 }

@@ -1,0 +1,228 @@
+//! The data folder on the link's side ([`crate::store`]): what is loaded at start, what is
+//! written when it changes, and the acknowledgments held until their write is on disk.
+
+use super::Server;
+use crate::mission::Mission;
+use crate::params::{Settings, PARAMS};
+use crate::store::{self, format, Store, StoreError};
+use mavlink::dialects::common::{MavMessage, MavMissionType, MISSION_ITEM_INT_DATA};
+use std::net::SocketAddr;
+use std::path::Path;
+
+/// The signing timestamp is kept this far ahead of the last one used (60 s), 10 µs.
+pub const SIGNING_RESERVE: u64 = 60 * 100_000;
+
+/// An acknowledgment waiting for its write: the generation, to whom (`None`: everyone), what.
+pub type Held = (u64, Option<SocketAddr>, MavMessage);
+
+/// What the data folder held at start.
+#[derive(Debug, Default)]
+pub struct Loaded {
+    /// The settings with the stored parameters applied.
+    pub settings: Option<Settings>,
+    /// The three lists.
+    pub mission: Vec<MISSION_ITEM_INT_DATA>,
+    /// The geofence.
+    pub fence: Vec<MISSION_ITEM_INT_DATA>,
+    /// The rally points.
+    pub rally: Vec<MISSION_ITEM_INT_DATA>,
+    /// The signing timestamp kept.
+    pub signing: Option<u64>,
+}
+
+/// Reads `name` of `dir` with `parse`; a file that does not parse is an error, or, with
+/// `reset`, moved aside (its defaults used).
+fn load_one<T>(
+    dir: &Path,
+    name: &str,
+    reset: bool,
+    parse: impl FnOnce(&str, &str) -> Result<T, StoreError>,
+) -> Result<Option<T>, StoreError> {
+    let Some(text) = store::read(dir, name)? else {
+        return Ok(None);
+    };
+    let path = dir.join(name).display().to_string();
+    match parse(&path, &text) {
+        Ok(v) => Ok(Some(v)),
+        Err(e) if reset => {
+            let to = store::set_aside(dir, name)?;
+            tracing::warn!(
+                "{e}; moved to {} and started from the defaults",
+                to.display()
+            );
+            Ok(None)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// Everything kept in `dir`, checked: each parameter as PARAM_SET would check it, each item as
+/// an upload would.
+pub fn load(
+    dir: &Path,
+    base: &Settings,
+    home: &crate::home::Home,
+    reset: bool,
+) -> Result<Loaded, StoreError> {
+    let settings = load_one(dir, store::PARAMS, reset, |file, text| {
+        let mut s = base.clone();
+        for (name, value, line) in format::parse_params(file, text)? {
+            s.set(&name, value).map_err(|e| StoreError::Bad {
+                file: file.to_string(),
+                line,
+                why: e.to_string(),
+            })?;
+        }
+        Ok(s)
+    })?;
+    let list = |name: &str, kind: MavMissionType| {
+        load_one(dir, name, reset, |file, text| {
+            let items = format::parse_plan(file, text, kind)?;
+            for (i, it) in items.iter().enumerate() {
+                super::mission::validate(kind, it, home).map_err(|r| StoreError::Bad {
+                    file: file.to_string(),
+                    line: i + 2,
+                    why: format!("item {i} refused: {r:?}"),
+                })?;
+            }
+            Ok(items)
+        })
+        .map(Option::unwrap_or_default)
+    };
+    Ok(Loaded {
+        settings,
+        mission: list(store::MISSION, MavMissionType::MAV_MISSION_TYPE_MISSION)?,
+        fence: list(store::FENCE, MavMissionType::MAV_MISSION_TYPE_FENCE)?,
+        rally: list(store::RALLY, MavMissionType::MAV_MISSION_TYPE_RALLY)?,
+        signing: load_one(dir, store::SIGNING, reset, store::parse_signing)?,
+    })
+}
+
+/// The text of `signing.toml` for `timestamp`.
+pub fn signing_text(timestamp: u64) -> String {
+    format!("# No signed frame of this vehicle is stamped at or below this after a restart (10 us since 2015).\ntimestamp = {timestamp}\n")
+}
+
+impl Server {
+    /// Applies what was loaded to a new server.
+    pub(super) fn apply_loaded(&mut self, loaded: Loaded) {
+        if let Some(s) = loaded.settings {
+            self.vehicle.settings = s;
+            self.vehicle.apply_settings();
+        }
+        if !loaded.mission.is_empty() {
+            match Mission::from_items(loaded.mission, &self.home) {
+                Ok(m) => self.vehicle.set_mission(m),
+                Err(e) => tracing::warn!("stored mission refused: {e:?}"),
+            }
+        }
+        self.fence = loaded.fence;
+        self.rally = loaded.rally;
+    }
+
+    /// Signing with a data folder: our timestamps continue after the kept one, and a new one,
+    /// [`SIGNING_RESERVE`] ahead, is on disk before the first frame goes out.
+    pub(super) fn start_signing_store(&mut self, kept: Option<u64>) -> Result<(), StoreError> {
+        let (Some(store), Some(_)) = (&self.store, self.link.signing_last_sent()) else {
+            return Ok(());
+        };
+        let kept = kept.unwrap_or(0);
+        self.link.restore_signing(kept);
+        let reserved = kept.max(protocol::signing::wall_timestamp()) + SIGNING_RESERVE;
+        store::write_atomic(store.dir(), store::SIGNING, &signing_text(reserved))?;
+        self.signing_reserved = reserved;
+        Ok(())
+    }
+
+    /// Keeps the stored signing timestamp [`SIGNING_RESERVE`] ahead of our last one (half of it
+    /// used: a new one written, long before it is reached).
+    pub(super) fn renew_signing_reserve(&mut self) {
+        let Some(last) = self.link.signing_last_sent() else {
+            return;
+        };
+        if last + SIGNING_RESERVE / 2 < self.signing_reserved {
+            return;
+        }
+        if let Some(store) = &mut self.store {
+            self.signing_reserved = last + SIGNING_RESERVE;
+            store.write(store::SIGNING, signing_text(self.signing_reserved));
+        }
+    }
+
+    /// Writes the parameters that differ from the defaults; the generation to wait for.
+    pub(super) fn save_params(&mut self) -> Option<u64> {
+        let store = self.store.as_mut()?;
+        let changed: Vec<(&str, f64)> = PARAMS
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| {
+                let v = self.vehicle.settings.get(i)?;
+                (self.defaults.get(i) != Some(v)).then_some((p.name, v))
+            })
+            .collect();
+        Some(store.write(store::PARAMS, format::params_text(&changed)))
+    }
+
+    /// Writes the three lists; the generation to wait for.
+    pub(super) fn save_lists(&mut self) -> Option<u64> {
+        let mission = format::plan_text(&self.vehicle.mission().items);
+        let fence = format::plan_text(&self.fence);
+        let rally = format::plan_text(&self.rally);
+        let store = self.store.as_mut()?;
+        store.write(store::MISSION, mission);
+        store.write(store::FENCE, fence);
+        Some(store.write(store::RALLY, rally))
+    }
+
+    /// Sends `m` (to `to`, or everyone) once generation `generation` is on disk: now if it is.
+    pub(super) fn after_saved(&mut self, generation: u64, to: Option<SocketAddr>, m: MavMessage) {
+        if self.store.as_ref().is_none_or(|s| s.is_durable(generation)) {
+            self.send_held(to, &m);
+        } else {
+            self.held.push((generation, to, m));
+        }
+    }
+
+    fn send_held(&mut self, to: Option<SocketAddr>, m: &MavMessage) {
+        match to {
+            Some(a) => self.link.send_to(a, m),
+            None => self.link.send(m),
+        }
+    }
+
+    /// The writer reported `generation` on disk (or failed: `error`): the acknowledgments it
+    /// held go out (after a failure, with a warning: the change holds until the restart).
+    pub(super) fn on_saved(&mut self, generation: u64, error: Option<String>) {
+        let Some(store) = &mut self.store else {
+            return;
+        };
+        let durable = store.landed(generation);
+        if let Some(e) = error {
+            let text = format!("Storage: {e}");
+            let text: String = text.chars().take(50).collect();
+            self.status_text(
+                mavlink::dialects::common::MavSeverity::MAV_SEVERITY_ERROR,
+                &text,
+            );
+        }
+        let held = std::mem::take(&mut self.held);
+        for (g, to, m) in held {
+            if g <= durable {
+                self.send_held(to, &m);
+            } else {
+                self.held.push((g, to, m));
+            }
+        }
+    }
+}
+
+/// The next report of the writer thread (never, without a store or once it is gone).
+pub async fn next_saved(store: &mut Option<Store>) -> (u64, Option<String>) {
+    match store {
+        Some(s) => match s.saved.recv().await {
+            Some(r) => r,
+            None => std::future::pending().await,
+        },
+        None => std::future::pending().await,
+    }
+}
