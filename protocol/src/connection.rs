@@ -456,4 +456,49 @@ mod tests {
         let n = server.await.unwrap();
         assert!(n > 10, "the server got our frame");
     }
+
+    /// The offboard's side of signing (its receive path is this connection): the vehicle's
+    /// signed frames are taken, a replay and a stale one are not, both counted.
+    #[tokio::test]
+    async fn a_signed_connection_rejects_a_replay_and_a_stale_frame() {
+        use crate::signing::{wall_timestamp, Signing, SigningKey, NEW_STREAM_WINDOW};
+        let key = SigningKey([5; 32]);
+        let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let to = vehicle.local_addr().unwrap();
+        let mut c = Connection::open(&Address::UdpOut(to), 255, 191)
+            .await
+            .unwrap();
+        c.set_signing(Signing::new(&key, 1));
+        c.send(&hb()).await.unwrap();
+        let mut buf = [0u8; 512];
+        let (_, offboard) = vehicle.recv_from(&mut buf).unwrap();
+        let h = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 0,
+        };
+        let mut tx = Signing::new(&key, 0);
+        let good = tx.encode(h, &hb());
+        let mut old = Signing::new(&key, 2);
+        let stale = old.encode_at(h, &hb(), wall_timestamp() - NEW_STREAM_WINDOW - 1000);
+        let newer = tx.encode(h, &hb());
+        for d in [&good, &good, &stale, &newer] {
+            vehicle.send_to(d, offboard).unwrap();
+        }
+        let mut got = 0;
+        while got < 2 {
+            let frames = tokio::time::timeout(std::time::Duration::from_secs(2), c.recv())
+                .await
+                .unwrap()
+                .unwrap();
+            got += frames.len();
+        }
+        assert_eq!(got, 2, "the first and the newer");
+        let stats = c.signing_stats().unwrap();
+        assert_eq!(
+            (stats.unsigned, stats.bad),
+            (0, 2),
+            "the replay and the stale one"
+        );
+    }
 }

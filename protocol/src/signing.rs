@@ -119,6 +119,37 @@ impl SigningStats {
     }
 }
 
+/// Reports of signing rejections at most once per [`REJECT_REPORT_PERIOD`] (a flood of
+/// unsigned or forged frames costs one log line a second, on both binaries).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RejectReports {
+    reported: SigningStats,
+    at: Option<std::time::Instant>,
+}
+
+/// Signing rejections are reported at most this often.
+pub const REJECT_REPORT_PERIOD: std::time::Duration = std::time::Duration::from_secs(1);
+
+impl RejectReports {
+    /// What was rejected since the last report, if something was and a report is due at `now`.
+    pub fn due(&mut self, stats: SigningStats, now: std::time::Instant) -> Option<SigningStats> {
+        if stats.total() <= self.reported.total()
+            || self
+                .at
+                .is_some_and(|t| now.saturating_duration_since(t) < REJECT_REPORT_PERIOD)
+        {
+            return None;
+        }
+        let new = SigningStats {
+            unsigned: stats.unsigned - self.reported.unsigned,
+            bad: stats.bad - self.reported.bad,
+        };
+        self.reported = stats;
+        self.at = Some(now);
+        Some(new)
+    }
+}
+
 /// A stream of signed frames: (link id, system, component).
 pub type StreamKey = (u8, u8, u8);
 
@@ -485,5 +516,18 @@ mod tests {
             assert_eq!(rx.verify(&first(&f)), Verdict::Accepted);
         }
         assert_eq!(rx.streams.len(), MAX_STREAMS);
+    }
+
+    #[test]
+    fn rejections_are_reported_at_most_once_a_second_with_what_came_since() {
+        let t0 = std::time::Instant::now();
+        let mut r = RejectReports::default();
+        let s = |unsigned, bad| SigningStats { unsigned, bad };
+        assert_eq!(r.due(s(0, 0), t0), None, "nothing rejected");
+        assert_eq!(r.due(s(3, 1), t0), Some(s(3, 1)), "the first at once");
+        let ms = std::time::Duration::from_millis;
+        assert_eq!(r.due(s(500, 1), t0 + ms(500)), None, "a flood: held");
+        assert_eq!(r.due(s(900, 7), t0 + ms(1000)), Some(s(897, 6)));
+        assert_eq!(r.due(s(900, 7), t0 + ms(5000)), None, "nothing new");
     }
 }

@@ -216,6 +216,12 @@ fn spawn_flight(bin: &PathBuf, o: &Options, dir: &std::path::Path, n: u32) -> Ch
 }
 
 fn main() {
+    // `cargo bench` passes --bench; `cargo test --all-targets` runs bench targets without it
+    // (as criterion does, do nothing then: an hour is not a test).
+    if !std::env::args().any(|a| a == "--bench") {
+        println!("soak: a bench (cargo bench -p tests --bench soak); nothing to test");
+        return;
+    }
     let o = options();
     let (vehicle_bin, offboard_bin) = release_binaries();
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/soak");

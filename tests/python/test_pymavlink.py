@@ -19,6 +19,10 @@ def connect(vehicle, how="udpin"):
         m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     hb = m.wait_heartbeat(timeout=10)
     assert hb is not None, "no HEARTBEAT within 10 s"
+    if how != "udpin":
+        # A GCS keeps its 1 Hz HEARTBEAT: a source of one datagram gets only the greeting (no
+        # amplifier of spoofed sources); streams follow its second datagram.
+        m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     return m, hb
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
-from conftest import Vehicle
+from conftest import Vehicle, binary
 
 KEY = "3b7e151628aed2a6abf7158809cf4f3c762e7160f38b4da56a784d9045190cfe"
 
@@ -43,3 +43,32 @@ def test_pymavlink_signed_arms_and_flies_and_the_unsigned_are_ignored(tmp_path):
         if proc.poll() is None:
             proc.kill()
         v.stop()
+
+
+def test_pymavlink_rejects_none_of_a_signed_flights_frames(tmp_path):
+    """vehicle-sim and offboard, both signed, fly 5 s in lockstep; every frame each recorded
+    (what it sent and what it took in) passes pymavlink's own signature check."""
+    key_file = tmp_path / "key.hex"
+    key_file.write_text(KEY + "\n")
+    vtlog, otlog = tmp_path / "vehicle.tlog", tmp_path / "offboard.tlog"
+    v = Vehicle(tmp_path, extra=("--lockstep", "--signing-key", str(key_file), "--tlog", str(vtlog)))
+    try:
+        r = subprocess.run(
+            [str(binary("offboard")), "fly", "--connect", f"udpout:127.0.0.1:{v.port}", "--lockstep",
+             "--duration", "5", "--signing-key", str(key_file), "--tlog", str(otlog)],
+            capture_output=True, text=True, timeout=120,
+        )
+        assert r.returncode == 0, r.stderr[-2000:]
+        assert "signing: rejected" not in r.stderr, r.stderr[-2000:]
+    finally:
+        assert v.stop() == 0, v.log_path.read_text()[-2000:]
+    log = v.log_path.read_text()
+    assert "Signing: rejected" not in log, log[-2000:]
+    check = Path(__file__).with_name("check_signatures.py")
+    out = subprocess.run([sys.executable, str(check), KEY, str(vtlog), str(otlog)],
+                         capture_output=True, text=True, timeout=120)
+    print(out.stdout)
+    assert out.returncode == 0, out.stdout + out.stderr
+    # Thousands of frames from each side, each side's tlog holding both.
+    for line in out.stdout.splitlines():
+        assert "rejected {}" in line, line

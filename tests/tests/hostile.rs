@@ -549,6 +549,24 @@ async fn assert_strangers_unanswered(addr: std::net::SocketAddr) -> Result<()> {
     Ok(())
 }
 
+/// A signed ARM on a new stream (link 7) stamped two minutes ago: stale, not answered.
+async fn assert_a_stale_arm_is_not_answered(g: &mut Gcs, key: &protocol::signing::SigningKey) {
+    let mut stale = protocol::signing::Signing::new(key, 7);
+    let two_minutes_ago = protocol::signing::wall_timestamp() - 2 * 60 * 100_000;
+    let header = g.link.next_header();
+    let arm = command_long(
+        1,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    g.send_raw(&stale.encode_at(header, &arm, two_minutes_ago));
+    let answered = g.wait_for(700 * Duration::from_millis(1), arm_ack).await;
+    assert!(
+        answered.is_err(),
+        "a stale command is not answered: {answered:?}"
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn signing_flies_signed_peers_and_rejects_the_unsigned_the_forged_and_replays() -> Result<()>
 {
@@ -566,6 +584,11 @@ async fn signing_flies_signed_peers_and_rejects_the_unsigned_the_forged_and_repl
     c.signing_key = Some(key.clone());
     let r = fly_within(c, 120 * S).await??;
     assert!(r.landed && r.figures.stable);
+    assert_eq!(
+        r.signing_rejected,
+        Some(protocol::signing::SigningStats::default()),
+        "the offboard rejected none of the vehicle's frames"
+    );
 
     // A signed ground station hears the vehicle; its ARM is obeyed once, and a replay of the
     // same signed bytes after a DISARM is not.
@@ -594,6 +617,7 @@ async fn signing_flies_signed_peers_and_rejects_the_unsigned_the_forged_and_repl
         replayed.is_err(),
         "a replayed command is not answered: {replayed:?}"
     );
+    assert_a_stale_arm_is_not_answered(&mut g, &key).await;
     assert!(!g
         .heartbeat()
         .await?

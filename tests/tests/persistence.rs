@@ -232,8 +232,14 @@ async fn mission_tag(g: &mut Gcs) -> Result<Option<u32>> {
 async fn connect(addr: SocketAddr) -> Result<Gcs> {
     let deadline = Instant::now() + Duration::from_secs(10);
     loop {
+        // Hellos sent before the process has bound are lost: try again every 100 ms.
         let mut g = Gcs::connect(addr).await?;
-        if g.heartbeat().await.is_ok() {
+        let heard = g
+            .wait_for(Duration::from_millis(100), |m| {
+                matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+            })
+            .await;
+        if heard.is_ok() {
             return Ok(g);
         }
         if Instant::now() > deadline {
@@ -252,7 +258,8 @@ async fn rounds(first: u32, n: u32) -> Result<()> {
         let dir = root.join(it.to_string());
         let port = free_port();
         let addr: SocketAddr = ([127, 0, 0, 1], port).into();
-        let child = spawn(&dir, port, &[]);
+        // A disk 20 ms slow: acknowledging before the write lands would be caught.
+        let child = spawn(&dir, port, &["--data-write-delay-ms", "20"]);
         let mut g = connect(addr).await?;
         let ledger = burst(&mut g, 20 + rng.next() % 300, it).await?;
         drop(child); // SIGKILL
@@ -385,6 +392,84 @@ async fn preflight_storage_resets_and_a_broken_file_is_named_or_set_aside() -> R
     assert_eq!(read_param(&mut g, "MIS_TAKEOFF_ALT").await?, 2.5);
     assert!(dir.join("0").join("params.toml.bad").exists());
     drop(child);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
+/// On a slow disk (every write 300 ms late), the acknowledgment of a stored change waits for
+/// it: PARAM_SET's PARAM_VALUE, the upload's MISSION_ACK and PREFLIGHT_STORAGE's COMMAND_ACK
+/// come only once the file holds the change, while the vehicle keeps streaming meanwhile.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn acknowledgments_wait_for_a_slow_disk_and_the_vehicle_keeps_streaming() -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("vs-persist-slow-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.clone();
+    let v = spawn_vehicle(move |c| {
+        c.data_dir = Some(d);
+        c.data_write_delay = Duration::from_millis(300);
+    })
+    .await?;
+    let mut g = Gcs::connect(v.addr).await?;
+    g.heartbeat().await?;
+    let t0 = Instant::now();
+    g.send(&param_set("MIS_TAKEOFF_ALT", 6.5));
+    let mut streamed = 0;
+    let echo = loop {
+        let r = g.next(Duration::from_secs(3)).await?;
+        match r.message {
+            MavMessage::PARAM_VALUE(p) if param_id(&p) == "MIS_TAKEOFF_ALT" => break p,
+            MavMessage::ATTITUDE(_) => streamed += 1,
+            _ => {}
+        }
+    };
+    let waited = t0.elapsed();
+    assert_eq!(echo.param_value, 6.5);
+    assert!(
+        waited >= Duration::from_millis(290),
+        "acknowledged after {waited:?}"
+    );
+    let text = std::fs::read_to_string(dir.join("params.toml"))?;
+    assert!(
+        text.contains("MIS_TAKEOFF_ALT = 6.5"),
+        "acknowledged, on disk: {text}"
+    );
+    assert!(
+        streamed > 10,
+        "the vehicle streamed meanwhile ({streamed} ATTITUDE)"
+    );
+    // A mission upload's final MISSION_ACK waits the same way.
+    let t1 = Instant::now();
+    g.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: 1,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    }));
+    g.wait_for(Duration::from_secs(2), |m| {
+        matches!(m, MavMessage::MISSION_REQUEST_INT(_)).then_some(())
+    })
+    .await?;
+    g.send(&MavMessage::MISSION_ITEM_INT(mission_item(7, 0, 1)));
+    let ack = g
+        .wait_for(Duration::from_secs(3), |m| match m {
+            MavMessage::MISSION_ACK(a) => Some(a.mavtype),
+            _ => None,
+        })
+        .await?;
+    assert_eq!(ack, MavMissionResult::MAV_MISSION_ACCEPTED);
+    assert!(
+        t1.elapsed() >= Duration::from_millis(290),
+        "{:?}",
+        t1.elapsed()
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("mission.waypoints"))?
+            .lines()
+            .count()
+            == 2
+    );
+    v.stop().await?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
 }

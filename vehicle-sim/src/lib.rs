@@ -90,6 +90,9 @@ pub struct Config {
     /// A file of the data folder that does not load is moved aside (`NAME.bad`) and its
     /// defaults used, instead of refusing to start.
     pub reset_bad_data: bool,
+    /// Every write to the data folder waits this long first, as a slow disk would (tests; zero
+    /// by default).
+    pub data_write_delay: std::time::Duration,
 }
 
 impl Config {
@@ -111,6 +114,7 @@ impl Config {
             tick: std::time::Duration::from_millis(40),
             data_dir: None,
             reset_bad_data: false,
+            data_write_delay: std::time::Duration::ZERO,
         }
     }
 

@@ -87,6 +87,10 @@ struct Args {
     /// used (without this, the vehicle refuses to start and names the file and line).
     #[arg(long)]
     reset_bad_data: bool,
+    /// Every write to the data folder waits MS first, as a slow disk would (for tests of what
+    /// is acknowledged when; 0 by default).
+    #[arg(long, value_name = "MS", default_value_t = 0)]
+    data_write_delay_ms: u64,
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -152,6 +156,7 @@ fn plan(args: Args) -> Result<Plan> {
     config.tlog = args.tlog;
     config.data_dir = (args.data_dir != "none").then(|| PathBuf::from(&args.data_dir));
     config.reset_bad_data = args.reset_bad_data;
+    config.data_write_delay = Duration::from_millis(args.data_write_delay_ms);
     let mut shared_remotes = Vec::new();
     if !args.no_default_remotes {
         shared_remotes.push(SocketAddr::from(([127, 0, 0, 1], protocol::ports::GCS)));

@@ -74,6 +74,7 @@ impl Client {
                     self.pump(Duration::from_millis(50)).await?;
                 }
                 let reason = self
+                    .telemetry
                     .texts
                     .iter()
                     .rev()

@@ -14,6 +14,7 @@ mod telemetry;
 
 pub use commands::{arm_disarm, set_mode_params, COMMAND_ATTEMPTS, COMMAND_TIMEOUT};
 pub use params::{PARAM_ATTEMPTS, PARAM_TIMEOUT};
+pub use telemetry::{Telemetry, MAX_INBOX, MAX_TEXTS};
 
 use mavlink::dialects::common::*;
 use protocol::connection::{Address, Connection};
@@ -94,20 +95,8 @@ pub struct Client {
     pub system_id: u8,
     /// The vehicle's autopilot component id.
     pub component_id: u8,
-    /// Last valid ODOMETRY, converted.
-    pub state: Option<VehicleState>,
-    /// When it arrived.
-    pub state_at: Option<Instant>,
-    /// Last HEARTBEAT.
-    pub heartbeat: Option<HEARTBEAT_DATA>,
-    /// When it arrived.
-    pub heartbeat_at: Option<Instant>,
-    /// Rotor speeds from the last ESC_STATUS, rad/s.
-    pub rotor_speeds: Option<nalgebra::Vector4<f64>>,
-    /// Telemetry that could not be used (non-finite, bad frames).
-    pub invalid_telemetry: u64,
-    texts: VecDeque<(Instant, String)>,
-    inbox: VecDeque<MavMessage>,
+    /// What the vehicle reported (socket-free bookkeeping).
+    pub telemetry: Telemetry,
     last_heartbeat_sent: Option<Instant>,
     /// A setpoint kept streaming every period while a command or parameter waits for its
     /// answer, so the vehicle's OFFBOARD stream stays live through the round trip.
@@ -115,6 +104,8 @@ pub struct Client {
     stream_sent: Option<Instant>,
     /// Frames of the last datagram (reused: receiving allocates nothing).
     rx: Vec<Received>,
+    /// Signing rejections logged so far (at most a line a second).
+    signing_reported: protocol::signing::RejectReports,
 }
 
 impl std::fmt::Debug for Client {
@@ -144,18 +135,12 @@ impl Client {
             conn,
             system_id: 0,
             component_id: 0,
-            state: None,
-            state_at: None,
-            heartbeat: None,
-            heartbeat_at: None,
-            rotor_speeds: None,
-            invalid_telemetry: 0,
-            texts: VecDeque::new(),
-            inbox: VecDeque::new(),
+            telemetry: Telemetry::default(),
             last_heartbeat_sent: None,
             stream: None,
             stream_sent: None,
             rx: Vec::new(),
+            signing_reported: Default::default(),
         };
         let deadline = Instant::now() + wait;
         loop {

@@ -3,9 +3,38 @@
 
 use super::*;
 
-impl Client {
-    pub(super) fn absorb(&mut self, r: Received) {
-        let from_vehicle = self.system_id == 0 || r.sender().0 == self.system_id;
+/// STATUSTEXTs kept at most (the oldest go first).
+pub const MAX_TEXTS: usize = 32;
+/// COMMAND_ACKs and PARAM_VALUEs waiting for a request at most (the oldest go first).
+pub const MAX_INBOX: usize = 256;
+
+/// What the vehicle reported, kept as its latest state: no socket, no clock but the arrival
+/// stamps (so it is fuzzed on its own, `fuzz/fuzz_targets/client_bookkeeping.rs`).
+#[derive(Debug, Default, Clone)]
+pub struct Telemetry {
+    /// Last valid ODOMETRY, converted.
+    pub state: Option<VehicleState>,
+    /// When it arrived.
+    pub state_at: Option<Instant>,
+    /// Last HEARTBEAT of the autopilot.
+    pub heartbeat: Option<HEARTBEAT_DATA>,
+    /// When it arrived.
+    pub heartbeat_at: Option<Instant>,
+    /// Rotor speeds from the last ESC_STATUS, rad/s.
+    pub rotor_speeds: Option<nalgebra::Vector4<f64>>,
+    /// Telemetry that could not be used (non-finite, bad frames).
+    pub invalid_telemetry: u64,
+    /// The vehicle's STATUSTEXTs (at most [`MAX_TEXTS`]), with their arrival.
+    pub texts: VecDeque<(Instant, String)>,
+    /// Answers waiting for a request (at most [`MAX_INBOX`]).
+    pub inbox: VecDeque<MavMessage>,
+}
+
+impl Telemetry {
+    /// Takes in one frame; only the vehicle's (`vehicle`: its system and autopilot component,
+    /// 0 while unknown) count.
+    pub fn absorb(&mut self, vehicle: (u8, u8), r: Received) {
+        let from_vehicle = vehicle.0 == 0 || r.sender().0 == vehicle.0;
         if !from_vehicle {
             return;
         }
@@ -21,11 +50,14 @@ impl Client {
                 }
             },
             MavMessage::ESC_STATUS(e) if e.index == 0 => {
-                self.rotor_speeds = Some(nalgebra::Vector4::from(e.rpm.map(rpm_to_rad_s)));
+                let w = nalgebra::Vector4::from(e.rpm.map(rpm_to_rad_s));
+                if w.iter().all(|x| x.is_finite()) {
+                    self.rotor_speeds = Some(w);
+                } else {
+                    self.invalid_telemetry += 1;
+                }
             }
-            MavMessage::HEARTBEAT(h)
-                if r.header.component_id == self.component_id || self.component_id == 0 =>
-            {
+            MavMessage::HEARTBEAT(h) if r.header.component_id == vehicle.1 || vehicle.1 == 0 => {
                 self.heartbeat = Some(h.clone());
                 self.heartbeat_at = Some(Instant::now());
             }
@@ -38,18 +70,25 @@ impl Client {
                     .to_string();
                 tracing::info!("vehicle says: {text}");
                 self.texts.push_back((Instant::now(), text));
-                while self.texts.len() > 32 {
+                while self.texts.len() > MAX_TEXTS {
                     self.texts.pop_front();
                 }
             }
             MavMessage::COMMAND_ACK(_) | MavMessage::PARAM_VALUE(_) => {
                 self.inbox.push_back(r.message);
-                while self.inbox.len() > 256 {
+                while self.inbox.len() > MAX_INBOX {
                     self.inbox.pop_front();
                 }
             }
             _ => {}
         }
+    }
+}
+
+impl Client {
+    pub(super) fn absorb(&mut self, r: Received) {
+        self.telemetry
+            .absorb((self.system_id, self.component_id), r);
     }
 
     /// Receives whatever arrives within `wait` (at least one batch if any comes).
@@ -69,7 +108,29 @@ impl Client {
             self.absorb(r);
         }
         self.rx = frames;
+        if got {
+            self.report_signing_rejects();
+        }
         got
+    }
+
+    /// Frames signing rejected since the last report: one warning at most once a second.
+    fn report_signing_rejects(&mut self) {
+        let Some(stats) = self.conn.signing_stats() else {
+            return;
+        };
+        if let Some(new) = self.signing_reported.due(stats, std::time::Instant::now()) {
+            tracing::warn!(
+                "signing: rejected {} unsigned and {} bad or replayed frames from the link",
+                new.unsigned,
+                new.bad
+            );
+        }
+    }
+
+    /// Signing rejections so far (`None` when signing is off).
+    pub fn signing_stats(&self) -> Option<protocol::signing::SigningStats> {
+        self.conn.signing_stats()
     }
 
     /// Receives one batch (no timeout: use in `select!`).
@@ -82,6 +143,7 @@ impl Client {
             self.absorb(r);
         }
         self.rx = frames;
+        self.report_signing_rejects();
         Ok(got?)
     }
 
@@ -107,8 +169,8 @@ impl Client {
     ) -> Option<T> {
         let deadline = Instant::now() + wait;
         loop {
-            if let Some(i) = self.inbox.iter().position(|m| f(m).is_some()) {
-                let m = self.inbox.remove(i)?;
+            if let Some(i) = self.telemetry.inbox.iter().position(|m| f(m).is_some()) {
+                let m = self.telemetry.inbox.remove(i)?;
                 return f(&m);
             }
             let left = deadline.saturating_duration_since(Instant::now());
@@ -127,7 +189,7 @@ impl Client {
 
     /// Armed, per the last HEARTBEAT.
     pub fn armed(&self) -> bool {
-        self.heartbeat.as_ref().is_some_and(|h| {
+        self.telemetry.heartbeat.as_ref().is_some_and(|h| {
             h.base_mode
                 .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
         })
@@ -135,12 +197,16 @@ impl Client {
 
     /// PX4 `custom_mode` of the last HEARTBEAT.
     pub fn custom_mode(&self) -> u32 {
-        self.heartbeat.as_ref().map_or(0, |h| h.custom_mode)
+        self.telemetry
+            .heartbeat
+            .as_ref()
+            .map_or(0, |h| h.custom_mode)
     }
 
     /// The flight mode of the last HEARTBEAT, if it is one `protocol::mode` names.
     pub fn mode(&self) -> Option<FlightMode> {
-        self.heartbeat
+        self.telemetry
+            .heartbeat
             .as_ref()
             .and_then(|h| FlightMode::from_custom_mode(h.custom_mode))
     }

@@ -172,6 +172,8 @@ pub struct FlightReport {
     pub wall_s: f64,
     /// Landed and disarmed at the end.
     pub landed: bool,
+    /// With signing: what the offboard rejected of what it received (`None`: signing off).
+    pub signing_rejected: Option<protocol::signing::SigningStats>,
 }
 
 /// One flight as `fly --json` prints it: the `reproduce` keys over the trajectory, plus how it

@@ -199,7 +199,7 @@ impl Session {
         }
         let state = self
             .state
-            .or(self.client.state)
+            .or(self.client.telemetry.state)
             .ok_or(FlyError::TelemetryLost {
                 seconds: PRIMING_PERIODS as f64 * h,
             })?;
@@ -308,7 +308,7 @@ impl Session {
             // flights: the vehicle's own loop makes the torques; measure them from its rotors.
             let mut sample = Sample::of(t, &state, &r, &out);
             if let (SetpointKind::Attitude, Some(w)) =
-                (self.config.setpoint, self.client.rotor_speeds)
+                (self.config.setpoint, self.client.telemetry.rotor_speeds)
             {
                 sample.torque = self.mixer.forward(&w).torque;
                 sample.rotor_speeds = w;
@@ -340,6 +340,7 @@ impl Session {
     fn check_still_ours(&self) -> Result<(), FlyError> {
         let c = &self.client;
         let fresh = c
+            .telemetry
             .heartbeat_at
             .zip(self.offboard_since)
             .is_some_and(|(t, since)| t > since);
@@ -416,12 +417,14 @@ impl Session {
             jitter_ms: self.stepper.jitter(),
             wall_s: 0.0,
             landed: false,
+            signing_rejected: None,
         }
     }
 
     /// The end of the flight: its wall time into `report`, the `.tlog` written and closed.
     pub fn finish(&mut self, report: &mut FlightReport) -> Result<(), FlyError> {
         report.wall_s = self.wall0.elapsed().as_secs_f64();
+        report.signing_rejected = self.client.signing_stats();
         self.client.close_tlog()?;
         Ok(())
     }

@@ -84,12 +84,12 @@ impl Stepper {
     /// Lockstep: the first state stamped at least half a period after the one we had; `msg` is
     /// sent again every [`LOCKSTEP_RESEND`] until it comes (a lost setpoint or a lost answer).
     async fn answer(&mut self, c: &mut Client, msg: &MavMessage) -> Result<VehicleState, FlyError> {
-        let before = c.state.map_or(-1.0, |s| s.time);
+        let before = c.telemetry.state.map_or(-1.0, |s| s.time);
         let wait = self.timeout.max(LOCKSTEP_MIN_TIMEOUT);
         let deadline = Instant::now() + wait;
         let mut resend_at = Instant::now() + LOCKSTEP_RESEND;
         loop {
-            if let Some(s) = c.state {
+            if let Some(s) = c.telemetry.state {
                 if s.time > before + 0.5 * self.h {
                     return Ok(s);
                 }
@@ -131,8 +131,11 @@ impl Stepper {
                 r = c.recv_batch() => r?,
             }
         }
-        let fresh = c.state_at.is_some_and(|t| t.elapsed() < self.timeout);
-        match c.state {
+        let fresh = c
+            .telemetry
+            .state_at
+            .is_some_and(|t| t.elapsed() < self.timeout);
+        match c.telemetry.state {
             Some(s) if fresh => Ok(s),
             _ => Err(FlyError::TelemetryLost {
                 seconds: self.timeout.as_secs_f64(),

@@ -167,25 +167,48 @@ async fn bad_uploads_are_refused_and_the_previous_mission_stays() -> Result<()> 
         _ => None,
     });
     assert_eq!(ack.await?, MAV_MISSION_INVALID_SEQUENCE);
-    // A geofence: not supported.
-    g.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-        count: 2,
-        target_system: 1,
-        target_component: 1,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
-        opaque_id: 0,
-    }));
-    let ack = g.wait_for(2 * S, |m| match m {
+    // A geofence upload whose item is a waypoint: refused as unsupported (for the fence list),
+    // and a real fence vertex list is stored and served as its own list.
+    let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+    let fence_ack = |m: &MavMessage| match m {
         MavMessage::MISSION_ACK(a) => Some((a.mavtype, a.mission_type)),
         _ => None,
+    };
+    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: 1,
+        target_system: 1,
+        target_component: 1,
+        mission_type: fence,
+        opaque_id: 0,
     });
+    g.send(&count);
+    let mut item = mission_item(0, MAV_CMD_NAV_WAYPOINT, [0.0; 4], 1.0, 1.0, 3.0);
+    item.mission_type = fence;
+    g.send(&MavMessage::MISSION_ITEM_INT(item.clone()));
     assert_eq!(
-        ack.await?,
-        (
-            MAV_MISSION_UNSUPPORTED,
-            MavMissionType::MAV_MISSION_TYPE_FENCE
-        )
+        g.wait_for(2 * S, fence_ack).await?,
+        (MAV_MISSION_UNSUPPORTED, fence)
     );
+    g.send(&count);
+    item.command = MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION;
+    item.param1 = 50.0; // radius, m
+    g.send(&MavMessage::MISSION_ITEM_INT(item));
+    assert_eq!(
+        g.wait_for(2 * S, fence_ack).await?,
+        (MAV_MISSION_ACCEPTED, fence)
+    );
+    g.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: fence,
+        },
+    ));
+    let n = g.wait_for(2 * S, |m| match m {
+        MavMessage::MISSION_COUNT(c) if c.mission_type == fence => Some(c.count),
+        _ => None,
+    });
+    assert_eq!(n.await?, 1, "the fence downloads as its own list");
     // Through all of it the good mission stayed.
     let back = g.download_mission().await?;
     assert_eq!(back.len(), 2);

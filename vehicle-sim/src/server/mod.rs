@@ -126,7 +126,7 @@ pub struct Server {
     /// The signing timestamp on disk.
     signing_reserved: u64,
     /// Signing rejections reported so far, and when.
-    signing_reported: (protocol::signing::SigningStats, Option<Instant>),
+    signing_reported: protocol::signing::RejectReports,
 }
 
 impl Server {
@@ -156,7 +156,8 @@ impl Server {
         let (store, loaded) = match &config.data_dir {
             Some(dir) => {
                 let loaded = storage::load(dir, &defaults, &config.home, config.reset_bad_data)?;
-                (Some(crate::store::Store::open(dir)?), loaded)
+                let store = crate::store::Store::open_slow(dir, config.data_write_delay)?;
+                (Some(store), loaded)
             }
             None => (None, storage::Loaded::default()),
         };
@@ -347,19 +348,14 @@ impl Server {
         let Some(stats) = self.link.signing_stats() else {
             return;
         };
-        let now = Instant::now();
-        let (reported, at) = self.signing_reported;
-        if stats.total() > reported.total() && at.is_none_or(|t| now - t >= Duration::from_secs(1))
-        {
+        if let Some(new) = self.signing_reported.due(stats, Instant::now()) {
             // Within STATUSTEXT's 50 characters.
             let text = format!(
                 "Signing: rejected {} unsigned, {} bad or replayed",
-                stats.unsigned - reported.unsigned,
-                stats.bad - reported.bad
+                new.unsigned, new.bad
             );
             tracing::warn!("{text}");
             self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &text);
-            self.signing_reported = (stats, Some(now));
         }
     }
 

@@ -139,13 +139,19 @@ pub struct Store {
 impl Store {
     /// The writer thread of `dir` (created if missing).
     pub fn open(dir: &Path) -> Result<Self, StoreError> {
+        Self::open_slow(dir, std::time::Duration::ZERO)
+    }
+
+    /// [`Self::open`] with every batch of writes waiting `delay` first, as a slow disk would (so
+    /// a test can see that acknowledgments wait for the disk).
+    pub fn open_slow(dir: &Path, delay: std::time::Duration) -> Result<Self, StoreError> {
         std::fs::create_dir_all(dir).map_err(io(format!("create {}", dir.display())))?;
         let (jobs, rx) = std::sync::mpsc::channel::<Job>();
         let (done, saved) = tokio::sync::mpsc::unbounded_channel();
         let folder = dir.to_path_buf();
         std::thread::Builder::new()
             .name("vehicle-sim-store".into())
-            .spawn(move || writer(&folder, &rx, &done))
+            .spawn(move || writer(&folder, &rx, &done, delay))
             .map_err(io("spawn the store's writer".into()))?;
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -193,8 +199,10 @@ fn writer(
     dir: &Path,
     jobs: &std::sync::mpsc::Receiver<Job>,
     done: &tokio::sync::mpsc::UnboundedSender<(u64, Option<String>)>,
+    delay: std::time::Duration,
 ) {
     while let Ok(first) = jobs.recv() {
+        std::thread::sleep(delay);
         let mut batch = vec![first];
         while let Ok(more) = jobs.try_recv() {
             batch.push(more);
