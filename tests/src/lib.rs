@@ -569,3 +569,28 @@ pub async fn raw_acks(sock: &tokio::net::UdpSocket, wait: std::time::Duration) -
     }
     acks
 }
+
+/// A real binary of the workspace (`vehicle-sim`, `offboard`), built next to the running test
+/// executable in `target/<profile>/` (`./test.sh`'s `cargo test --no-run` builds them).
+pub fn built(name: &str) -> std::path::PathBuf {
+    let exe = std::env::current_exe().expect("test executable");
+    let dir = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .expect("target/<profile>");
+    let p = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        p.exists(),
+        "{} is missing: run `cargo build --workspace --bins` (./test.sh does)",
+        p.display()
+    );
+    p
+}
+
+/// A loopback UDP port free a moment ago (for a binary that must be told its port).
+pub fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free loopback port")
+}

@@ -5,26 +5,10 @@
 
 use anyhow::Result;
 use mavlink::dialects::common::*;
-use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 use tests::impair::{proxy, Impairment};
 use tests::*;
-
-fn built(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable");
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target/<profile>");
-    let p = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        p.exists(),
-        "{} is missing: run `cargo build --workspace --bins` (./test.sh does)",
-        p.display()
-    );
-    p
-}
 
 /// The real vehicle-sim on a free loopback port, no default remotes.
 struct Binary {
@@ -34,11 +18,7 @@ struct Binary {
 
 impl Binary {
     fn start(extra: &[&str]) -> Self {
-        let port = std::net::UdpSocket::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
+        let port = free_port();
         let child = Command::new(built("vehicle-sim"))
             .args([
                 "--bind",

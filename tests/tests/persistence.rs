@@ -8,27 +8,10 @@ use anyhow::{bail, Result};
 use mavlink::dialects::common::*;
 use std::collections::HashMap;
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use tests::*;
-
-fn built(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable");
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target/<profile>");
-    dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX))
-}
-
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// A running vehicle-sim, killed (SIGKILL) and reaped when dropped.
 struct Running(Child);
@@ -197,35 +180,8 @@ async fn read_param(g: &mut Gcs, name: &str) -> Result<f32> {
 
 /// The stored mission's tag (from its first item's altitude), `None` when empty.
 async fn mission_tag(g: &mut Gcs) -> Result<Option<u32>> {
-    g.send(&MavMessage::MISSION_REQUEST_LIST(
-        MISSION_REQUEST_LIST_DATA {
-            target_system: 1,
-            target_component: 1,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-        },
-    ));
-    let n = g
-        .wait_for(Duration::from_secs(2), |m| match m {
-            MavMessage::MISSION_COUNT(c) => Some(c.count),
-            _ => None,
-        })
-        .await?;
-    if n == 0 {
-        return Ok(None);
-    }
-    g.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
-        seq: 0,
-        target_system: 1,
-        target_component: 1,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-    }));
-    let z = g
-        .wait_for(Duration::from_secs(2), |m| match m {
-            MavMessage::MISSION_ITEM_INT(i) if i.seq == 0 => Some(i.z),
-            _ => None,
-        })
-        .await?;
-    Ok(Some(((z - 5.0) / 0.01).round() as u32))
+    let items = g.download_mission().await?;
+    Ok(items.first().map(|i| ((i.z - 5.0) / 0.01).round() as u32))
 }
 
 /// Connects to the vehicle at `addr` (retrying while it starts).

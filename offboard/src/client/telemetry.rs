@@ -50,12 +50,7 @@ impl Telemetry {
                 }
             },
             MavMessage::ESC_STATUS(e) if e.index == 0 => {
-                let w = nalgebra::Vector4::from(e.rpm.map(rpm_to_rad_s));
-                if w.iter().all(|x| x.is_finite()) {
-                    self.rotor_speeds = Some(w);
-                } else {
-                    self.invalid_telemetry += 1;
-                }
+                self.rotor_speeds = Some(nalgebra::Vector4::from(e.rpm.map(rpm_to_rad_s)));
             }
             MavMessage::HEARTBEAT(h) if r.header.component_id == vehicle.1 || vehicle.1 == 0 => {
                 self.heartbeat = Some(h.clone());

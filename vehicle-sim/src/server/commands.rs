@@ -271,9 +271,9 @@ impl Server {
                 let Some(dir) = self.store.as_ref().map(|s| s.dir().to_path_buf()) else {
                     return Err(denied("Storage: no data folder".into()));
                 };
-                let loaded = super::storage::load(&dir, &self.defaults, &self.home, false)
+                let stored = super::storage::load_params(&dir, &self.defaults, false)
                     .map_err(|e| denied(format!("{e}").chars().take(50).collect()))?;
-                self.vehicle.settings = loaded.settings.unwrap_or_else(|| self.defaults.clone());
+                self.vehicle.settings = stored.unwrap_or_else(|| self.defaults.clone());
                 self.vehicle.apply_settings();
                 Ok(None)
             }

@@ -56,15 +56,14 @@ fn load_one<T>(
     }
 }
 
-/// Everything kept in `dir`, checked: each parameter as PARAM_SET would check it, each item as
-/// an upload would.
-pub fn load(
+/// The stored parameters of `dir` applied to `base`, each checked as PARAM_SET checks it
+/// (`None`: no file).
+pub fn load_params(
     dir: &Path,
     base: &Settings,
-    home: &crate::home::Home,
     reset: bool,
-) -> Result<Loaded, StoreError> {
-    let settings = load_one(dir, store::PARAMS, reset, |file, text| {
+) -> Result<Option<Settings>, StoreError> {
+    load_one(dir, store::PARAMS, reset, |file, text| {
         let mut s = base.clone();
         for (name, value, line) in format::parse_params(file, text)? {
             s.set(&name, value).map_err(|e| StoreError::Bad {
@@ -74,7 +73,18 @@ pub fn load(
             })?;
         }
         Ok(s)
-    })?;
+    })
+}
+
+/// Everything kept in `dir`, checked: each parameter as PARAM_SET would check it, each item as
+/// an upload would.
+pub fn load(
+    dir: &Path,
+    base: &Settings,
+    home: &crate::home::Home,
+    reset: bool,
+) -> Result<Loaded, StoreError> {
+    let settings = load_params(dir, base, reset)?;
     let list = |name: &str, kind: MavMissionType| {
         load_one(dir, name, reset, |file, text| {
             let items = format::parse_plan(file, text, kind)?;
@@ -163,15 +173,18 @@ impl Server {
         Some(store.write(store::PARAMS, format::params_text(&changed)))
     }
 
-    /// Writes the three lists; the generation to wait for.
-    pub(super) fn save_lists(&mut self) -> Option<u64> {
-        let mission = format::plan_text(&self.vehicle.mission().items);
-        let fence = format::plan_text(&self.fence);
-        let rally = format::plan_text(&self.rally);
-        let store = self.store.as_mut()?;
-        store.write(store::MISSION, mission);
-        store.write(store::FENCE, fence);
-        Some(store.write(store::RALLY, rally))
+    /// Writes the list of `kind` (mission, fence or rally); the generation to wait for.
+    pub(super) fn save_list(&mut self, kind: MavMissionType) -> Option<u64> {
+        let (name, items) = match kind {
+            MavMissionType::MAV_MISSION_TYPE_MISSION => {
+                (store::MISSION, &self.vehicle.mission().items)
+            }
+            MavMissionType::MAV_MISSION_TYPE_FENCE => (store::FENCE, &self.fence),
+            MavMissionType::MAV_MISSION_TYPE_RALLY => (store::RALLY, &self.rally),
+            _ => return None,
+        };
+        let text = format::plan_text(items);
+        Some(self.store.as_mut()?.write(name, text))
     }
 
     /// Sends `m` (to `to`, or everyone) once generation `generation` is on disk: now if it is.

@@ -131,6 +131,22 @@ pub(super) fn validate(
     }
 }
 
+/// The stored items of `kind` (mission, fence, rally; none for another type), borrowed field
+/// by field so the transfer can be borrowed beside them.
+fn list<'a>(
+    vehicle: &'a crate::vehicle::Vehicle,
+    fence: &'a [MISSION_ITEM_INT_DATA],
+    rally: &'a [MISSION_ITEM_INT_DATA],
+    kind: MavMissionType,
+) -> &'a [MISSION_ITEM_INT_DATA] {
+    match kind {
+        MavMissionType::MAV_MISSION_TYPE_MISSION => &vehicle.mission().items,
+        MavMissionType::MAV_MISSION_TYPE_FENCE => fence,
+        MavMissionType::MAV_MISSION_TYPE_RALLY => rally,
+        _ => &[],
+    }
+}
+
 fn partner_of(r: &Received) -> Partner {
     let (system_id, component_id) = r.sender();
     Partner {
@@ -157,14 +173,14 @@ impl Server {
                     .item(partner, &item, now, |i| validate(kind, i, &home))
             }
             MissionRequest::RequestList { mission_type } => {
-                let items = self.list(mission_type);
+                let items = list(&self.vehicle, &self.fence, &self.rally, mission_type);
                 self.transfer
-                    .request_list(partner, mission_type, &items, now)
+                    .request_list(partner, mission_type, items, now)
             }
             MissionRequest::Request { seq } => {
                 let kind = self.transfer.sending();
-                let items = self.list(kind);
-                self.transfer.request(partner, seq, kind, &items, now)
+                let items = list(&self.vehicle, &self.fence, &self.rally, kind);
+                self.transfer.request(partner, seq, kind, items, now)
             }
             MissionRequest::Ack => {
                 self.transfer.partner_ack(partner);
@@ -181,16 +197,6 @@ impl Server {
         };
         self.carry_out(partner, outs);
         self.flush_events();
-    }
-
-    /// The stored items of `kind` (mission, fence, rally; none for another type).
-    fn list(&self, kind: MavMissionType) -> Vec<MISSION_ITEM_INT_DATA> {
-        match kind {
-            MavMissionType::MAV_MISSION_TYPE_MISSION => self.vehicle.mission().items.clone(),
-            MavMissionType::MAV_MISSION_TYPE_FENCE => self.fence.clone(),
-            MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally.clone(),
-            _ => Vec::new(),
-        }
     }
 
     fn clear_all(&mut self, partner: Partner, mission_type: MavMissionType) -> Vec<Out> {
@@ -228,7 +234,7 @@ impl Server {
                 },
                 Out::Upload(kind, items) => {
                     if self.replace_list(kind, items) {
-                        stored = self.save_lists();
+                        stored = self.save_list(kind);
                     }
                 }
             }
