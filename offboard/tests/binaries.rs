@@ -373,6 +373,8 @@ fn real_time_vehicle(port: u16, remote: Option<u16>) -> std::process::Child {
         "--bind",
         &format!("127.0.0.1:{port}"),
         "--no-default-remotes",
+        "--data-dir",
+        "none",
     ]);
     if let Some(r) = remote {
         cmd.args(["--remote", &format!("127.0.0.1:{r}")]);
@@ -545,6 +547,8 @@ fn signed_binaries_fly_together_and_a_wrong_key_is_never_heard() {
             "--bind",
             &format!("127.0.0.1:{port}"),
             "--no-default-remotes",
+            "--data-dir",
+            "none",
             "--signing-key",
         ])
         .arg(&key)

@@ -19,6 +19,8 @@ async fn binary_streams_answers_and_stops_on_ctrl_c() {
             "--bind",
             "127.0.0.1:0",
             "--no-default-remotes",
+            "--data-dir",
+            "none",
             "--remote",
             &me.to_string(),
         ])
