@@ -3,8 +3,10 @@
 #  1. the Rust workspace: unit tests next to the math, integration tests across the MAVLink link,
 #     tests that run the real binaries;
 #  2. the real-client suite: pymavlink, MAVSDK-Python (both forms) and MAVProxy against the real
-#     vehicle-sim binary, from a virtual environment this script creates with pinned packages.
-# Needs only the Rust toolchain and Python 3.
+#     vehicle-sim binary, from a virtual environment this script creates with pinned packages;
+#     and the live view in headless Chromium (Debian's package, installed here if missing).
+# Needs only the Rust toolchain and Python 3 (as root on Debian it installs Chromium for the
+# view's browser tests itself).
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -25,6 +27,18 @@ echo "== cargo test (workspace) =="
 cargo test --workspace --all-targets --locked
 
 echo "== Python real-client suite =="
+# The view's browser tests drive Debian's Chromium (headless) through its ChromeDriver; install
+# them when missing and we may (CI runs as root on Debian). Without them those tests fail and
+# say why.
+if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        echo "installing chromium and chromium-driver (Debian packages) for the view's browser tests"
+        apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null
+    else
+        echo "chromium / chromedriver missing and not root: the view's browser tests will fail" >&2
+    fi
+fi
 PY="${PYTHON:-python3}"
 VENV=.venv
 REQ=tests/python/requirements.txt
@@ -36,4 +50,4 @@ if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.requirements.sha256" 2>/dev/n
     "$VENV/bin/pip" install --quiet --disable-pip-version-check -r "$REQ"
     echo "$want" > "$VENV/.requirements.sha256"
 fi
-VEHICLE_SIM_BIN="$PWD/target/debug/vehicle-sim" "$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider
+VEHICLE_SIM_BIN="$PWD/target/debug/vehicle-sim" OFFBOARD_BIN="$PWD/target/debug/offboard" "$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider

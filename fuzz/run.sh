@@ -17,7 +17,7 @@ cargo +nightly fuzz build "${FLAGS[@]}"
 # The targets run side by side, one per core (FUZZ_JOBS to change it): each still gets SECONDS of
 # its own, and the whole run takes a core's share of the total.
 JOBS="${FUZZ_JOBS:-$(nproc)}"
-TARGETS=(vehicle_ingress offboard_intake peer_table client_bookkeeping address config_toml)
+TARGETS=(vehicle_ingress offboard_intake peer_table client_bookkeeping address config_toml tlog_replay)
 run_one() {
   local t="$1" log
   log="$(mktemp)"

@@ -4,6 +4,8 @@
 //! Frames are handed to a writer thread through a channel, so the control loop never waits for
 //! the disk; closing (or dropping) a [`Tlog`] drains the channel, flushes and closes the file,
 //! so a run ended by Ctrl-C keeps every frame it recorded.
+//!
+//! [`records`] reads a `.tlog` back (ours or any tool's), resynchronising past damage.
 
 use crate::Error;
 use std::io::Write;
@@ -93,6 +95,39 @@ impl Drop for Tlog {
     }
 }
 
+/// One record of a `.tlog`: when it was recorded and its frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Record<'a> {
+    /// Microseconds since the Unix epoch, as the recorder stamped it.
+    pub time_us: u64,
+    /// The frame, with a valid checksum.
+    pub frame: crate::wire::RawFrame<'a>,
+}
+
+/// Every record of a `.tlog`'s bytes, in order. Damage (a truncated tail, bytes that are no
+/// record, a frame failing its checksum) is skipped: the reader moves on byte by byte until a
+/// timestamp is again followed by a whole, valid frame, as pymavlink's reader does.
+pub fn records(bytes: &[u8]) -> impl Iterator<Item = Record<'_>> {
+    let mut at = 0usize;
+    std::iter::from_fn(move || {
+        while at + 8 < bytes.len() {
+            let stamp: [u8; 8] = bytes[at..at + 8].try_into().ok()?;
+            let rest = &bytes[at + 8..];
+            if let Some((crate::wire::Item::Frame(frame), len)) =
+                crate::wire::next_item(rest, crate::wire::Framing::Datagram)
+            {
+                at += 8 + len;
+                return Some(Record {
+                    time_us: u64::from_be_bytes(stamp),
+                    frame,
+                });
+            }
+            at += 1;
+        }
+        None
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -134,6 +169,43 @@ mod tests {
             at += 8 + f.len();
         }
         assert_eq!(at, bytes.len());
+        let read: Vec<_> = records(&bytes).collect();
+        assert_eq!(read.len(), 3);
+        assert!(read
+            .iter()
+            .zip(&frames)
+            .all(|(r, f)| r.frame.bytes == &f[..]));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn record(us: u64, seq: u8) -> Vec<u8> {
+        let mut out = us.to_be_bytes().to_vec();
+        let h = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: seq,
+        };
+        mavlink::write_v2_msg(&mut out, h, &crate::peer::heartbeat(MavType::MAV_TYPE_GCS)).unwrap();
+        out
+    }
+
+    #[test]
+    fn damage_is_skipped_and_the_reader_finds_the_next_record() {
+        let mut bytes = record(10, 0);
+        bytes.extend_from_slice(b"noise between records");
+        let mut bad = record(20, 1);
+        let n = bad.len();
+        bad[n - 1] ^= 0xff; // checksum broken
+        bytes.extend(bad);
+        bytes.extend(record(30, 2));
+        let mut tail = record(40, 3);
+        tail.truncate(tail.len() - 3); // cut off mid-frame
+        bytes.extend(tail);
+        let read: Vec<_> = records(&bytes)
+            .map(|r| (r.time_us, r.frame.header.sequence))
+            .collect();
+        assert_eq!(read, vec![(10, 0), (30, 2)]);
+        assert_eq!(records(&[]).count(), 0);
+        assert_eq!(records(&[0u8; 7]).count(), 0);
     }
 }

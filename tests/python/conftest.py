@@ -47,6 +47,50 @@ def free_udp_port() -> int:
     raise RuntimeError("no free loopback UDP port below the ephemeral range")
 
 
+def _bindable(port: int) -> bool:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", port))
+        return True
+    except OSError:
+        return False
+    finally:
+        s.close()
+
+
+def free_udp_run(n: int) -> int:
+    """The first of `n` consecutive free loopback UDP ports below the ephemeral range, none
+    handed out before (a swarm binds a run of ports)."""
+    for _ in range(200):
+        base = free_udp_port()
+        ports = range(base, base + n)
+        if base + n >= _ephemeral_low() or any(p in _HANDED_OUT for p in ports[1:]):
+            continue
+        if all(_bindable(p) for p in ports[1:]):
+            _HANDED_OUT.update(ports)
+            return base
+    raise RuntimeError("no run of free ports")
+
+
+def read_view_url(proc, timeout: float = 10.0) -> str:
+    """The URL `vehicle-sim --view` (or `vehicle-sim view`) prints on stdout."""
+    import selectors
+
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    deadline = time.time() + timeout
+    line = ""
+    while time.time() < deadline:
+        if not sel.select(timeout=max(0.0, deadline - time.time())):
+            break
+        line = proc.stdout.readline()
+        if line.startswith("view: "):
+            return line.split(" ", 1)[1].strip()
+        if line == "":
+            break
+    raise AssertionError(f"no 'view: URL' line on stdout within {timeout} s (last: {line!r})")
+
+
 def binary(name: str) -> Path:
     env = os.environ.get(name.upper().replace("-", "_") + "_BIN")
     if env:

@@ -3,42 +3,16 @@ system id and stream target; MAVSDK and pymavlink fly two of them at the same ti
 they would fly single vehicles, and the other eight stay on the ground."""
 
 import asyncio
-import socket
 import subprocess
 import threading
 import time
 
 from pymavlink import mavutil
 
-import conftest
-from conftest import binary, free_udp_port
+from conftest import binary, free_udp_run
 from mavsdk_adapters import Native, wait_until
 
 COUNT = 10
-
-
-def _free_run(n):
-    """`n` consecutive free loopback UDP ports below the ephemeral range, none handed out before."""
-    for _ in range(200):
-        base = free_udp_port()
-        ports = range(base, base + n)
-        if base + n >= 32768 or any(p in conftest._HANDED_OUT for p in ports[1:]):
-            continue
-        if all(_bindable(p) for p in ports[1:]):
-            conftest._HANDED_OUT.update(ports)
-            return base
-    raise RuntimeError("no run of free ports")
-
-
-def _bindable(port):
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        s.bind(("127.0.0.1", port))
-        return True
-    except OSError:
-        return False
-    finally:
-        s.close()
 
 
 def _pymavlink_takeoff(port, sysid, result):
@@ -68,8 +42,8 @@ def _pymavlink_takeoff(port, sysid, result):
 
 
 def test_ten_vehicles_in_one_process_two_flown_at_once_by_real_clients(tmp_path):
-    base = _free_run(COUNT)
-    remote_base = _free_run(COUNT)
+    base = free_udp_run(COUNT)
+    remote_base = free_udp_run(COUNT)
     log = open(tmp_path / "swarm.log", "w")
     proc = subprocess.Popen(
         [str(binary("vehicle-sim")), "--count", str(COUNT), "--bind", f"127.0.0.1:{base}",

@@ -1,7 +1,8 @@
 //! The invariants of ARCHITECTURE.md that a later change could break quietly, checked on the
 //! sources and on the dependency graph:
-//! - the vehicle's domain (plant, autopilot, mission, battery, home, params, vehicle) names no
-//!   `crate::server` and no `tokio`: no I/O, no clock, no wire endpoint;
+//! - the vehicle's domain (plant, autopilot, mission, battery, home, params, vehicle) and the
+//!   view's folds (`view::track`, `view::plan`, `view::replay`) name no `crate::server` and no
+//!   `tokio`: no I/O, no clock, no wire endpoint;
 //! - `offboard` without its `sim` feature links no simulator, and the libraries built without
 //!   their `cli` feature compile no clap;
 //! - no source file over 600 lines outside its `#[cfg(test)]` module, and the `offboard` binary
@@ -83,6 +84,9 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
         "battery.rs",
         "home.rs",
         "params.rs",
+        "view/track.rs",
+        "view/plan.rs",
+        "view/replay.rs",
     ];
     let mut checked = 0;
     for part in domain {
@@ -94,7 +98,7 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
             checked += 1;
         }
     }
-    assert!(checked >= 15, "only {checked} domain files found: moved?");
+    assert!(checked >= 18, "only {checked} domain files found: moved?");
     // The check itself catches what it is for.
     assert_eq!(
         forbidden_in("use crate::server::Home;"),

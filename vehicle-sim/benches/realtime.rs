@@ -3,9 +3,13 @@
 //!   to a listener, over 10 s (three runs; the median);
 //! - `swarm/cpu_share_N`: `vehicle-sim --count N` (N = 10, 100), every vehicle's streams going
 //!   to its own listener socket, over 10 s: the whole process's CPU and the listeners' ODOMETRY
-//!   rate.
+//!   rate;
+//! - `view/cost_100`: the live view's cost, `vehicle-sim --count 100` as above with and without
+//!   `--view` and one browser-like reader of its event stream, alternated three times; the
+//!   median of the paired differences.
 //!
-//! Runs only under `cargo bench` (not when criterion lists or tests).
+//! Runs only under `cargo bench` (not when criterion lists or tests); `-- view` (or `swarm`,
+//! `realtime`) runs that section alone.
 
 use std::net::UdpSocket;
 use std::process::{Child, Command, Stdio};
@@ -40,25 +44,73 @@ fn listeners(n: usize, from: u16) -> (u16, Vec<UdpSocket>) {
     }
 }
 
-fn spawn(count: usize, bind: u16, remote_base: u16) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_vehicle-sim"))
-        .args([
-            "--count",
-            &count.to_string(),
-            "--bind",
-            &format!("127.0.0.1:{bind}"),
-            "--no-default-remotes",
-            "--remote-base-port",
-            &remote_base.to_string(),
-        ])
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap()
+fn spawn(count: usize, bind: u16, remote_base: u16, view: bool) -> Child {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vehicle-sim"));
+    if view {
+        c.args(["--view", "127.0.0.1:0"]).stdout(Stdio::piped());
+    }
+    c.args([
+        "--data-dir",
+        "none",
+        "--count",
+        &count.to_string(),
+        "--bind",
+        &format!("127.0.0.1:{bind}"),
+        "--no-default-remotes",
+        "--remote-base-port",
+        &remote_base.to_string(),
+    ])
+    .stderr(Stdio::null())
+    .spawn()
+    .unwrap()
+}
+
+/// A browser-like reader of the view's event stream: counts `frame` events until `stop`.
+fn view_reader(
+    child: &mut Child,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    counting: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    frames: std::sync::Arc<std::sync::atomic::AtomicU64>,
+) -> std::thread::JoinHandle<()> {
+    use std::io::{BufRead, Read, Write};
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .trim_start_matches("view: http://")
+        .trim_end_matches('/')
+        .to_string();
+    std::thread::spawn(move || {
+        let mut s = std::net::TcpStream::connect(&addr).unwrap();
+        s.write_all(b"GET /events HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+            .unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+        let mut buf = vec![0u8; 1 << 16];
+        let mut carry: Vec<u8> = Vec::new();
+        while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            let Ok(n) = s.read(&mut buf) else { continue };
+            carry.extend_from_slice(&buf[..n]);
+            let found = carry.windows(12).filter(|w| w == b"event: frame").count();
+            if counting.load(std::sync::atomic::Ordering::Relaxed) {
+                frames.fetch_add(found as u64, std::sync::atomic::Ordering::Relaxed);
+            }
+            let keep = carry.len().saturating_sub(11);
+            carry.drain(..keep);
+        }
+    })
 }
 
 /// CPU share of `vehicle-sim --count n` over [`WINDOW`], and the mean ODOMETRY rate (Hz) its
 /// listeners read.
-fn measure(n: usize) -> (f64, f64) {
+fn measure(n: usize, view: bool) -> (f64, f64, f64) {
+    measure_with(n, view, view)
+}
+
+/// [`measure`] with `--view` (`view`) and a reader of its events (`watched`).
+fn measure_with(n: usize, view: bool, watched: bool) -> (f64, f64, f64) {
     let (remote_base, socks) = listeners(n, 31000);
     let (bind, holds) = listeners(n, 29000);
     drop(holds);
@@ -86,7 +138,10 @@ fn measure(n: usize) -> (f64, f64) {
             })
         })
         .collect();
-    let mut child = spawn(n, bind, remote_base);
+    let mut child = spawn(n, bind, remote_base, view);
+    let frames = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let browser =
+        watched.then(|| view_reader(&mut child, stop.clone(), counting.clone(), frames.clone()));
     std::thread::sleep(Duration::from_secs(2));
     counting.store(true, std::sync::atomic::Ordering::Relaxed);
     let (c0, t0) = (cpu_seconds(child.id()), Instant::now());
@@ -94,29 +149,79 @@ fn measure(n: usize) -> (f64, f64) {
     let (c1, wall) = (cpu_seconds(child.id()), t0.elapsed().as_secs_f64());
     counting.store(false, std::sync::atomic::Ordering::Relaxed);
     let odo = count.load(std::sync::atomic::Ordering::Relaxed) as f64 / wall / n as f64;
+    let frames_hz = frames.load(std::sync::atomic::Ordering::Relaxed) as f64 / wall;
     let _ = child.kill();
     let _ = child.wait();
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    for r in readers {
+    for r in readers.into_iter().chain(browser) {
         let _ = r.join();
     }
-    ((c1 - c0) / wall, odo)
+    ((c1 - c0) / wall, odo, frames_hz)
+}
+
+/// One round of the view's bench: CPU shares without `--view`, with it unwatched, with it
+/// watched; ODOMETRY rate and the reader's frames per second.
+type Round = (f64, f64, f64, f64, f64);
+
+/// The view's cost for 100 vehicles: paired runs without and with it.
+fn view_cost() {
+    let mut runs = Vec::new();
+    for _ in 0..3 {
+        let (plain, _, _) = measure(100, false);
+        let (unwatched, _, _) = measure_with(100, true, false);
+        let (viewed, odo, hz) = measure(100, true);
+        runs.push((plain, unwatched, viewed, odo, hz));
+    }
+    let median = |f: &dyn Fn(&Round) -> f64| {
+        let mut v: Vec<f64> = runs.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v[1]
+    };
+    println!(
+        "view/cost_100 (vehicle-sim --count 100, streams to listeners; without --view, with it unwatched, with one reader of /events; 10 s each, 3 rounds): watched median +{:.2} % of one core, unwatched +{:.2} %; rounds (without, unwatched, watched, reader's frames/s): {}",
+        median(&|r| r.2 - r.0) * 100.0,
+        median(&|r| r.1 - r.0) * 100.0,
+        runs.iter()
+            .map(|r| format!("({:.1} %, {:.1} %, {:.1} %, {:.1} Hz; ODOMETRY {:.1} Hz)", r.0 * 100.0, r.1 * 100.0, r.2 * 100.0, r.4, r.3))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
 }
 
 fn main() {
     if !std::env::args().any(|a| a == "--bench") {
         return;
     }
-    let mut one: Vec<(f64, f64)> = (0..3).map(|_| measure(1)).collect();
+    let only: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let run = |name: &str| only.is_empty() || only.iter().any(|o| name.contains(o.as_str()));
+    if run("view") {
+        view_cost();
+    }
+    if run("realtime") {
+        realtime_one();
+    }
+    if run("swarm") {
+        swarm_shares();
+    }
+}
+
+fn realtime_one() {
+    let mut one: Vec<(f64, f64, f64)> = (0..3).map(|_| measure(1, false)).collect();
     one.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (share, odo) = one[1];
+    let (share, odo, _) = one[1];
     println!(
         "realtime/cpu_share (one vehicle, 1 kHz physics, default streams to a listener, 10 s, median of 3): {:.2} % of one core; the listener read ODOMETRY at {odo:.1} Hz (runs: {})",
         share * 100.0,
         one.iter().map(|r| format!("{:.2} %", r.0 * 100.0)).collect::<Vec<_>>().join(", ")
     );
+}
+
+fn swarm_shares() {
     for n in [10, 100] {
-        let (share, odo) = measure(n);
+        let (share, odo, _) = measure(n, false);
         println!(
             "swarm/cpu_share_{n} (vehicle-sim --count {n}, every vehicle streaming to its own listener, 10 s): {:.1} % of one core ({:.3} % a vehicle); ODOMETRY {odo:.1} Hz a vehicle at the listeners",
             share * 100.0,

@@ -13,6 +13,7 @@
 //!   failsafes).
 //! - [`server`]: the MAVLink endpoint (link, dispatch, commands, streams, real time / lockstep).
 //! - [`swarm`]: several vehicles in one process (`--count`), their ports and one clock.
+//! - [`view`]: the live view in the browser (`--view`) and `.tlog` replays, served read-only.
 //!
 //! The binary (`main.rs`, feature `cli`) parses arguments and calls [`swarm::run`]; the library
 //! knows nothing of the command line.
@@ -27,6 +28,7 @@ pub mod server;
 pub mod store;
 pub mod swarm;
 pub mod vehicle;
+pub mod view;
 
 pub use home::Home;
 use params::Settings;

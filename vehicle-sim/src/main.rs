@@ -11,13 +11,18 @@ use vehicle_sim::swarm::Plan;
 use vehicle_sim::Config;
 use vehicle_sim::Home;
 
+mod cli_view;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "vehicle-sim",
     version,
-    about = "A simulated quadrotor speaking MAVLink 2 over UDP like a PX4 SITL vehicle"
+    about = "A simulated quadrotor speaking MAVLink 2 over UDP like a PX4 SITL vehicle",
+    args_conflicts_with_subcommands = true
 )]
 struct Args {
+    #[command(subcommand)]
+    command: Option<Sub>,
     /// Instance i: system id 1+i, binds 0.0.0.0:14580+i, streams to 127.0.0.1:14540+i and :14550.
     #[arg(long, short = 'i', default_value_t = 0)]
     instance: u8,
@@ -91,6 +96,16 @@ struct Args {
     /// is acknowledged when; 0 by default).
     #[arg(long, value_name = "MS", default_value_t = 0)]
     data_write_delay_ms: u64,
+    /// Serve a live view of every vehicle of the process in the browser at ADDR (e.g.
+    /// 127.0.0.1:8080; port 0: the system chooses). The URL is printed on stdout. Read-only.
+    #[arg(long, value_name = "ADDR")]
+    view: Option<SocketAddr>,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum Sub {
+    /// Replay a .tlog in the browser (ours, the offboard's --tlog, MAVProxy's, QGC's).
+    View(cli_view::ViewArgs),
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -107,12 +122,16 @@ fn parse_home(s: &str) -> Result<Home, String> {
 
 fn main() -> Result<()> {
     protocol::cli::init_tracing("info");
-    let args = Args::parse();
+    let mut args = Args::parse();
+    if let Some(Sub::View(v)) = args.command.take() {
+        return protocol::cli::runtime(1, 0)?.block_on(cli_view::run(v));
+    }
+    let view = args.view;
     let plan = plan(args)?;
     let configs = plan.configs().context("vehicle-sim")?;
     // One vehicle: one thread (a datagram wakes the task that reads it directly). A swarm:
     // every core.
-    protocol::cli::runtime(configs.len(), 0)?.block_on(run(configs))
+    protocol::cli::runtime(configs.len(), 0)?.block_on(run(configs, view))
 }
 
 /// The swarm (of one, by default) the arguments describe.
@@ -173,12 +192,21 @@ fn plan(args: Args) -> Result<Plan> {
     })
 }
 
-async fn run(configs: Vec<Config>) -> Result<()> {
-    let summaries = vehicle_sim::swarm::run(configs, async {
-        let _ = tokio::signal::ctrl_c().await;
-    })
-    .await
-    .context("vehicle-sim")?;
+async fn run(configs: Vec<Config>, view: Option<SocketAddr>) -> Result<()> {
+    let mut swarm = vehicle_sim::swarm::Swarm::bind(configs)
+        .await
+        .context("vehicle-sim")?;
+    if let Some(addr) = view {
+        let board = swarm.attach_view();
+        let feed = vehicle_sim::view::live::Feed::new(board);
+        cli_view::serve(addr, vehicle_sim::view::http::Source::Live(feed)).await?;
+    }
+    let summaries = swarm
+        .run(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await
+        .context("vehicle-sim")?;
     for summary in &summaries {
         tracing::info!(
             "stopped at t = {:.2} s: {} frames in, {} bad datagrams, {} setpoints rejected",

@@ -163,6 +163,21 @@ impl Swarm {
         Ok(Self { servers })
     }
 
+    /// A board for the live view with every vehicle of the swarm publishing to it.
+    pub fn attach_view(&mut self) -> std::sync::Arc<crate::view::Board> {
+        let vehicles: Vec<_> = self
+            .servers
+            .iter()
+            .map(|s| (s.system_id(), s.home()))
+            .collect();
+        let board = crate::view::Board::new(&vehicles);
+        for (i, s) in self.servers.iter_mut().enumerate() {
+            let (id, home) = vehicles[i];
+            s.attach_view(board.publisher(i, id, home));
+        }
+        board
+    }
+
     /// Each vehicle's bound address, in instance order.
     pub fn local_addrs(&self) -> Vec<SocketAddr> {
         self.servers.iter().map(|s| s.local_addr()).collect()

@@ -267,7 +267,9 @@ impl Session {
             if !self.config.lockstep {
                 self.speaker.progress(trajectory.name(), t, duration);
             }
-            let msg = match self.control(t, trajectory.sample(t), scoring)? {
+            let r = trajectory.sample(t);
+            self.report_reference(k, &r).await;
+            let msg = match self.control(t, r, scoring)? {
                 Step::Send(msg) => msg,
                 Step::Stop(why) => return Ok(Outcome::Diverged(t, why)),
             };
@@ -286,6 +288,24 @@ impl Session {
             self.last_setpoint = msg;
         }
         Ok(Outcome::Completed)
+    }
+
+    /// Every [`setpoints::REFERENCE_PERIOD`], the reference of control period `k` to the vehicle
+    /// (reported, not commanded: for ground stations, `.tlog`s and the view). A failed send is
+    /// only logged: the setpoint stream is what the flight depends on.
+    async fn report_reference(&mut self, k: usize, r: &Reference) {
+        let every = (setpoints::REFERENCE_PERIOD / self.config.controller.h)
+            .round()
+            .max(1.0) as usize;
+        if !k.is_multiple_of(every) {
+            return;
+        }
+        let t = self.state.map_or(0.0, |s| s.time);
+        if let Some(m) = setpoints::reference(r, t) {
+            if let Err(e) = self.client.send(&m).await {
+                tracing::debug!("reference not sent: {e}");
+            }
+        }
     }
 
     /// One control period up to the setpoint: checks, the law, the sample; a stop on

@@ -42,6 +42,47 @@ pub fn encode(
     }
 }
 
+/// Every how many seconds the reference is reported ([`reference`]), s (10 Hz).
+pub const REFERENCE_PERIOD: f64 = 0.1;
+
+/// The reference the law tracks at flight time `t` s, as POSITION_TARGET_LOCAL_NED (the
+/// message PX4 reports its own position setpoint in, `MAV_FRAME_LOCAL_NED`), so that a ground
+/// station, a `.tlog` and `vehicle-sim`'s view can draw it beside the flown path. It commands
+/// nothing: a vehicle takes no setpoint from it. `None` if any of it is non-finite.
+pub fn reference(r: &crate::trajectory::Reference, t: f64) -> Option<MavMessage> {
+    use mavlink::dialects::common::*;
+    use protocol::frames;
+    let (p, v, a) = (
+        frames::enu_to_ned(&r.position),
+        frames::enu_to_ned(&r.velocity),
+        frames::enu_to_ned(&r.acceleration),
+    );
+    let yaw = frames::yaw_enu_to_ned(r.yaw);
+    let all = p.iter().chain(v.iter()).chain(a.iter()).chain([&yaw, &t]);
+    if !all.into_iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    Some(MavMessage::POSITION_TARGET_LOCAL_NED(
+        POSITION_TARGET_LOCAL_NED_DATA {
+            time_boot_ms: (t.max(0.0) * 1e3) as u32,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            // Position, velocity, acceleration and yaw given; yaw rate not.
+            type_mask: PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
+            x: p.x as f32,
+            y: p.y as f32,
+            z: p.z as f32,
+            vx: v.x as f32,
+            vy: v.y as f32,
+            vz: v.z as f32,
+            afx: a.x as f32,
+            afy: a.y as f32,
+            afz: a.z as f32,
+            yaw: yaw as f32,
+            yaw_rate: 0.0,
+        },
+    ))
+}
+
 /// A setpoint that asks nothing of a vehicle on the ground (streamed before arming): rotors
 /// stopped, or level attitude at zero thrust.
 pub fn idle(kind: SetpointKind, target: Target, t: f64, lockstep: bool) -> MavMessage {
@@ -110,6 +151,23 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn the_reference_is_reported_in_ned_and_never_non_finite() {
+        use crate::trajectory::Reference;
+        use mavlink::dialects::common::MavMessage::POSITION_TARGET_LOCAL_NED;
+        // 1 m east, 2 m north, 3 m up, climbing at 0.5 m/s.
+        let mut r = Reference::hold(Vector3::new(1.0, 2.0, 3.0), 0.0);
+        r.velocity.z = 0.5;
+        let Some(POSITION_TARGET_LOCAL_NED(m)) = reference(&r, 1.25) else {
+            panic!()
+        };
+        assert_eq!((m.x, m.y, m.z), (2.0, 1.0, -3.0));
+        assert_eq!(m.vz, -0.5);
+        assert_eq!(m.time_boot_ms, 1250);
+        r.position.x = f64::NAN;
+        assert!(reference(&r, 1.0).is_none());
     }
 
     #[test]

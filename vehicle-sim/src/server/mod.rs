@@ -14,6 +14,7 @@
 //! | [`mission`] | the mission protocol (upload, download, clear, set current), MISSION_CURRENT, MISSION_ITEM_REACHED |
 //! | [`ftp`] | the MAVLink FTP NAK |
 //! | [`storage`] | the data folder: loaded at start, written on change, acknowledgments held until on disk |
+//! | [`view`] | the live view: this vehicle's frame and lists published to the board (`--view`) |
 
 mod clock;
 mod commands;
@@ -27,6 +28,7 @@ mod properties;
 mod setpoints;
 mod storage;
 mod streams;
+mod view;
 
 use crate::vehicle::{Event, Vehicle};
 use crate::{Config, Error};
@@ -127,6 +129,8 @@ pub struct Server {
     signing_reserved: u64,
     /// Signing rejections reported so far, and when.
     signing_reported: protocol::signing::RejectReports,
+    /// The live view's publisher (`--view`), if any.
+    view: Option<crate::view::Publisher>,
 }
 
 impl Server {
@@ -193,6 +197,7 @@ impl Server {
             held: Vec::new(),
             signing_reserved: 0,
             signing_reported: Default::default(),
+            view: None,
         }
         .loaded(loaded)
     }
@@ -263,6 +268,7 @@ impl Server {
                 }
             }
             self.flush_events();
+            self.publish_view();
             self.link.flush();
             if lockstep && received && !self.config.lockstep_spin.is_zero() {
                 self.spin_for_setpoints(&mut inbox);
@@ -395,6 +401,16 @@ impl Server {
         }
         self.flush_events();
         self.link.flush();
+    }
+
+    /// Its home (the local origin).
+    pub fn home(&self) -> Home {
+        self.home
+    }
+
+    /// Its MAVLink system id.
+    pub fn system_id(&self) -> u8 {
+        self.config.system_id
     }
 
     /// The vehicle (read-only).

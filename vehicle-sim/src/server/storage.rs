@@ -128,6 +128,7 @@ impl Server {
         }
         self.fence = loaded.fence;
         self.rally = loaded.rally;
+        self.view_lists();
     }
 
     /// Signing with a data folder: our timestamps continue after the kept one, and a new one,

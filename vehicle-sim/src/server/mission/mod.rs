@@ -133,7 +133,7 @@ pub(super) fn validate(
 
 /// The stored items of `kind` (mission, fence, rally; none for another type), borrowed field
 /// by field so the transfer can be borrowed beside them.
-fn list<'a>(
+pub(super) fn list<'a>(
     vehicle: &'a crate::vehicle::Vehicle,
     fence: &'a [MISSION_ITEM_INT_DATA],
     rally: &'a [MISSION_ITEM_INT_DATA],
@@ -260,6 +260,7 @@ impl Server {
             MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally = items,
             _ => return false,
         }
+        self.view_lists();
         if n > 0 {
             let what = match kind {
                 MavMissionType::MAV_MISSION_TYPE_MISSION => "Mission",
