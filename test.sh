@@ -5,10 +5,28 @@
 #  2. the real-client suite: pymavlink, MAVSDK-Python (both forms) and MAVProxy against the real
 #     vehicle-sim binary, from a virtual environment this script creates with pinned packages;
 #     and the live view in headless Chromium (Debian's package, installed here if missing).
-# Needs only the Rust toolchain and Python 3 (as root on Debian it installs Chromium for the
-# view's browser tests itself).
+# Needs only the Rust toolchain and Python 3 (as root on Debian it installs what some tests
+# drive itself: Chromium, Slurm).
 set -euo pipefail
 cd "$(dirname "$0")"
+
+# Debian packages some tests drive, installed when missing and we may (CI runs as root on
+# Debian): Chromium and its driver (the view's browser tests), Slurm and munge (a sweep as a
+# Slurm array job, tests/tests/slurm.rs). Without them those tests fail under CI and say why.
+need=()
+command -v chromium >/dev/null || need+=(chromium)
+command -v chromedriver >/dev/null || need+=(chromium-driver)
+command -v slurmctld >/dev/null || need+=(slurm-wlm)
+command -v munged >/dev/null || need+=(munge)
+if [ "${#need[@]}" -gt 0 ]; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        echo "== installing ${need[*]} (Debian packages, for the tests that drive them) =="
+        apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
+    else
+        echo "missing ${need[*]} and not root: the tests that drive them will fail under CI" >&2
+    fi
+fi
 
 # One build for the tests and the binaries they run: `cargo test` builds vehicle-sim's and
 # offboard's executables into target/debug/ for their own integration tests, with the same
@@ -27,18 +45,6 @@ echo "== cargo test (workspace) =="
 cargo test --workspace --all-targets --locked
 
 echo "== Python real-client suite =="
-# The view's browser tests drive Debian's Chromium (headless) through its ChromeDriver; install
-# them when missing and we may (CI runs as root on Debian). Without them those tests fail and
-# say why.
-if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
-    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-        echo "installing chromium and chromium-driver (Debian packages) for the view's browser tests"
-        apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null
-    else
-        echo "chromium / chromedriver missing and not root: the view's browser tests will fail" >&2
-    fi
-fi
 PY="${PYTHON:-python3}"
 VENV=.venv
 REQ=tests/python/requirements.txt
@@ -50,4 +56,4 @@ if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.requirements.sha256" 2>/dev/n
     "$VENV/bin/pip" install --quiet --disable-pip-version-check -r "$REQ"
     echo "$want" > "$VENV/.requirements.sha256"
 fi
-VEHICLE_SIM_BIN="$PWD/target/debug/vehicle-sim" OFFBOARD_BIN="$PWD/target/debug/offboard" "$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider
+VEHICLE_SIM_BIN="$PWD/target/debug/vehicle-sim" OFFBOARD_BIN="$PWD/target/debug/offboard" "$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider -n 2

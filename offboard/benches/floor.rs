@@ -8,6 +8,11 @@
 //!
 //! The ping-pong's peer is this bench binary itself, started again with `FLOOR_ECHO=1` (or
 //! `FLOOR_ECHO=spin`).
+//!
+//! Then on a busy machine (`floor_load`): with a CPU hog on every core beside them (this binary
+//! again, `FLOOR_HOG=1`), five flights and five blocking ping-pongs interleaved, their medians
+//! and ratio; and without hogs, two flights at once against two blocking ping-pongs at once.
+//! `-- load` runs that part alone.
 
 use criterion::Criterion;
 use std::io::{BufRead, BufReader, Write};
@@ -68,10 +73,17 @@ fn free_port() -> u16 {
 
 /// One whole flight as two processes; returns its wall time (offboard start to exit).
 fn flight(sim: &PathBuf) -> Duration {
+    flight_with(sim, 100)
+}
+
+/// [`flight`] with both sides polling awake at most `spin_us` (0: plain blocking reads).
+fn flight_with(sim: &PathBuf, spin_us: u64) -> Duration {
+    let spin = spin_us.to_string();
     let port = free_port();
     let bind = format!("127.0.0.1:{port}");
     let mut v = Command::new(sim)
         .args(["--lockstep", "--no-default-remotes", "--bind", &bind])
+        .args(["--data-dir", "none", "--lockstep-spin-us", &spin])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -89,6 +101,8 @@ fn flight(sim: &PathBuf) -> Duration {
             "--json",
             "--connect",
             &format!("udpout:{bind}"),
+            "--lockstep-spin-us",
+            &spin,
         ])
         .output()
         .unwrap();
@@ -206,6 +220,84 @@ fn echo_peer(answer: usize, spin: bool) -> (std::process::Child, std::net::Socke
     (peer, addr)
 }
 
+/// A CPU hog: one busy core until killed (or after 5 minutes).
+fn hog() -> ! {
+    let t0 = Instant::now();
+    let mut x = 0u64;
+    while t0.elapsed() < Duration::from_secs(300) {
+        for _ in 0..1_000_000 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+    }
+    std::process::exit(0)
+}
+
+/// One hog a core.
+fn hogs() -> Vec<std::process::Child> {
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    (0..cores)
+        .map(|_| {
+            Command::new(std::env::current_exe().unwrap())
+                .env("FLOOR_HOG", "1")
+                .spawn()
+                .unwrap()
+        })
+        .collect()
+}
+
+/// The busy machine and two flights at once (see the module's comment).
+fn under_load(sim: &PathBuf, request: &[u8], answer: usize) {
+    let (mut peer, addr) = echo_peer(answer, false);
+    let mut hogs = hogs();
+    std::thread::sleep(Duration::from_millis(500));
+    let (mut flights, mut pings, mut blocking) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..5 {
+        flights.push(flight(sim).as_secs_f64());
+        pings.push(ping_pong(addr, request, false).as_secs_f64());
+        blocking.push(flight_with(sim, 0).as_secs_f64());
+    }
+    for h in &mut hogs {
+        let _ = h.kill();
+        let _ = h.wait();
+    }
+    let (f, p, b) = (
+        median(flights.clone()),
+        median(pings.clone()),
+        median(blocking),
+    );
+    println!(
+        "floor_load: with a CPU hog on each core, lockstep flight {:.0} ms (with plain blocking reads {:.0} ms), blocking ping-pong {:.0} ms (medians of 5, interleaved): flight / blocking ping-pong {:.2} (runs: flights {:?} ms, ping-pongs {:?} ms)",
+        f * 1e3,
+        b * 1e3,
+        p * 1e3,
+        f / p,
+        flights.iter().map(|x| (x * 1e3).round()).collect::<Vec<_>>(),
+        pings.iter().map(|x| (x * 1e3).round()).collect::<Vec<_>>()
+    );
+    let _ = peer.kill();
+    let _ = peer.wait();
+    // Two at once, no hogs: the default spin against plain blocking reads, interleaved.
+    let two = |spin_us: u64| {
+        std::thread::scope(|s| {
+            let a = s.spawn(|| flight_with(sim, spin_us).as_secs_f64());
+            let b = s.spawn(|| flight_with(sim, spin_us).as_secs_f64());
+            [a.join().unwrap(), b.join().unwrap()]
+        })
+    };
+    let (mut spun, mut plain) = (Vec::new(), Vec::new());
+    for _ in 0..3 {
+        spun.extend(two(100));
+        plain.extend(two(0));
+    }
+    let (f2, b2) = (median(spun), median(plain));
+    println!(
+        "floor_two: two lockstep flights at once {:.0} ms each, with plain blocking reads {:.0} ms each (medians of 6, interleaved): {:.2}",
+        f2 * 1e3,
+        b2 * 1e3,
+        f2 / b2
+    );
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -215,6 +307,9 @@ fn main() {
     if std::env::var_os("FLOOR_ECHO").is_some() {
         echo();
     }
+    if std::env::var_os("FLOOR_HOG").is_some() {
+        hog();
+    }
     // Two processes and whole flights: nothing to do when criterion only lists or tests.
     if !std::env::args().any(|a| a == "--bench") {
         return;
@@ -222,6 +317,10 @@ fn main() {
     let sim = vehicle_sim();
     let (request, answer) = sizes();
     let request_bytes = vec![0u8; request];
+    if std::env::args().any(|a| a == "load") {
+        under_load(&sim, &request_bytes, answer);
+        return;
+    }
     let mut c = Criterion::default().configure_from_args();
     let mut g = c.benchmark_group("floor");
     g.sample_size(10);
@@ -261,6 +360,7 @@ fn main() {
     }
     g.finish();
     c.final_summary();
+    under_load(&sim, &request_bytes, answer);
     let (f, p, s) = (median(flights), medians[0], medians[1]);
     let per = |x: f64| x * 1e6 / ROUND_TRIPS as f64;
     println!(

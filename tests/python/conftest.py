@@ -26,13 +26,25 @@ _HANDED_OUT = set()
 _PORTS = random.Random(os.getpid())
 
 
+def _port_range():
+    """The ports this process hands out: 20,000 below the ephemeral range, split between
+    pytest-xdist's workers (./test.sh runs two) so two tests side by side never draw the same."""
+    low = _ephemeral_low()
+    first = max(1024, low - 20000)
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    k = int(worker[2:]) if worker[2:].isdigit() else 0
+    width = (low - first) // max(1, count)
+    return first + k * width, first + (k + 1) * width
+
+
 def free_udp_port() -> int:
     """A loopback UDP port nobody holds right now, taken below the kernel's ephemeral range so
     that no client's auto-bound socket (MAVProxy, MAVSDK, pymavlink) can be given it while a test
     still means to bind it (a bound-and-released ephemeral port raced that way once in CI)."""
-    low = _ephemeral_low()
+    first, end = _port_range()
     for _ in range(2000):
-        port = _PORTS.randrange(max(1024, low - 20000), low)
+        port = _PORTS.randrange(first, end)
         if port in _HANDED_OUT:
             continue
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -64,7 +76,7 @@ def free_udp_run(n: int) -> int:
     for _ in range(200):
         base = free_udp_port()
         ports = range(base, base + n)
-        if base + n >= _ephemeral_low() or any(p in _HANDED_OUT for p in ports[1:]):
+        if base + n >= _port_range()[1] or any(p in _HANDED_OUT for p in ports[1:]):
             continue
         if all(_bindable(p) for p in ports[1:]):
             _HANDED_OUT.update(ports)

@@ -1,6 +1,7 @@
-//! The two long real-time checks, in one test binary so that they run side by side: the
-//! vehicle's clock does not drift over 60 s, and the offboard flies the rectangle in real time
-//! at 100 Hz within 25 % of lockstep.
+//! The long real-time checks, in one test binary so that they run side by side: the vehicle's
+//! clock does not drift over 60 s; the offboard flies the rectangle in real time at 100 Hz
+//! within 25 % of lockstep; at `--speed 10` simulated time, the streams and the offboard-loss
+//! failsafe all run ten times as fast, and the offboard flies the same.
 
 use anyhow::Result;
 use mavlink::dialects::common::*;
@@ -78,6 +79,32 @@ async fn real_time_flight_at_100_hz_is_within_25_percent_of_lockstep() -> Result
         ((rt.figures.pos_rms_m - lock.figures.pos_rms_m) / lock.figures.pos_rms_m).abs() < 0.25
     );
     assert!(p50 > 0.0 && p50 < 5.0, "p50 {p50} ms");
+    // At --speed 10 the offboard takes the vehicle's SIM_SPEED and flies in its time.
+    let v = spawn_vehicle(|c| c.settings.simulation.speed = 10.0).await?;
+    let fast = timeout(
+        Duration::from_secs(60),
+        fly(
+            FlyConfig::new(Address::UdpOut(v.addr)),
+            std::future::pending::<()>(),
+        ),
+    )
+    .await??;
+    v.stop().await?;
+    let (p50, p99) = fast.jitter_ms.expect("jitter measured in real time");
+    println!(
+        "--speed 10: rms {:.4} m (real time {:.4} m), jitter p50 {p50:.3} ms p99 {p99:.3} ms of simulated time, wall {:.1} s (real time {:.1} s)",
+        fast.figures.pos_rms_m, rt.figures.pos_rms_m, fast.wall_s, rt.wall_s
+    );
+    assert!(fast.landed && fast.figures.stable);
+    assert!(
+        ((fast.figures.pos_rms_m - lock.figures.pos_rms_m) / lock.figures.pos_rms_m).abs() < 0.25
+    );
+    assert!(
+        fast.wall_s < rt.wall_s / 6.0,
+        "{} s against {} s",
+        fast.wall_s,
+        rt.wall_s
+    );
     Ok(())
 }
 
@@ -130,6 +157,104 @@ async fn real_time_set_up_succeeds_over_10_percent_loss_on_every_seed() -> Resul
 }
 
 /// Runs the futures side by side and returns their results in order.
+/// What a ground station counts at `--speed 10` over 20 s of wall time.
+#[derive(Default)]
+struct Counted {
+    first_us: Option<u64>,
+    last_us: u64,
+    heartbeats: u64,
+    odometry: u64,
+}
+
+async fn count_for(g: &mut Gcs, wall: Duration) -> Result<(Counted, f64)> {
+    let mut c = Counted::default();
+    let t0 = Instant::now();
+    while t0.elapsed() < wall {
+        let r = g.next(S).await?;
+        match r.message {
+            MavMessage::ODOMETRY(o) => {
+                c.first_us.get_or_insert(o.time_usec);
+                c.last_us = o.time_usec;
+                c.odometry += 1;
+            }
+            MavMessage::HEARTBEAT(_) if r.sender() == (1, 1) && c.first_us.is_some() => {
+                c.heartbeats += 1;
+            }
+            _ => {}
+        }
+    }
+    Ok((c, t0.elapsed().as_secs_f64()))
+}
+
+/// The newest simulated time the vehicle reported, s (from its ODOMETRY).
+fn newest(m: &MavMessage, t: &mut f64) {
+    if let MavMessage::ODOMETRY(o) = m {
+        *t = o.time_usec as f64 * 1e-6;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn at_speed_ten_time_streams_and_the_offboard_failsafe_run_ten_times_as_fast() -> Result<()> {
+    let v = spawn_vehicle(|c| c.settings.simulation.speed = 10.0).await?;
+    let mut g = Gcs::connect(v.addr).await?;
+    let (c, wall) = count_for(&mut g, 20 * S).await?;
+    let sim = (c.last_us - c.first_us.unwrap_or(c.last_us)) as f64 * 1e-6;
+    let (heartbeat_hz, odometry_hz) = (c.heartbeats as f64 / sim, c.odometry as f64 / sim);
+    println!(
+        "--speed 10: {sim:.2} s simulated in {wall:.2} s ({:.4}x); HEARTBEAT {heartbeat_hz:.4} Hz, \
+         ODOMETRY {odometry_hz:.3} Hz of simulated time",
+        sim / wall
+    );
+    assert!(
+        (sim / wall / 10.0 - 1.0).abs() < 0.01,
+        "{sim} s in {wall} s"
+    );
+    assert!(
+        (heartbeat_hz - 1.0).abs() < 0.02,
+        "HEARTBEAT {heartbeat_hz} Hz"
+    );
+    assert!(
+        (odometry_hz / 100.0 - 1.0).abs() < 0.02,
+        "ODOMETRY {odometry_hz} Hz"
+    );
+    // OFFBOARD on a stream of setpoints, then silence: LOITER 1 s of simulated time later.
+    let mut t = 0.0;
+    let streaming = Instant::now();
+    let mut asked = false;
+    while streaming.elapsed() < Duration::from_millis(800) {
+        g.send(&position_target(0.0, 0.0, 0.0));
+        if !asked && streaming.elapsed() > Duration::from_millis(300) {
+            asked = true;
+            assert_eq!(
+                g.set_mode(protocol::mode::FlightMode::Offboard).await?,
+                MavResult::MAV_RESULT_ACCEPTED
+            );
+        }
+        if let Ok(r) = g.next(Duration::from_millis(10)).await {
+            newest(&r.message, &mut t);
+        }
+    }
+    let stopped = t;
+    let mut fired = None;
+    while fired.is_none() && streaming.elapsed() < 5 * S {
+        let r = g.next(S).await?;
+        newest(&r.message, &mut t);
+        if let MavMessage::HEARTBEAT(h) = &r.message {
+            if h.custom_mode == protocol::mode::FlightMode::Loiter.custom_mode() {
+                fired = Some(t);
+            }
+        }
+    }
+    let after = fired.expect("LOITER within 5 s of wall time") - stopped;
+    println!("offboard-loss failsafe {after:.3} s of simulated time after the last setpoint");
+    assert!(
+        (0.95..1.15).contains(&after),
+        "{after} s (COM_OF_LOSS_T 1 s)"
+    );
+    v.stop().await?;
+    Ok(())
+}
+
 async fn futures_join<F>(fs: impl Iterator<Item = F>) -> Vec<F::Output>
 where
     F: std::future::Future + Send + 'static,

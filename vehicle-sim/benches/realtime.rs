@@ -45,10 +45,15 @@ fn listeners(n: usize, from: u16) -> (u16, Vec<UdpSocket>) {
 }
 
 fn spawn(count: usize, bind: u16, remote_base: u16, view: bool) -> Child {
+    spawn_with(count, bind, remote_base, view, 1.0)
+}
+
+fn spawn_with(count: usize, bind: u16, remote_base: u16, view: bool, speed: f64) -> Child {
     let mut c = Command::new(env!("CARGO_BIN_EXE_vehicle-sim"));
     if view {
         c.args(["--view", "127.0.0.1:0"]).stdout(Stdio::piped());
     }
+    c.args(["--speed", &speed.to_string()]);
     c.args([
         "--data-dir",
         "none",
@@ -159,6 +164,116 @@ fn measure_with(n: usize, view: bool, watched: bool) -> (f64, f64, f64) {
     ((c1 - c0) / wall, odo, frames_hz)
 }
 
+/// Whether `vehicle-sim --count n --speed s` keeps up over 5 s of wall time: simulated time
+/// within 1 % of `s` times the wall clock and every listener's ODOMETRY within 1 % of 100 Hz of
+/// simulated time. Returns (keeps up, simulated / wall, the slowest listener's Hz, CPU share).
+fn keeps_up(n: usize, speed: f64) -> (bool, f64, f64, f64) {
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
+    use std::sync::Arc;
+    let (remote_base, socks) = listeners(n, 31000);
+    let (bind, holds) = listeners(n, 29000);
+    drop(holds);
+    let (stop, counting) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(AtomicBool::new(false)),
+    );
+    let counts: Arc<Vec<AtomicU64>> = Arc::new((0..n).map(|_| AtomicU64::new(0)).collect());
+    // Listener 0's first and last ODOMETRY time while counting, µs.
+    let (first, last) = (
+        Arc::new(AtomicU64::new(u64::MAX)),
+        Arc::new(AtomicU64::new(0)),
+    );
+    let readers: Vec<_> = socks
+        .into_iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let (stop, counting, counts) = (stop.clone(), counting.clone(), counts.clone());
+            let (first, last) = (first.clone(), last.clone());
+            std::thread::spawn(move || {
+                s.set_read_timeout(Some(Duration::from_millis(200)))
+                    .unwrap();
+                let _ = socket_buffer(&s);
+                let mut buf = [0u8; 65536];
+                while !stop.load(Relaxed) {
+                    let Ok((len, _)) = s.recv_from(&mut buf) else {
+                        continue;
+                    };
+                    if !counting.load(Relaxed) {
+                        continue;
+                    }
+                    for item in protocol::wire::scan_datagram(&buf[..len]) {
+                        let protocol::wire::Item::Frame(f) = item else {
+                            continue;
+                        };
+                        if f.message_id != 331 {
+                            continue;
+                        }
+                        counts[k].fetch_add(1, Relaxed);
+                        if k == 0 {
+                            let us = u64::from_le_bytes(f.payload_padded::<8>());
+                            first.fetch_min(us, Relaxed);
+                            last.fetch_max(us, Relaxed);
+                        }
+                    }
+                }
+            })
+        })
+        .collect();
+    let mut child = spawn_with(n, bind, remote_base, false, speed);
+    std::thread::sleep(Duration::from_secs(2));
+    counting.store(true, Relaxed);
+    let (c0, t0) = (cpu_seconds(child.id()), Instant::now());
+    std::thread::sleep(Duration::from_secs(5));
+    counting.store(false, Relaxed);
+    let (c1, wall) = (cpu_seconds(child.id()), t0.elapsed().as_secs_f64());
+    let _ = child.kill();
+    let _ = child.wait();
+    stop.store(true, Relaxed);
+    for r in readers {
+        let _ = r.join();
+    }
+    let sim = (last.load(Relaxed).saturating_sub(first.load(Relaxed))) as f64 * 1e-6;
+    let slowest = counts.iter().map(|c| c.load(Relaxed)).min().unwrap_or(0) as f64 / sim.max(1e-9);
+    let rate = sim / wall;
+    let ok = (rate / speed - 1.0).abs() < 0.01 && slowest >= 99.0;
+    (ok, rate, slowest, (c1 - c0) / wall)
+}
+
+/// A listener's receive buffer, as large as the kernel allows a user (a fast swarm sends
+/// thousands of datagrams a second to each).
+fn socket_buffer(s: &UdpSocket) -> std::io::Result<()> {
+    socket2::SockRef::from(s).set_recv_buffer_size(4 << 20)
+}
+
+/// The real-time factor against vehicle count: the highest speed of a ladder each count keeps
+/// up with.
+fn speed_curve() {
+    const LADDER: [f64; 10] = [1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0];
+    for n in [1usize, 10, 50, 100, 250] {
+        let mut best = None;
+        let mut tried = Vec::new();
+        for s in LADDER {
+            let (ok, rate, slowest, cpu) = keeps_up(n, s);
+            tried.push(format!(
+                "{s}x: {rate:.2}x, slowest {slowest:.1} Hz, {:.0} % CPU{}",
+                cpu * 100.0,
+                if ok { "" } else { " (behind)" }
+            ));
+            if !ok {
+                break;
+            }
+            best = Some((s, cpu));
+        }
+        let (s, cpu) = best.unwrap_or((0.0, 0.0));
+        println!(
+            "speed/max_{n} (vehicle-sim --count {n} --speed S, every vehicle's ODOMETRY to its own listener, 5 s each): highest S keeping up {s}x ({:.1} vehicle-seconds a wall second, {:.0} % CPU); tried: {}",
+            s * n as f64,
+            cpu * 100.0,
+            tried.join("; ")
+        );
+    }
+}
+
 /// One round of the view's bench: CPU shares without `--view`, with it unwatched, with it
 /// watched; ODOMETRY rate and the reader's frames per second.
 type Round = (f64, f64, f64, f64, f64);
@@ -200,6 +315,9 @@ fn main() {
     if run("view") {
         view_cost();
     }
+    if run("speed") {
+        speed_curve();
+    }
     if run("realtime") {
         realtime_one();
     }
@@ -220,7 +338,7 @@ fn realtime_one() {
 }
 
 fn swarm_shares() {
-    for n in [10, 100] {
+    for n in [10, 50, 100, 250] {
         let (share, odo, _) = measure(n, false);
         println!(
             "swarm/cpu_share_{n} (vehicle-sim --count {n}, every vehicle streaming to its own listener, 10 s): {:.1} % of one core ({:.3} % a vehicle); ODOMETRY {odo:.1} Hz a vehicle at the listeners",

@@ -81,7 +81,8 @@ pub struct Config {
     /// default (a vehicle sharing a runtime with other tasks must not hold its thread); the
     /// `vehicle-sim` binary of one vehicle, alone on its thread, uses [`server::LOCKSTEP_SPIN`].
     pub lockstep_spin: std::time::Duration,
-    /// Real time: the timer wakes the plant at most this often (default 40 ms). Messages that
+    /// Real time: the timer wakes the plant at most this often, in simulated time (default
+    /// 40 ms; at `--speed N`, every 40 / N ms of wall time). Messages that
     /// fall due in between go out together at the next wake-up, each stamped with its own
     /// simulated time; a received setpoint is still taken at once, at the simulated time it
     /// arrives. `--tick-ms 1` wakes at every physics step (PX4 SITL-like, 1 kHz wake-ups).
@@ -134,6 +135,20 @@ impl Config {
         let h = &self.home;
         if !(h.latitude.abs() <= 89.0 && h.longitude.abs() <= 180.0 && h.altitude.is_finite()) {
             return Err(Error::Config(format!("home {h:?} is not on the Earth")));
+        }
+        let speed = self.settings.simulation.speed;
+        if !(speed.is_finite() && (params::MIN_SPEED..=params::MAX_SPEED).contains(&speed)) {
+            return Err(Error::Config(format!(
+                "speed {speed}: expected {} to {}",
+                params::MIN_SPEED,
+                params::MAX_SPEED
+            )));
+        }
+        if self.lockstep && speed != 1.0 {
+            return Err(Error::Config(
+                "--speed is for real time; lockstep already runs as fast as its setpoints come"
+                    .into(),
+            ));
         }
         self.settings.airframe.validate()?;
         Ok(())

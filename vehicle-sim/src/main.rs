@@ -47,6 +47,15 @@ struct Args {
     /// Lockstep: simulated time advances only as setpoints arrive (SIM_LOCKSTEP_DT each).
     #[arg(long)]
     lockstep: bool,
+    /// Real time N times faster (or slower) than the wall clock, as PX4's PX4_SIM_SPEED_FACTOR:
+    /// physics, streams, HEARTBEAT, failsafes, missions and the protocol timeouts all run on
+    /// simulated time (SIM_SPEED). A client's own timeouts do not: see the README.
+    #[arg(long, default_value_t = 1.0, value_name = "N")]
+    speed: f64,
+    /// Lockstep, one vehicle: poll awake for the next setpoint at most US microseconds after an
+    /// answer, less when polling wins nothing (a busy machine); 0: plain blocking reads.
+    #[arg(long, value_name = "US", default_value_t = 100)]
+    lockstep_spin_us: u64,
     /// Simulated time each lockstep setpoint advances, s.
     #[arg(long, default_value_t = 0.01)]
     lockstep_dt: f64,
@@ -67,8 +76,8 @@ struct Args {
     /// in one datagram, as PX4 does; for a tool that reads only a datagram's first frame).
     #[arg(long)]
     one_frame_per_datagram: bool,
-    /// Real time: wake the plant at most every MS milliseconds; messages due in between go out
-    /// together, each stamped with its own simulated time (setpoints still act on arrival).
+    /// Real time: wake the plant at most every MS milliseconds of simulated time (wall time at
+    /// --speed 1); what falls due in between goes out together, each stamped with its own time.
     #[arg(long, value_name = "MS", default_value_t = 40.0)]
     tick_ms: f64,
     /// Vehicles in this process: instances i .. i+N-1, each its own socket (bind port + j),
@@ -155,6 +164,7 @@ fn plan(args: Args) -> Result<Plan> {
     config.settings.simulation.physics_hz = args.physics_hz;
     config.settings.simulation.lockstep_dt = args.lockstep_dt;
     config.settings.simulation.seed = args.seed;
+    config.settings.simulation.speed = args.speed;
     config.signing_key = args
         .signing_key
         .as_deref()
@@ -169,7 +179,8 @@ fn plan(args: Args) -> Result<Plan> {
     config.tick = Duration::from_secs_f64(args.tick_ms * 1e-3);
     if args.count == 1 {
         // Alone on its thread: poll awake for the next lockstep setpoint.
-        config.lockstep_spin = vehicle_sim::server::LOCKSTEP_SPIN;
+        config.lockstep_spin = Duration::from_micros(args.lockstep_spin_us)
+            .min(vehicle_sim::server::LOCKSTEP_SPIN * 10);
     }
     config.batch = !args.one_frame_per_datagram;
     config.tlog = args.tlog;

@@ -60,6 +60,9 @@ pub struct Simulation {
     pub hard_impact_speed: f64,
     /// Seed of the gusts and the sensor noise (`--seed`; not a parameter).
     pub seed: u64,
+    /// SIM_SPEED: simulated time runs this many times the wall clock in real time (`--speed`,
+    /// as PX4's `PX4_SIM_SPEED_FACTOR`; read-only at run time).
+    pub speed: f64,
 }
 
 impl Default for Simulation {
@@ -70,6 +73,7 @@ impl Default for Simulation {
             lockstep_dt: 0.01,
             hard_impact_speed: 3.0,
             seed: 0,
+            speed: 1.0,
         }
     }
 }
@@ -93,6 +97,11 @@ pub struct Settings {
     /// 2 land (PX4's values; 3 acts as 1 here).
     pub low_battery_action: f64,
 }
+
+/// The slowest and fastest `--speed` (SIM_SPEED).
+pub const MIN_SPEED: f64 = 0.01;
+/// See [`MIN_SPEED`].
+pub const MAX_SPEED: f64 = 1000.0;
 
 /// One parameter: its name, range, and how to read and write it.
 pub struct ParamDef {
@@ -187,6 +196,14 @@ pub static PARAMS: &[ParamDef] = &[
         set: |s, v| s.simulation.lockstep = v > 0.5,
     },
     param!("SIM_LOCKSTEP_DT", 1e-4, 1.0, |s| s.simulation.lockstep_dt),
+    ParamDef {
+        name: "SIM_SPEED",
+        min: MIN_SPEED,
+        max: MAX_SPEED,
+        read_only: true,
+        get: |s| s.simulation.speed,
+        set: |s, v| s.simulation.speed = v,
+    },
     param!("SIM_IMPACT_SPD", 0.1, 100.0, |s| s
         .simulation
         .hard_impact_speed),

@@ -301,6 +301,23 @@ mod tests {
     }
 
     #[test]
+    fn every_vehicle_of_a_swarm_runs_at_its_speed_and_a_bad_one_is_refused() {
+        let mut p = plan(4, None);
+        p.first.settings.simulation.speed = 5.0;
+        let c = p.configs().unwrap();
+        assert!(c.iter().all(|v| v.settings.simulation.speed == 5.0));
+        assert!(c.iter().all(|v| v.validate().is_ok()));
+        for bad in [0.0, -1.0, f64::NAN, 1e6] {
+            let mut v = c[0].clone();
+            v.settings.simulation.speed = bad;
+            assert!(v.validate().is_err(), "speed {bad}");
+        }
+        let mut v = c[0].clone();
+        v.lockstep = true;
+        assert!(v.validate().unwrap_err().to_string().contains("--speed"));
+    }
+
+    #[test]
     fn tlogs_get_the_instance_in_their_name() {
         let mut p = plan(2, None);
         p.first.tlog = Some("/tmp/run/flight.tlog".into());

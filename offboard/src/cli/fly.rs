@@ -30,6 +30,10 @@ pub struct FlightArgs {
     /// Lockstep: each setpoint advances the vehicle one control period.
     #[arg(long)]
     lockstep: bool,
+    /// The vehicle runs N times real time (vehicle-sim --speed N): the control period is in its
+    /// time (default: the vehicle's SIM_SPEED, or 1 where it has none).
+    #[arg(long, value_name = "N")]
+    speed: Option<f64>,
     /// Flight altitude, m (the paper's z_c = 0 is flown at this height).
     #[arg(long, default_value_t = 2.0)]
     altitude: f64,
@@ -61,6 +65,10 @@ pub struct FlyArgs {
     /// (vehicle-sim --count N's instances: udpout:127.0.0.1:14580 .. 14580 + N - 1).
     #[arg(long, value_name = "N")]
     swarm: Option<u16>,
+    /// Lockstep, one vehicle: poll awake for each answer at most US microseconds, less when
+    /// polling wins nothing (a busy machine); 0: plain blocking reads.
+    #[arg(long, value_name = "US", default_value_t = 100)]
+    lockstep_spin_us: u64,
     /// Seconds to wait for the vehicle's first HEARTBEAT.
     #[arg(long, default_value_t = 10.0)]
     heartbeat_timeout: f64,
@@ -93,7 +101,8 @@ async fn fly_all(args: FlyArgs, addresses: Vec<Address>) -> Result<ExitCode> {
             }
         } else {
             // Alone on its thread: poll awake for each lockstep answer.
-            config.lockstep_spin = LOCKSTEP_SPIN;
+            config.lockstep_spin =
+                Duration::from_micros(args.lockstep_spin_us).min(LOCKSTEP_SPIN * 10);
         }
         configs.push(config);
     }
@@ -160,6 +169,12 @@ fn config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
         a.scenario.scenario.is_some() || a.duration.is_some(),
     );
     c.lockstep = a.lockstep;
+    if let Some(s) = a.speed {
+        if !(s.is_finite() && (0.01..=1000.0).contains(&s)) {
+            bail!("--speed must be in [0.01, 1000], got {s}");
+        }
+    }
+    c.speed = a.speed;
     if !(a.altitude.is_finite() && a.altitude > 0.5 && a.altitude <= 500.0) {
         bail!("--altitude must be in (0.5, 500] m, got {}", a.altitude);
     }

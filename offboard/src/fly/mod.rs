@@ -63,6 +63,10 @@ pub struct FlyConfig {
     pub duration: Option<f64>,
     /// Step the vehicle in lockstep.
     pub lockstep: bool,
+    /// Real time at N times the wall clock: the control period is `h` of the vehicle's
+    /// simulated time. `None`: the vehicle's SIM_SPEED when it publishes its airframe (vehicle-sim
+    /// `--speed`), else 1.
+    pub speed: Option<f64>,
     /// Flight altitude above the start point, m (the paper's z_c = 0 is flown here).
     pub altitude: f64,
     /// Airframe for a vehicle that does not publish one.
@@ -108,6 +112,7 @@ impl FlyConfig {
             controller: ControllerConfig::proposed(),
             duration: None,
             lockstep: false,
+            speed: None,
             altitude: 2.0,
             airframe: None,
             heartbeat_timeout: Duration::from_secs(10),

@@ -129,18 +129,11 @@ impl Session {
             Some(a) => (a.clone(), "given"),
             None => (client.read_airframe().await?, "read from the vehicle"),
         };
-        for (name, value) in &config.vehicle_params {
-            client.write_param(name, *value).await?;
-        }
-        if !config.vehicle_params.is_empty() {
+        write_vehicle_params(&mut client, config, &mut speaker).await?;
+        let speed = speed_of(&mut client, config).await?;
+        if speed != 1.0 {
             speaker.phase(&format!(
-                "scenario disturbances set on the vehicle: {}",
-                config
-                    .vehicle_params
-                    .iter()
-                    .map(|(k, v)| format!("{k} = {v}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                "the vehicle runs at {speed} x real time (SIM_SPEED)"
             ));
         }
         let mut model = airframe.clone();
@@ -163,12 +156,15 @@ impl Session {
             // The torques are the vehicle's then: read its rotor speeds every control period.
             client.request_interval(ESC_STATUS_DATA::ID, h).await?;
         }
+        let mut ours = config.clone();
+        ours.speed = Some(speed);
         Ok(Self {
-            config: config.clone(),
+            config: ours,
             stepper: Stepper::new(
                 config.lockstep,
                 config.controller.h,
                 config.telemetry_timeout,
+                speed,
             )
             .with_spin(config.lockstep_spin),
             controller: Controller::new(config.controller, &model)?,
@@ -208,7 +204,7 @@ impl Session {
         }
         self.state = Some(state);
         // Keep the stream live while commands wait for their answers.
-        self.client.stream = Some((self.idle(0.0), Duration::from_secs_f64(h)));
+        self.client.stream = Some((self.idle(0.0), self.wall_period()));
         Ok(())
     }
 
@@ -288,6 +284,12 @@ impl Session {
             self.last_setpoint = msg;
         }
         Ok(Outcome::Completed)
+    }
+
+    /// One control period in wall time (`h` of simulated time at the vehicle's speed).
+    fn wall_period(&self) -> Duration {
+        let speed = self.config.speed.unwrap_or(1.0);
+        Duration::from_secs_f64(self.config.controller.h / speed)
     }
 
     /// Every [`setpoints::REFERENCE_PERIOD`], the reference of control period `k` to the vehicle
@@ -388,10 +390,7 @@ impl Session {
     /// whether it disarmed in time.
     pub async fn land_and_wait_for_disarm(&mut self) -> Result<bool, FlyError> {
         self.speaker.phase("landing");
-        self.client.stream = Some((
-            self.last_setpoint.clone(),
-            Duration::from_secs_f64(self.config.controller.h),
-        ));
+        self.client.stream = Some((self.last_setpoint.clone(), self.wall_period()));
         self.client
             .require("landing", MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])
             .await?;
@@ -464,4 +463,55 @@ impl Session {
 fn sample_capacity(config: &FlyConfig) -> usize {
     let seconds = config.duration.unwrap_or(config.trajectory.duration()) + 30.0;
     (seconds / config.controller.h.max(1e-3)).clamp(0.0, 200_000.0) as usize
+}
+
+/// The speed to fly at: 1 in lockstep; else `config.speed`, checked against the vehicle's
+/// SIM_SPEED when it publishes its airframe (vehicle-sim), or SIM_SPEED itself when none is
+/// given. A vehicle with no airframe parameters (PX4) is not asked: its speed is `config.speed`
+/// or 1.
+async fn speed_of(client: &mut Client, config: &FlyConfig) -> Result<f64, FlyError> {
+    if config.lockstep {
+        return match config.speed {
+            Some(s) if s != 1.0 => Err(FlyError::Refused {
+                what: "--speed".into(),
+                reason: "lockstep already runs as fast as the vehicle answers".into(),
+            }),
+            _ => Ok(1.0),
+        };
+    }
+    let vehicle = if config.airframe.is_none() {
+        client.read_param("SIM_SPEED").await.ok().map(f64::from)
+    } else {
+        None
+    };
+    match (config.speed, vehicle) {
+        (Some(s), Some(v)) if (s - v).abs() > 1e-3 * v => Err(FlyError::Refused {
+            what: "--speed".into(),
+            reason: format!("the vehicle runs at SIM_SPEED {v}, not {s}"),
+        }),
+        (s, v) => Ok(s.or(v).unwrap_or(1.0)),
+    }
+}
+
+/// A scenario's plant disturbances written to the vehicle (each confirmed), and said.
+async fn write_vehicle_params(
+    client: &mut Client,
+    config: &FlyConfig,
+    speaker: &mut Speaker,
+) -> Result<(), FlyError> {
+    for (name, value) in &config.vehicle_params {
+        client.write_param(name, *value).await?;
+    }
+    if !config.vehicle_params.is_empty() {
+        speaker.phase(&format!(
+            "scenario disturbances set on the vehicle: {}",
+            config
+                .vehicle_params
+                .iter()
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    Ok(())
 }

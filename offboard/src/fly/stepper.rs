@@ -32,14 +32,19 @@ pub(super) struct Stepper {
     /// The timestamp of the last lockstep setpoint, µs: strictly increasing, so the vehicle
     /// tells a resend (or one overtaken by its successor) from a new step.
     stamp_us: u64,
-    /// Lockstep: polling awake for an answer this long before sleeping.
-    spin: Duration,
+    /// Lockstep: polling awake for an answer at most this long before sleeping, adapted to what
+    /// it wins (nothing on a busy machine: `protocol::link::spin`).
+    spin: protocol::link::spin::AdaptiveSpin,
+    /// The vehicle's time runs this many times the wall clock (periods are reported in its
+    /// time).
+    speed: f64,
 }
 
 impl Stepper {
-    /// A clock for control period `h` (s); telemetry older than `timeout` is lost.
-    pub fn new(lockstep: bool, h: f64, timeout: Duration) -> Self {
-        let mut interval = tokio::time::interval(Duration::from_secs_f64(h));
+    /// A clock for control period `h` (s of the vehicle's time, which runs `speed` times the
+    /// wall clock); telemetry older than `timeout` (wall) is lost.
+    pub fn new(lockstep: bool, h: f64, timeout: Duration, speed: f64) -> Self {
+        let mut interval = tokio::time::interval(Duration::from_secs_f64(h / speed));
         interval.set_missed_tick_behavior(MissedTickBehavior::Skip);
         Self {
             lockstep,
@@ -51,13 +56,14 @@ impl Stepper {
             record_jitter: false,
             resends: 0,
             stamp_us: 0,
-            spin: LOCKSTEP_SPIN,
+            spin: protocol::link::spin::AdaptiveSpin::new(LOCKSTEP_SPIN),
+            speed,
         }
     }
 
     /// Polls awake for a lockstep answer for `spin` before sleeping (zero: never).
     pub fn with_spin(mut self, spin: Duration) -> Self {
-        self.spin = spin;
+        self.spin = protocol::link::spin::AdaptiveSpin::new(spin);
         self
     }
 
@@ -106,8 +112,13 @@ impl Stepper {
                 c.send(msg).await?;
                 resend_at = now + LOCKSTEP_RESEND;
             }
-            if !self.spin.is_zero() && c.spin_pump(self.spin) {
-                continue;
+            let budget = self.spin.budget();
+            if !budget.is_zero() {
+                if c.spin_pump(budget) {
+                    self.spin.won();
+                    continue;
+                }
+                self.spin.lost();
             }
             c.pump(left.min(resend_at.saturating_duration_since(Instant::now())))
                 .await?;
@@ -123,7 +134,8 @@ impl Stepper {
                     let now = Instant::now();
                     if let Some(prev) = self.last_tick.replace(now) {
                         if self.record_jitter {
-                            self.periods_ms.push((now - prev).as_secs_f64() * 1e3);
+                            self.periods_ms
+                                .push((now - prev).as_secs_f64() * 1e3 * self.speed);
                         }
                     }
                     break;

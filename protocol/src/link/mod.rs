@@ -30,6 +30,7 @@ use tokio::net::UdpSocket;
 mod peers;
 mod receive;
 mod send;
+pub mod spin;
 
 pub use peers::{
     Noted, Peer, PeerTable, ESTABLISHED_AFTER, GREETINGS_PER_SECOND, LIVELY_WITHIN,

@@ -48,7 +48,8 @@ impl Link {
             if Instant::now() >= deadline {
                 return false;
             }
-            std::hint::spin_loop();
+            // Give the core to a runnable peer on it (a no-op when none waits).
+            std::thread::yield_now();
         }
     }
 

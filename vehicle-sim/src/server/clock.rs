@@ -1,19 +1,22 @@
 //! The vehicle's clock. Real time: the plant steps at `physics_hz` and catches up with a steady
-//! wall clock at every tick, so simulated time does not drift; a backlog past [`MAX_CATCH_UP`]
-//! (the process was stopped or starved) is dropped rather than replayed. Lockstep: each valid
-//! setpoint advances `SIM_LOCKSTEP_DT`. Pure arithmetic on instants the caller reads.
+//! wall clock at every tick, so simulated time does not drift; with a speed factor N
+//! (`--speed`, SIM_SPEED) simulated time runs N times the wall clock. A backlog past
+//! [`MAX_CATCH_UP`] of wall time (the process was stopped or starved) is dropped rather than
+//! replayed. Lockstep: each valid setpoint advances `SIM_LOCKSTEP_DT`. Pure arithmetic on
+//! instants the caller reads.
 
 use std::time::Instant;
 
 /// Wall-clock backlog beyond which real time is re-anchored instead of caught up, s.
 pub const MAX_CATCH_UP: f64 = 1.0;
 
-/// Real-time pacing: simulated time follows `anchor_sim + (now - anchor)`.
+/// Real-time pacing: simulated time follows `anchor_sim + speed * (now - anchor)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RealTime {
     anchor: Instant,
     anchor_sim: f64,
     dt: f64,
+    speed: f64,
 }
 
 /// What a tick of the real-time clock asks for.
@@ -26,20 +29,23 @@ pub struct Catch {
 }
 
 impl RealTime {
-    /// Starts at simulated time `sim` at wall time `now`, stepping `dt` s.
-    pub fn new(now: Instant, sim: f64, dt: f64) -> Self {
+    /// Starts at simulated time `sim` at wall time `now`, stepping `dt` s, simulated time
+    /// running `speed` times the wall clock.
+    pub fn new(now: Instant, sim: f64, dt: f64, speed: f64) -> Self {
         Self {
             anchor: now,
             anchor_sim: sim,
             dt,
+            speed,
         }
     }
 
     /// The steps that bring simulated time `sim` up to the wall clock at `now`.
     pub fn catch_up(&mut self, now: Instant, sim: f64) -> Catch {
-        let mut target = self.anchor_sim + now.duration_since(self.anchor).as_secs_f64();
+        let elapsed = now.duration_since(self.anchor).as_secs_f64();
+        let mut target = self.anchor_sim + self.speed * elapsed;
         let mut dropped = None;
-        if target - sim > MAX_CATCH_UP {
+        if target - sim > MAX_CATCH_UP * self.speed {
             dropped = Some(target - sim);
             self.anchor = now;
             self.anchor_sim = sim;
@@ -53,7 +59,7 @@ impl RealTime {
 impl RealTime {
     /// The wall time at which simulated time reaches `sim` (now or past for `sim` behind).
     pub fn wall_at(&self, sim: f64) -> Instant {
-        let ahead = (sim - self.anchor_sim).max(0.0);
+        let ahead = (sim - self.anchor_sim).max(0.0) / self.speed;
         self.anchor + std::time::Duration::from_secs_f64(ahead)
     }
 }
@@ -72,7 +78,7 @@ mod tests {
     fn catches_up_exactly_and_never_drifts() {
         let t0 = Instant::now();
         let dt = 1e-3;
-        let mut clock = RealTime::new(t0, 0.0, dt);
+        let mut clock = RealTime::new(t0, 0.0, dt, 1.0);
         let mut sim = 0.0;
         for ms in [1u64, 5, 6, 20, 1000, 1001] {
             let c = clock.catch_up(t0 + Duration::from_millis(ms), sim);
@@ -85,13 +91,28 @@ mod tests {
     #[test]
     fn a_stall_is_dropped_not_replayed() {
         let t0 = Instant::now();
-        let mut clock = RealTime::new(t0, 0.0, 1e-3);
+        let mut clock = RealTime::new(t0, 0.0, 1e-3, 1.0);
         let c = clock.catch_up(t0 + Duration::from_secs(3), 0.0);
         assert_eq!(c.steps, 0);
         assert!((c.dropped.unwrap() - 3.0).abs() < 1e-9);
         // From the new anchor on, time runs normally again.
         let c = clock.catch_up(t0 + Duration::from_millis(3010), 0.0);
         assert_eq!(c.steps, 10);
+    }
+
+    #[test]
+    fn at_speed_ten_simulated_time_runs_ten_times_the_wall_clock() {
+        let t0 = Instant::now();
+        let mut clock = RealTime::new(t0, 0.0, 1e-3, 10.0);
+        let c = clock.catch_up(t0 + Duration::from_millis(50), 0.0);
+        assert_eq!((c.steps, c.dropped), (500, None), "0.5 s in 50 ms");
+        // When simulated 2 s falls, on the wall: 200 ms in.
+        let at = clock.wall_at(2.0).duration_since(t0).as_secs_f64();
+        assert!((at - 0.2).abs() < 1e-9, "{at}");
+        // A stall of 1.5 s of wall time (15 s simulated) is dropped, not replayed.
+        let c = clock.catch_up(t0 + Duration::from_millis(1550), 0.5);
+        assert_eq!(c.steps, 0);
+        assert!((c.dropped.unwrap() - 15.0).abs() < 1e-6);
     }
 
     #[test]

@@ -105,8 +105,10 @@ pub struct Server {
     counters: Counters,
     rejects: RejectReports,
     due: Vec<u32>,
-    /// Real time: when the wall-clock protocol timers last ran.
+    /// Real time: when the protocol timers last ran (on [`Self::protocol_now`]'s clock).
     housekept: Option<Instant>,
+    /// Simulated time 0 as an instant: the protocol timers' clock in real time.
+    sim_epoch: Instant,
     /// Frames of the last wake-up (reused: receiving allocates nothing).
     inbox: Vec<protocol::link::Received>,
     transfer: Transfer,
@@ -131,6 +133,9 @@ pub struct Server {
     signing_reported: protocol::signing::RejectReports,
     /// The live view's publisher (`--view`), if any.
     view: Option<crate::view::Publisher>,
+    /// Lockstep: how long to poll awake for the next setpoint, adapted (at most
+    /// `config.lockstep_spin`).
+    spin: protocol::link::spin::AdaptiveSpin,
 }
 
 impl Server {
@@ -176,6 +181,7 @@ impl Server {
             },
             config.remotes
         );
+        let spin = protocol::link::spin::AdaptiveSpin::new(config.lockstep_spin);
         Self {
             link,
             vehicle,
@@ -187,6 +193,7 @@ impl Server {
             due: Vec::new(),
             inbox: Vec::new(),
             housekept: None,
+            sim_epoch: Instant::now(),
             transfer: Transfer::default(),
             last_lockstep_stamp: None,
             greet: Vec::new(),
@@ -198,6 +205,7 @@ impl Server {
             signing_reserved: 0,
             signing_reported: Default::default(),
             view: None,
+            spin,
         }
         .loaded(loaded)
     }
@@ -235,7 +243,8 @@ impl Server {
         // timer; in real time they ride on the plant's wake-ups.
         let mut housekeeping = tokio::time::interval(HOUSEKEEPING);
         housekeeping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut clock = RealTime::new(epoch, self.vehicle.time(), dt);
+        let speed = self.vehicle.settings.simulation.speed;
+        let mut clock = RealTime::new(epoch, self.vehicle.time(), dt, speed);
         let lockstep = self.config.lockstep;
         // Real time: one timer, re-armed for the next stream message due (no 1 kHz wake-up).
         let wake = tokio::time::sleep_until(epoch.into());
@@ -320,9 +329,16 @@ impl Server {
     /// run loop's other duties get their turn).
     fn spin_for_setpoints(&mut self, inbox: &mut Vec<protocol::link::Received>) {
         for _ in 0..LOCKSTEP_SPIN_ROUNDS {
-            if !self.link.spin_recv_into(inbox, self.config.lockstep_spin) {
+            // Adapted to what spinning wins: nothing on a machine whose cores are busy.
+            let budget = self.spin.budget();
+            if budget.is_zero() {
                 return;
             }
+            if !self.link.spin_recv_into(inbox, budget) {
+                self.spin.lost();
+                return;
+            }
+            self.spin.won();
             self.on_frames(inbox);
             self.flush_events();
             self.link.flush();
@@ -336,12 +352,26 @@ impl Server {
         self.renew_signing_reserve();
     }
 
+    /// The protocol timers' clock (mission-transfer retries and timeouts, housekeeping): in
+    /// real time simulated time as an instant, so at `--speed N` they run N times as fast as
+    /// everything else simulated; in lockstep the wall clock (simulated time may stand still
+    /// while a ground station waits for an answer).
+    fn protocol_now(&self) -> Instant {
+        if self.config.lockstep {
+            Instant::now()
+        } else {
+            self.sim_epoch + Duration::from_secs_f64(self.vehicle.time())
+        }
+    }
+
     /// The simulated time of the next real-time wake-up: the next stream message due, but no
     /// sooner than one `tick` on (what falls due in between goes out together, each message
     /// stamped with its own step's time) and no later than [`MAX_WAKE`].
     fn next_wake(&self) -> f64 {
         let t = self.vehicle.time();
         let step = 1.0 / self.vehicle.settings.simulation.physics_hz;
+        // The tick is simulated time: at `--speed N` the plant wakes N times as often, and
+        // what a client sees per simulated second is what it sees at N = 1.
         let soonest = t + self.config.tick.as_secs_f64().max(step);
         let latest = t + MAX_WAKE.max(soonest - t);
         self.streams
@@ -426,13 +456,16 @@ impl Server {
     /// Steps until simulated time has caught up with the steady clock (no drift), sending after
     /// each step the stream messages due at its time.
     fn real_time_tick(&mut self, clock: &mut RealTime, dt: f64) {
-        // The wall-clock protocol timers ride on the plant's wake-ups (no wake-up of their own).
-        let now = Instant::now();
-        if self.housekept.is_none_or(|t| now - t >= HOUSEKEEPING) {
-            self.housekept = Some(now);
+        // The protocol timers ride on the plant's wake-ups (no wake-up of their own).
+        let at = self.protocol_now();
+        if self
+            .housekept
+            .is_none_or(|t| at < t || at - t >= HOUSEKEEPING)
+        {
+            self.housekept = Some(at);
             self.housekeeping();
         }
-        let catch = clock.catch_up(now, self.vehicle.time());
+        let catch = clock.catch_up(Instant::now(), self.vehicle.time());
         if let Some(backlog) = catch.dropped {
             tracing::warn!("stalled {backlog:.2} s: dropping the backlog");
             self.counters.reanchors += 1;

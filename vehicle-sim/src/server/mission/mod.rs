@@ -9,7 +9,6 @@ use crate::mission::{step_of, Mission};
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use protocol::link::Received;
-use std::time::Instant;
 use transfer::{ack, Out, Partner};
 
 /// A mission-protocol message addressed to us.
@@ -160,7 +159,7 @@ impl Server {
     /// Carries out a mission request from the sender of `r`.
     pub(super) fn handle_mission(&mut self, request: MissionRequest, r: &Received) {
         let partner = partner_of(r);
-        let now = Instant::now();
+        let now = self.protocol_now();
         let home = self.home;
         let outs = match request {
             MissionRequest::Count {
@@ -275,10 +274,11 @@ impl Server {
         true
     }
 
-    /// Timers of a transfer under way (wall clock: lockstep time may stand still).
+    /// Timers of a transfer under way (simulated time in real time, the wall clock in lockstep:
+    /// [`Server::protocol_now`]).
     pub(super) fn mission_tick(&mut self) {
         if let Some(partner) = self.transfer.partner() {
-            let outs = self.transfer.tick(Instant::now());
+            let outs = self.transfer.tick(self.protocol_now());
             self.carry_out(partner, outs);
         }
     }
