@@ -587,6 +587,18 @@ pub fn built(name: &str) -> std::path::PathBuf {
     p
 }
 
+/// Whether this process runs as root (network namespaces and the Slurm daemons need it).
+pub fn is_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Uid:"))
+                .map(|l| l.split_whitespace().nth(1) == Some("0"))
+        })
+        .unwrap_or(false)
+}
+
 /// A loopback UDP port free a moment ago (for a binary that must be told its port).
 pub fn free_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
