@@ -17,7 +17,6 @@ Needs `cargo build --release -p vehicle-sim -p offboard` and the test venv (./te
 
 import argparse
 import json
-import socket
 import subprocess
 import sys
 import time
@@ -25,32 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = ROOT / "target" / "release"
+sys.path.insert(0, str(ROOT / "tests" / "python"))
 
-
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
-def free_run(n):
-    """The first of `n` consecutive free loopback UDP ports."""
-    for base in range(20000, 60000, n + 7):
-        socks = []
-        try:
-            for p in range(base, base + n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                s.bind(("127.0.0.1", p))
-                socks.append(s)
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no run of free ports")
+from conftest import free_udp_port as free_port, free_udp_run as free_run  # noqa: E402
 
 
 def mission_once(speed):

@@ -240,6 +240,10 @@ airframe_param!(
     "Body-rate noise, rad/s (1 sigma)."
 );
 
+/// SIM_SPEED's range (`vehicle-sim --speed`, `offboard fly --speed`): simulated time from 0.01
+/// to 1000 times the wall clock.
+pub const SPEED_RANGE: std::ops::RangeInclusive<f64> = 0.01..=1000.0;
+
 /// Every airframe parameter, in vehicle-sim's PARAM index order.
 pub const AIRFRAME_PARAMS: [AirframeParam; 21] = [
     MASS,

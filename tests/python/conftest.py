@@ -84,6 +84,18 @@ def free_udp_run(n: int) -> int:
     raise RuntimeError("no run of free ports")
 
 
+def stop_process(proc, timeout: float = 10.0) -> int:
+    """Ctrl-C (SIGINT) to `proc`, as a user stops it; killed if it has not exited in `timeout` s.
+    Its exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            return proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return proc.wait()
+
+
 def read_view_url(proc, timeout: float = 10.0) -> str:
     """The URL `vehicle-sim --view` (or `vehicle-sim view`) prints on stdout."""
     import selectors
@@ -147,13 +159,7 @@ class Vehicle:
         return self.log_path.read_text()
 
     def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
+        stop_process(self.proc, timeout=5)
         self._log.close()
         return self.proc.returncode
 

@@ -9,7 +9,7 @@ import time
 
 from pymavlink import mavutil
 
-from conftest import binary, free_udp_run
+from conftest import binary, free_udp_run, stop_process
 from mavsdk_adapters import Native, wait_until
 
 COUNT = 10
@@ -94,12 +94,7 @@ def test_ten_vehicles_in_one_process_two_flown_at_once_by_real_clients(tmp_path)
             assert armed is not None, f"instance {k} answered as system {k + 1}"
             assert armed == (k in (3, flown_by_pymavlink)), f"instance {k} armed: {armed}"
     finally:
-        proc.send_signal(2)
-        try:
-            code = proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            code = proc.wait()
+        code = stop_process(proc)
         log.close()
     assert code == 0, (tmp_path / "swarm.log").read_text()[-3000:]
 

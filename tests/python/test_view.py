@@ -12,7 +12,7 @@ import time
 from pymavlink import mavutil
 
 import browser
-from conftest import binary, free_udp_run, read_view_url
+from conftest import binary, free_udp_run, read_view_url, stop_process
 from mavsdk_adapters import Native, wait_until
 from test_swarm import _eq, _near_z, _pymavlink_takeoff
 
@@ -80,15 +80,6 @@ def _start_swarm(tmp_path, count, *extra):
          "--no-default-remotes", "--remote-base-port", str(remote_base), "--data-dir", "none",
          "--view", "127.0.0.1:0", *extra], log)
     return proc, url, base, remote_base, log
-
-
-def _stop(proc):
-    proc.send_signal(2)
-    try:
-        return proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        return proc.wait()
 
 
 def _shown(driver):
@@ -164,7 +155,7 @@ def test_ten_vehicles_live_two_flown_by_real_clients_agree_with_their_telemetry(
             r.stop.set()
         if driver is not None:
             driver.quit()
-        code = _stop(proc)
+        code = stop_process(proc)
         log.close()
     assert code == 0, (tmp_path / "vehicle-sim.log").read_text()[-3000:]
 
@@ -232,7 +223,7 @@ def test_a_hundred_vehicles_are_all_shown_and_legible(tmp_path):
         gcs.close()
         if driver is not None:
             driver.quit()
-        code = _stop(proc)
+        code = stop_process(proc)
         log.close()
     assert code == 0, (tmp_path / "vehicle-sim.log").read_text()[-3000:]
 
@@ -297,7 +288,7 @@ def test_the_demo_tlog_replays_with_its_reference_and_agrees_with_pymavlink(tmp_
     finally:
         if driver is not None:
             driver.quit()
-        _stop(proc)
+        stop_process(proc)
         log.close()
 
 
@@ -322,7 +313,7 @@ def _replay_json(tmp_path, tlog):
         with urllib.request.urlopen(url + "replay.json", timeout=20) as r:
             return info, json.load(r)
     finally:
-        _stop(proc)
+        stop_process(proc)
         log.close()
 
 

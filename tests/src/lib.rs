@@ -5,6 +5,8 @@
 //! duplicates).
 
 pub mod impair;
+pub mod process;
+pub use process::{built, free_port, is_root, KillOnDrop};
 
 use anyhow::{anyhow, bail, Result};
 use mavlink::dialects::common::*;
@@ -568,41 +570,4 @@ pub async fn raw_acks(sock: &tokio::net::UdpSocket, wait: std::time::Duration) -
         }
     }
     acks
-}
-
-/// A real binary of the workspace (`vehicle-sim`, `offboard`), built next to the running test
-/// executable in `target/<profile>/` (`./test.sh`'s `cargo test --no-run` builds them).
-pub fn built(name: &str) -> std::path::PathBuf {
-    let exe = std::env::current_exe().expect("test executable");
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target/<profile>");
-    let p = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        p.exists(),
-        "{} is missing: run `cargo build --workspace --bins` (./test.sh does)",
-        p.display()
-    );
-    p
-}
-
-/// Whether this process runs as root (network namespaces and the Slurm daemons need it).
-pub fn is_root() -> bool {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("Uid:"))
-                .map(|l| l.split_whitespace().nth(1) == Some("0"))
-        })
-        .unwrap_or(false)
-}
-
-/// A loopback UDP port free a moment ago (for a binary that must be told its port).
-pub fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free loopback port")
 }

@@ -301,7 +301,7 @@ async fn assert_let_go(stalled: Vec<TcpStream>) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn browsers_that_stop_reading_do_not_slow_the_physics_and_are_let_go() -> Result<()> {
     let (child, view, vehicle) = spawn_with_view()?;
-    let kill = scopeguard(child.id());
+    let _running = tests::KillOnDrop(child);
     let mut stalled_ones = Vec::new();
     for _ in 0..6 {
         stalled_ones.push(stalled(view).await?);
@@ -342,17 +342,5 @@ async fn browsers_that_stop_reading_do_not_slow_the_physics_and_are_let_go() -> 
     // Each write waits WRITE_TIMEOUT at most.
     assert_let_go(stalled_ones).await;
     reader.abort();
-    drop(kill);
     Ok(())
-}
-
-/// Kills process `pid` when dropped (a failed assertion must not leave it running).
-fn scopeguard(pid: u32) -> impl Drop {
-    struct Kill(u32);
-    impl Drop for Kill {
-        fn drop(&mut self) {
-            let _ = Command::new("kill").arg(self.0.to_string()).status();
-        }
-    }
-    Kill(pid)
 }

@@ -137,11 +137,12 @@ impl Config {
             return Err(Error::Config(format!("home {h:?} is not on the Earth")));
         }
         let speed = self.settings.simulation.speed;
-        if !(speed.is_finite() && (params::MIN_SPEED..=params::MAX_SPEED).contains(&speed)) {
+        let range = protocol::sim_params::SPEED_RANGE;
+        if !(speed.is_finite() && range.contains(&speed)) {
             return Err(Error::Config(format!(
                 "speed {speed}: expected {} to {}",
-                params::MIN_SPEED,
-                params::MAX_SPEED
+                range.start(),
+                range.end()
             )));
         }
         if self.lockstep && speed != 1.0 {

@@ -98,11 +98,6 @@ pub struct Settings {
     pub low_battery_action: f64,
 }
 
-/// The slowest and fastest `--speed` (SIM_SPEED).
-pub const MIN_SPEED: f64 = 0.01;
-/// See [`MIN_SPEED`].
-pub const MAX_SPEED: f64 = 1000.0;
-
 /// One parameter: its name, range, and how to read and write it.
 pub struct ParamDef {
     /// Up to 16 characters.
@@ -198,8 +193,8 @@ pub static PARAMS: &[ParamDef] = &[
     param!("SIM_LOCKSTEP_DT", 1e-4, 1.0, |s| s.simulation.lockstep_dt),
     ParamDef {
         name: "SIM_SPEED",
-        min: MIN_SPEED,
-        max: MAX_SPEED,
+        min: *protocol::sim_params::SPEED_RANGE.start(),
+        max: *protocol::sim_params::SPEED_RANGE.end(),
         read_only: true,
         get: |s| s.simulation.speed,
         set: |s, v| s.simulation.speed = v,

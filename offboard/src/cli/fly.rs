@@ -170,8 +170,13 @@ fn config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
     );
     c.lockstep = a.lockstep;
     if let Some(s) = a.speed {
-        if !(s.is_finite() && (0.01..=1000.0).contains(&s)) {
-            bail!("--speed must be in [0.01, 1000], got {s}");
+        let range = protocol::sim_params::SPEED_RANGE;
+        if !(s.is_finite() && range.contains(&s)) {
+            bail!(
+                "--speed must be in [{}, {}], got {s}",
+                range.start(),
+                range.end()
+            );
         }
     }
     c.speed = a.speed;

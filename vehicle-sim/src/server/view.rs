@@ -32,9 +32,9 @@ impl Server {
 
     /// The frame, if one is due.
     pub(super) fn publish_view(&mut self) {
-        let t = self.vehicle.time();
-        let now = Instant::now();
-        if self.view.as_ref().is_some_and(|v| v.due(t, now)) {
+        // Every wake-up of the run loop passes here: without a view, nothing is read.
+        let Some(view) = &self.view else { return };
+        if view.due(self.vehicle.time(), Instant::now()) {
             self.publish_view_now();
         }
     }
@@ -42,9 +42,10 @@ impl Server {
     /// Publishes this vehicle's frame now, due or not (what the run loop does when one is due;
     /// public for the view's benchmark).
     pub fn publish_view_now(&mut self) {
+        let Some(view) = &self.view else { return };
         let (t, now) = (self.vehicle.time(), Instant::now());
+        let slow = view.slow_due(t);
         let messages: [Option<MavMessage>; SHOWN.len()] = SHOWN.map(|id| self.build(id));
-        let slow = self.view.as_ref().is_some_and(|v| v.slow_due(t));
         let slowly: [Option<MavMessage>; SHOWN_SLOWLY.len()] =
             SHOWN_SLOWLY.map(|id| slow.then(|| self.build(id)).flatten());
         let setpoint = self

@@ -197,7 +197,7 @@ impl Publisher {
         self.last = t;
         self.next_wall = now + PUBLISH_WALL_PERIOD;
         if let (Some(frame), Some(slot)) = (self.track.frame(), self.board.slots.get(self.index)) {
-            lock(&slot.frame).clone_from(&Some(frame.clone()));
+            *lock(&slot.frame) = Some(frame.clone());
         }
     }
 
