@@ -113,6 +113,21 @@ pub fn attitude_ned_frd_to_enu_flu(q_ned_frd: &UnitQuaternion<f64>) -> UnitQuate
     t_enu_ned() * q_ned_frd * d_flu_frd()
 }
 
+/// A vector of MAVLink's heading frame (x forward along the heading, y right, z down: how PX4
+/// reads a MAV_FRAME_BODY_NED velocity, turned by the yaw alone) -> world ENU, for a vehicle
+/// heading `yaw_enu` (rad, ENU). Velocities in m/s.
+pub fn heading_frd_to_enu(v: &Vector3<f64>, yaw_enu: f64) -> Vector3<f64> {
+    let yaw_ned = yaw_enu_to_ned(yaw_enu);
+    let (s, c) = yaw_ned.sin_cos();
+    ned_to_enu(&Vector3::new(c * v.x - s * v.y, s * v.x + c * v.y, v.z))
+}
+
+/// A body FRD vector (MAVLink's body frame) -> world ENU, for the attitude `q_enu_flu` (body FLU
+/// -> world ENU). Accelerations in m/s^2, ...
+pub fn body_frd_to_enu(q_enu_flu: &UnitQuaternion<f64>, v_frd: &Vector3<f64>) -> Vector3<f64> {
+    q_enu_flu * frd_to_flu(v_frd)
+}
+
 /// Wraps an angle to `(-pi, pi]`, rad.
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
@@ -183,6 +198,52 @@ mod tests {
     use proptest::prelude::*;
 
     const EPS: f64 = 1e-12;
+
+    #[test]
+    fn heading_frame_forward_is_the_heading_and_right_is_clockwise_of_it() {
+        // Heading north (ENU yaw 90 deg): forward is north, right is east, down is down.
+        let north = FRAC_PI_2;
+        let f = heading_frd_to_enu(&Vector3::new(1.0, 0.0, 0.0), north);
+        assert!(
+            close(&f, &Vector3::new(0.0, 1.0, 0.0)),
+            "forward = north: {f}"
+        );
+        let r = heading_frd_to_enu(&Vector3::new(0.0, 1.0, 0.0), north);
+        assert!(close(&r, &Vector3::new(1.0, 0.0, 0.0)), "right = east: {r}");
+        let d = heading_frd_to_enu(&Vector3::new(0.0, 0.0, 1.0), north);
+        assert!(close(&d, &Vector3::new(0.0, 0.0, -1.0)), "down = -up: {d}");
+        // Heading east (ENU yaw 0): forward is east, right is south.
+        let f = heading_frd_to_enu(&Vector3::new(1.0, 0.0, 0.0), 0.0);
+        assert!(
+            close(&f, &Vector3::new(1.0, 0.0, 0.0)),
+            "forward = east: {f}"
+        );
+        let r = heading_frd_to_enu(&Vector3::new(0.0, 1.0, 0.0), 0.0);
+        assert!(
+            close(&r, &Vector3::new(0.0, -1.0, 0.0)),
+            "right = south: {r}"
+        );
+    }
+
+    #[test]
+    fn body_frd_forward_right_down_in_the_world() {
+        // Level, nose east (identity FLU -> ENU): forward east, right south, down down.
+        let q = UnitQuaternion::identity();
+        let f = body_frd_to_enu(&q, &Vector3::new(1.0, 0.0, 0.0));
+        assert!(close(&f, &Vector3::new(1.0, 0.0, 0.0)), "{f}");
+        let r = body_frd_to_enu(&q, &Vector3::new(0.0, 1.0, 0.0));
+        assert!(close(&r, &Vector3::new(0.0, -1.0, 0.0)), "{r}");
+        let d = body_frd_to_enu(&q, &Vector3::new(0.0, 0.0, 1.0));
+        assert!(close(&d, &Vector3::new(0.0, 0.0, -1.0)), "{d}");
+        // Pitched nose up 90 deg (FLU pitch -90 deg: nose up is negative pitch about +y left):
+        // forward is up.
+        let up = from_euler_zyx(&Vector3::new(0.0, -FRAC_PI_2, 0.0));
+        let f = body_frd_to_enu(&up, &Vector3::new(1.0, 0.0, 0.0));
+        assert!(
+            close(&f, &Vector3::new(0.0, 0.0, 1.0)),
+            "nose up: forward = up: {f}"
+        );
+    }
 
     fn close(a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
         (a - b).norm() < EPS

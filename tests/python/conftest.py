@@ -184,8 +184,22 @@ def run_mavproxy(vehicle, workdir, script, extra=()):
     return out
 
 
+class ExternalVehicle:
+    """A vehicle started by someone else (a PX4 SITL to compare with): only the port it streams
+    to, where the client listens. Set VEHICLE_CLIENT_PORT=14540 to run a test against one."""
+
+    def __init__(self, client_port: int):
+        self.client_port = client_port
+        self.port = None
+        self.system_id = 1
+
+
 @pytest.fixture
 def vehicle(tmp_path):
+    external = os.environ.get("VEHICLE_CLIENT_PORT")
+    if external:
+        yield ExternalVehicle(int(external))
+        return
     v = Vehicle(tmp_path)
     yield v
     code = v.stop()

@@ -148,6 +148,26 @@ class Native:
         b = await self.tel.battery()
         return (b.voltage_v, b.remaining_percent)
 
+    # PX4's other action and offboard calls (goto, body-frame velocity).
+    async def home(self):
+        h = await self.tel.home()
+        return (h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
+
+    async def heading(self):
+        return (await self.tel.heading()).heading_deg
+
+    async def velocity_ned(self):
+        v = (await self.tel.position_velocity_ned()).velocity
+        return (v.north_m_s, v.east_m_s, v.down_m_s)
+
+    async def goto_location(self, lat, lon, alt_amsl, yaw_deg):
+        await self.act.goto_location(lat, lon, alt_amsl, yaw_deg)
+
+    async def set_velocity_body(self, forward, right, down, yawspeed_deg):
+        from mavsdk.plugins.offboard import VelocityBodyYawspeed
+
+        await self.off.set_velocity_body(VelocityBodyYawspeed(forward, right, down, yawspeed_deg))
+
 
 class Grpc:
     """`mavsdk-grpc`: System(port=...).connect(system_address=...), async generators."""
@@ -263,6 +283,32 @@ class Grpc:
     async def battery(self):
         b = await self._first(self.drone.telemetry.battery())
         return (b.voltage_v, b.remaining_percent)
+
+    # PX4's other action and offboard calls (goto, body-frame velocity).
+    async def home(self):
+        h = await self._first(self.drone.telemetry.home())
+        return (h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
+
+    async def heading(self):
+        return (await self._first(self.drone.telemetry.heading())).heading_deg
+
+    async def velocity_ned(self):
+        v = (await self._first(self.drone.telemetry.position_velocity_ned())).velocity
+        return (v.north_m_s, v.east_m_s, v.down_m_s)
+
+    async def goto_location(self, lat, lon, alt_amsl, yaw_deg):
+        await self.drone.action.goto_location(lat, lon, alt_amsl, yaw_deg)
+
+    async def set_velocity_body(self, forward, right, down, yawspeed_deg):
+        from mavsdk_grpc.offboard import VelocityBodyYawspeed
+
+        await self.drone.offboard.set_velocity_body(VelocityBodyYawspeed(forward, right, down, yawspeed_deg))
+
+
+def action_result(error):
+    """The result name (e.g. COMMAND_DENIED) of either form's ActionError."""
+    r = getattr(error, "result", None) or getattr(error, "_result", None)
+    return getattr(r, "result", r).name
 
 
 def distance(a, b):

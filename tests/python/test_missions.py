@@ -134,6 +134,48 @@ def test_pymavlink_uploads_and_downloads_with_the_raw_protocol(vehicle):
     assert count.count == 0
 
 
+def test_legacy_mission_item_uploads_downloads_and_a_bad_one_is_refused_at_once(vehicle):
+    """DroneKit's and older scripts' mission protocol: the float MISSION_ITEM in answer to a
+    request, and MISSION_REQUEST for a download (issue #17). PX4 answers in the same kind."""
+    m = _connect(vehicle)
+    mav = mavutil.mavlink
+    items = [(mav.MAV_CMD_NAV_WAYPOINT, *geodetic(n, e), 3.0) for n, e in SQUARE]
+    m.mav.mission_count_send(1, 1, len(items), mav.MAV_MISSION_TYPE_MISSION)
+    kinds = []
+    while True:
+        r = m.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=3)
+        assert r is not None, "the vehicle answers every step"
+        if r.get_type() == "MISSION_ACK":
+            assert r.type == mav.MAV_MISSION_ACCEPTED, r
+            break
+        kinds.append(r.get_type())
+        cmd, lat, lon, alt = items[r.seq]
+        m.mav.mission_item_send(1, 1, r.seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, cmd, 0, 1, 0, 0.5, 0,
+                                float("nan"), lat, lon, alt, mav.MAV_MISSION_TYPE_MISSION)
+    assert kinds == ["MISSION_REQUEST_INT"] + ["MISSION_REQUEST"] * 3, f"answered in its own kind: {kinds}"
+    # Download with MISSION_REQUEST: MISSION_ITEM in degrees (an f32: within its 3.8e-6 deg step at 47 deg, 0.4 m).
+    m.mav.mission_request_list_send(1, 1, mav.MAV_MISSION_TYPE_MISSION)
+    count = m.recv_match(type="MISSION_COUNT", blocking=True, timeout=3)
+    assert count is not None and count.count == len(items)
+    for seq, (cmd, lat, lon, alt) in enumerate(items):
+        m.mav.mission_request_send(1, 1, seq, mav.MAV_MISSION_TYPE_MISSION)
+        it = m.recv_match(type="MISSION_ITEM", blocking=True, timeout=3)
+        assert it is not None and it.seq == seq and it.command == cmd, it
+        assert abs(it.x - lat) < 4e-6 and abs(it.y - lon) < 4e-6 and abs(it.z - alt) < 1e-6, it
+    m.mav.mission_ack_send(1, 1, mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_MISSION)
+    # A NaN latitude: the MISSION_ACK error comes at once (not a retry loop), the mission stays.
+    m.mav.mission_count_send(1, 1, 2, mav.MAV_MISSION_TYPE_MISSION)
+    assert m.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT"], blocking=True, timeout=3) is not None
+    m.mav.mission_item_send(1, 1, 0, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
+                            0, 0.5, 0, 0, float("nan"), HOME[1], 3.0, mav.MAV_MISSION_TYPE_MISSION)
+    ack = m.recv_match(type="MISSION_ACK", blocking=True, timeout=0.5)
+    assert ack is not None and ack.type == mav.MAV_MISSION_INVALID_PARAM5_X, ack
+    m.mav.mission_request_list_send(1, 1, mav.MAV_MISSION_TYPE_MISSION)
+    count = m.recv_match(type="MISSION_COUNT", blocking=True, timeout=3)
+    assert count.count == len(items), "the previous mission stayed"
+    m.mav.mission_ack_send(1, 1, mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_MISSION)
+
+
 def test_mavproxy_wp_load_of_a_qgc_wpl_file(vehicle, tmp_path):
     rows = ["QGC WPL 110", f"0\t1\t0\t16\t0\t0\t0\t0\t{HOME[0]:.7f}\t{HOME[1]:.7f}\t{HOME[2]}\t1",
             f"1\t0\t3\t22\t0\t0\t0\t0\t{HOME[0]:.7f}\t{HOME[1]:.7f}\t3.0\t1"]

@@ -4,9 +4,9 @@
 //! Parsing reads the seven parameters once, by name; executing never looks at a raw parameter.
 
 use super::Server;
-use crate::vehicle::Refusal;
+use crate::vehicle::{Refusal, Reposition};
 use mavlink::dialects::common::{
-    MavCmd, MavMessage, MavModeFlag, MavResult, MavSeverity, AUTOPILOT_VERSION_DATA,
+    MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, MavSeverity, AUTOPILOT_VERSION_DATA,
     COMMAND_ACK_DATA, COMMAND_INT_DATA, COMMAND_LONG_DATA, MESSAGE_INTERVAL_DATA,
 };
 use mavlink::MessageData;
@@ -16,34 +16,65 @@ use std::net::SocketAddr;
 /// PX4's magic number for a forced disarm in the air (COMPONENT_ARM_DISARM param2).
 const FORCE_DISARM: f32 = 21196.0;
 
-/// A command as received: its id and param1..param7 (COMMAND_INT's x, y become params 5, 6).
+/// A command as received: its id and param1..param7, with COMMAND_INT's x, y as params 5, 6 in
+/// degrees (NaN for PX4's "ignore", both `INT32_MAX`) and also kept at full precision.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RawCommand {
     /// Which command.
     pub id: MavCmd,
     /// param1..param7.
     pub params: [f32; 7],
+    /// COMMAND_INT only: its frame and its x, y in degrees (`None`: ignored).
+    pub int: Option<(MavFrame, Option<[f64; 2]>)>,
+}
+
+impl RawCommand {
+    /// A COMMAND_LONG's id and parameters.
+    pub fn long(id: MavCmd, params: [f32; 7]) -> Self {
+        Self {
+            id,
+            params,
+            int: None,
+        }
+    }
+
+    /// Latitude and longitude, deg (params 5, 6; COMMAND_INT's at full precision), `None` when
+    /// either is NaN (MAVLink's "keep").
+    fn latitude_longitude(&self) -> Option<[f64; 2]> {
+        match self.int {
+            Some((_, xy)) => xy,
+            None => {
+                let [lat, lon] = [self.params[4], self.params[5]];
+                (!lat.is_nan() && !lon.is_nan()).then_some([lat as f64, lon as f64])
+            }
+        }
+    }
 }
 
 impl From<&COMMAND_LONG_DATA> for RawCommand {
     fn from(m: &COMMAND_LONG_DATA) -> Self {
+        Self::long(m.command, protocol::peer::command_params(m))
+    }
+}
+
+/// COMMAND_INT's x, y when they mean "ignore" (PX4: both `INT32_MAX`).
+const XY_IGNORED: i32 = i32::MAX;
+
+impl From<&COMMAND_INT_DATA> for RawCommand {
+    fn from(m: &COMMAND_INT_DATA) -> Self {
+        let xy = (m.x != XY_IGNORED || m.y != XY_IGNORED)
+            .then_some([m.x as f64 * 1e-7, m.y as f64 * 1e-7]);
+        let [x, y] = xy.map_or([f32::NAN; 2], |[x, y]| [x as f32, y as f32]);
         Self {
             id: m.command,
-            params: protocol::peer::command_params(m),
+            params: [m.param1, m.param2, m.param3, m.param4, x, y, m.z],
+            int: Some((m.frame, xy)),
         }
     }
 }
 
-impl From<&COMMAND_INT_DATA> for RawCommand {
-    fn from(m: &COMMAND_INT_DATA) -> Self {
-        Self {
-            id: m.command,
-            params: [
-                m.param1, m.param2, m.param3, m.param4, m.x as f32, m.y as f32, m.z,
-            ],
-        }
-    }
-}
+/// A NaN sent as an integer in both x and y (PX4 refuses it: DENIED).
+const NAN_AS_INT: i32 = 0x7ff8_0000;
 
 /// A command this vehicle carries out, with its parameters typed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -97,6 +128,19 @@ pub enum Command {
         /// Message id.
         id: u32,
     },
+    /// DO_REPOSITION (PX4: HOLD, then fly there when armed): param1 ground speed (m/s, `None`
+    /// at or below 0: MPC_XY_CRUISE), param4 yaw (rad, NED), params 5-7 latitude, longitude
+    /// (deg) and altitude (m AMSL); `None` keeps where the vehicle holds.
+    Reposition {
+        /// m/s.
+        speed: Option<f64>,
+        /// rad, NED.
+        yaw_ned: Option<f64>,
+        /// deg.
+        latitude_longitude: Option<[f64; 2]>,
+        /// m AMSL.
+        altitude_amsl: Option<f64>,
+    },
 }
 
 /// Outcome of a command other than acceptance, and its COMMAND_ACK result.
@@ -104,6 +148,8 @@ pub enum Command {
 pub(super) enum CommandError {
     /// We do not implement it: UNSUPPORTED.
     Unsupported,
+    /// A COMMAND_INT in a frame other than GLOBAL (or its synonym GLOBAL_INT): UNSUPPORTED_MAV_FRAME.
+    UnsupportedFrame,
     /// The vehicle refused it: DENIED or TEMPORARILY_REJECTED, with the reason.
     Refused(Refusal),
 }
@@ -119,6 +165,9 @@ impl CommandError {
     fn result(self) -> (MavResult, Option<String>) {
         match self {
             CommandError::Unsupported => (MavResult::MAV_RESULT_UNSUPPORTED, None),
+            CommandError::UnsupportedFrame => {
+                (MavResult::MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME, None)
+            }
             CommandError::Refused(Refusal::Denied(t)) => (MavResult::MAV_RESULT_DENIED, Some(t)),
             CommandError::Refused(Refusal::NotNow(t)) => {
                 (MavResult::MAV_RESULT_TEMPORARILY_REJECTED, Some(t))
@@ -135,7 +184,22 @@ impl Command {
     /// Reads a command's parameters; refuses malformed ones, `Unsupported` for the rest.
     pub(super) fn parse(c: &RawCommand) -> Result<Self, CommandError> {
         let p = c.params;
+        if let Some((frame, xy)) = c.int {
+            if xy.is_some_and(|[x, y]| x == NAN_AS_INT as f64 * 1e-7 && y == x) {
+                return Err(denied(format!("x/y invalid of command {}", c.id as u32)));
+            }
+            // PX4 02e73e3 takes GLOBAL_INT only; MAVLink made GLOBAL its synonym (2024-03), and
+            // MAVSDK 4 sends GLOBAL (README: departures).
+            #[allow(deprecated)]
+            if !matches!(
+                frame,
+                MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT
+            ) {
+                return Err(CommandError::UnsupportedFrame);
+            }
+        }
         Ok(match c.id {
+            MavCmd::MAV_CMD_DO_REPOSITION => parse_reposition(c)?,
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => match p[0] {
                 1.0 => Command::Arm,
                 0.0 => Command::Disarm {
@@ -191,6 +255,40 @@ impl Command {
     }
 }
 
+/// DO_REPOSITION as PX4 reads it: param2 must ask for the mode change (bit 0) and nothing else
+/// (else UNSUPPORTED); a position, altitude, yaw or speed that is out of range is DENIED.
+fn parse_reposition(c: &RawCommand) -> Result<Command, CommandError> {
+    let p = c.params;
+    if p[1] != 1.0 {
+        return Err(CommandError::Unsupported);
+    }
+    let latitude_longitude = c.latitude_longitude();
+    if let Some([lat, lon]) = latitude_longitude {
+        if !(lat.abs() <= 90.0 && lon.abs() <= 180.0) {
+            return Err(denied(format!(
+                "Reposition: {lat}, {lon} is not a position"
+            )));
+        }
+    }
+    let keep = |v: f32, name: &str, limit: f64| -> Result<Option<f64>, CommandError> {
+        match v {
+            v if v.is_nan() => Ok(None),
+            v if (v as f64).abs() <= limit => Ok(Some(v as f64)),
+            v => Err(denied(format!("Reposition: {name} {v} out of range"))),
+        }
+    };
+    let speed = match p[0] {
+        v if v.is_nan() || v <= 0.0 => None,
+        v => keep(v, "speed", protocol::setpoint::MAX_VELOCITY)?,
+    };
+    Ok(Command::Reposition {
+        speed,
+        yaw_ned: keep(p[3], "yaw", protocol::setpoint::MAX_YAW)?,
+        latitude_longitude,
+        altitude_amsl: keep(p[6], "altitude", 100_000.0)?,
+    })
+}
+
 /// A mission item index from a command parameter (non-negative, whole, finite).
 fn item_index(p: f32) -> Result<usize, CommandError> {
     if p.is_finite() && p >= 0.0 && p.fract() == 0.0 {
@@ -232,7 +330,11 @@ impl Server {
                 (result, None, text)
             }
         };
-        tracing::debug!("command {:?} from {from}: {:?}", raw.id, result);
+        let frame = raw.int.map(|(f, _)| f);
+        tracing::debug!(
+            "command {:?} (int {frame:?}) from {from}: {result:?}",
+            raw.id
+        );
         self.counters.commands += 1;
         self.counters.acks_sent += 1;
         let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
@@ -309,6 +411,21 @@ impl Server {
                 self.vehicle.set_mode(FlightMode::Mission)?;
             }
             Command::SetMissionCurrent { seq } => self.vehicle.set_mission_current(seq)?,
+            Command::Reposition {
+                speed,
+                yaw_ned,
+                latitude_longitude,
+                altitude_amsl,
+            } => {
+                let home = self.home;
+                let north_east = latitude_longitude.map(|[lat, lon]| home.local(lat, lon));
+                self.vehicle.reposition(Reposition {
+                    east_north: north_east.map(|(n, e)| [e, n]),
+                    up: altitude_amsl.map(|a| a - home.altitude),
+                    yaw: yaw_ned.map(protocol::frames::yaw_ned_to_enu),
+                    speed,
+                })?;
+            }
             Command::SetMessageInterval { id, interval_us } => {
                 let now = self.vehicle.time();
                 self.streams
@@ -345,7 +462,7 @@ mod tests {
     use super::*;
 
     fn raw(id: MavCmd, params: [f32; 7]) -> RawCommand {
-        RawCommand { id, params }
+        RawCommand::long(id, params)
     }
 
     #[test]
@@ -385,5 +502,99 @@ mod tests {
             Command::parse(&raw(MAV_CMD_DO_REPOSITION, [0.0; 7])),
             Err(CommandError::Unsupported)
         );
+    }
+
+    /// MAVSDK's `goto_location`: COMMAND_INT, frame GLOBAL, change-mode flag, yaw rad.
+    fn goto(frame: MavFrame, x: i32, y: i32, z: f32) -> COMMAND_INT_DATA {
+        COMMAND_INT_DATA {
+            command: MavCmd::MAV_CMD_DO_REPOSITION,
+            frame,
+            param1: -1.0,
+            param2: 1.0,
+            param4: 0.5,
+            x,
+            y,
+            z,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    #[allow(deprecated)]
+    fn reposition_reads_command_int_at_full_precision_in_the_global_frames_only() {
+        let m = goto(MavFrame::MAV_FRAME_GLOBAL, 473_977_421, 85_455_941, 493.0);
+        let Ok(Command::Reposition {
+            speed,
+            yaw_ned,
+            latitude_longitude: Some([lat, lon]),
+            altitude_amsl,
+        }) = Command::parse(&RawCommand::from(&m))
+        else {
+            panic!("a reposition");
+        };
+        // 1e-7 deg is 1.1 cm: an f32 of the integer would lose up to 32 of them.
+        assert!((lat - 47.397_742_1).abs() < 1e-9 && (lon - 8.545_594_1).abs() < 1e-9);
+        assert_eq!(
+            (speed, yaw_ned, altitude_amsl),
+            (None, Some(0.5), Some(493.0))
+        );
+        let synonym = goto(
+            MavFrame::MAV_FRAME_GLOBAL_INT,
+            473_977_421,
+            85_455_941,
+            493.0,
+        );
+        assert!(Command::parse(&RawCommand::from(&synonym)).is_ok());
+        for frame in [
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            MavFrame::MAV_FRAME_LOCAL_NED,
+        ] {
+            let m = goto(frame, 473_977_421, 85_455_941, 5.0);
+            assert_eq!(
+                Command::parse(&RawCommand::from(&m)),
+                Err(CommandError::UnsupportedFrame),
+                "{frame:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn reposition_refuses_what_is_no_position_and_flags_px4_does_not_know() {
+        let parse = |m: &COMMAND_INT_DATA| Command::parse(&RawCommand::from(m));
+        let denied = |r: Result<Command, CommandError>| {
+            matches!(r, Err(CommandError::Refused(Refusal::Denied(_))))
+        };
+        let f = MavFrame::MAV_FRAME_GLOBAL;
+        assert!(
+            denied(parse(&goto(f, 950_000_000, 0, 500.0))),
+            "latitude 95 deg"
+        );
+        assert!(
+            denied(parse(&goto(f, NAN_AS_INT, NAN_AS_INT, 500.0))),
+            "NaN sent as int"
+        );
+        assert!(
+            denied(parse(&goto(f, 0, 0, f32::INFINITY))),
+            "infinite altitude"
+        );
+        let mut m = goto(f, 0, 0, 500.0);
+        m.param1 = 1e6;
+        assert!(denied(parse(&m)), "a ground speed of 1000 km/s");
+        // Both x, y INT32_MAX: keep the position, change the altitude.
+        let keep = goto(f, XY_IGNORED, XY_IGNORED, 500.0);
+        assert!(matches!(
+            parse(&keep),
+            Ok(Command::Reposition {
+                latitude_longitude: None,
+                altitude_amsl: Some(500.0),
+                ..
+            })
+        ));
+        // PX4: param2 must be exactly the change-mode flag.
+        for flags in [0.0, 3.0, f32::NAN] {
+            let mut m = goto(f, 0, 0, 500.0);
+            m.param2 = flags;
+            assert_eq!(parse(&m), Err(CommandError::Unsupported), "flags {flags}");
+        }
     }
 }

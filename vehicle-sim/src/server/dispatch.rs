@@ -10,7 +10,10 @@ use super::{ftp, Server};
 use mavlink::dialects::common::*;
 use protocol::link::Received;
 use protocol::mode::FlightMode;
-use protocol::setpoint::{self, Setpoint, SetpointError};
+use protocol::setpoint::{self, BodySetpoint, PositionTarget, Setpoint, SetpointError};
+
+/// The name of SET_POSITION_TARGET_LOCAL_NED in the logs and the lockstep repeat check.
+const SET_POSITION_TARGET: &str = "SET_POSITION_TARGET_LOCAL_NED";
 
 /// Who we are on the link.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,6 +45,10 @@ pub enum Request {
     /// A setpoint message, validated (or why not): its name (for the logs), its timestamp as
     /// sent (µs; 0 when it carries none), the setpoint.
     Setpoint(&'static str, u64, Result<Setpoint, SetpointError>),
+    /// SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED, validated: its timestamp (µs) and
+    /// the setpoint relative to the vehicle, turned into the world with the attitude it has
+    /// when the request is applied (as PX4 does on receipt).
+    BodySetpoint(u64, BodySetpoint),
     /// COMMAND_LONG / COMMAND_INT.
     Command(RawCommand),
     /// The deprecated SET_MODE (MAVProxy and older ground stations still send it).
@@ -97,14 +104,17 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
             m.time_usec,
             setpoint::rotors_from_mavlink(m).map(Setpoint::Rotors),
         )),
-        MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => for_us(
-            m.target_system,
-            Request::Setpoint(
-                "SET_POSITION_TARGET_LOCAL_NED",
-                m.time_boot_ms as u64 * 1000,
-                setpoint::position_from_mavlink(m).map(Setpoint::Position),
-            ),
-        ),
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => {
+            let stamp = m.time_boot_ms as u64 * 1000;
+            let request = match setpoint::position_target_from_mavlink(m) {
+                Ok(PositionTarget::Body(b)) => Request::BodySetpoint(stamp, b),
+                Ok(PositionTarget::Local(p)) => {
+                    Request::Setpoint(SET_POSITION_TARGET, stamp, Ok(Setpoint::Position(p)))
+                }
+                Err(e) => Request::Setpoint(SET_POSITION_TARGET, stamp, Err(e)),
+            };
+            for_us(m.target_system, request)
+        }
         MavMessage::COMMAND_LONG(m) => command(us, m.target_system, m.target_component, m.into()),
         MavMessage::COMMAND_INT(m) => command(us, m.target_system, m.target_component, m.into()),
         #[allow(deprecated)]
@@ -163,6 +173,11 @@ impl Server {
         match request {
             Request::Setpoint(kind, stamp, s) => {
                 self.on_setpoint(kind, stamp, s, (r.from, r.sender()));
+            }
+            Request::BodySetpoint(stamp, b) => {
+                let world = b.in_world(&self.vehicle.plant.state.attitude);
+                let s = Ok(Setpoint::Position(world));
+                self.on_setpoint(SET_POSITION_TARGET, stamp, s, (r.from, r.sender()));
             }
             Request::Command(c) => self.handle_command(c, r.from, r.sender()),
             Request::SetMode { custom_mode } => match FlightMode::from_custom_mode(custom_mode) {

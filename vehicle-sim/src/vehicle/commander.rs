@@ -18,14 +18,19 @@ impl Vehicle {
     pub(super) fn capture_hold(&mut self) {
         self.hold = self.plant.state.position;
         self.hold_yaw = self.plant.state.euler().z;
+        self.hold_speed = None;
     }
 
+    /// Enters `mode`. Selecting the mode already in force changes nothing, as in PX4: HOLD
+    /// selected again keeps the point it holds (MAVSDK's `goto_location` selects HOLD before
+    /// each DO_REPOSITION).
     pub(super) fn switch(&mut self, mode: FlightMode) {
-        if mode != self.mode {
-            tracing::info!("mode {} -> {}", self.mode, mode);
-            self.mode = mode;
-            self.events.push(Event::StateChanged);
+        if mode == self.mode {
+            return;
         }
+        tracing::info!("mode {} -> {}", self.mode, mode);
+        self.mode = mode;
+        self.events.push(Event::StateChanged);
         if matches!(
             mode,
             FlightMode::Loiter | FlightMode::Position | FlightMode::Land | FlightMode::Takeoff

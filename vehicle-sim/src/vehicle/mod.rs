@@ -14,6 +14,8 @@ mod commander;
 mod failsafe;
 mod navigator;
 
+pub use navigator::Reposition;
+
 use crate::autopilot::{allocate, AttitudeController, AttitudeTarget, PositionController};
 use crate::battery::{Battery, Charge};
 use crate::mission::runner::{Progress, Rtl, Runner};
@@ -67,6 +69,9 @@ pub struct Vehicle {
     position: PositionController,
     hold: Vector3<f64>,
     hold_yaw: f64,
+    /// Horizontal speed limit while holding, m/s (`None`: the position loop's own; DO_REPOSITION
+    /// sets MPC_XY_CRUISE or its speed).
+    hold_speed: Option<f64>,
     takeoff_altitude: f64,
     touchdown_time: Option<f64>,
     /// Airborne at some time since arming (PX4 disarms on landing only after a flight).
@@ -105,6 +110,7 @@ impl Vehicle {
             setpoint_time: f64::NEG_INFINITY,
             hold: Vector3::zeros(),
             hold_yaw: 0.0,
+            hold_speed: None,
             takeoff_altitude: 0.0,
             touchdown_time: None,
             flown_since_arming: false,

@@ -9,7 +9,46 @@ use mavlink::dialects::common::MavSeverity;
 use protocol::mode::FlightMode;
 use protocol::setpoint::PositionSetpoint;
 
+/// Where DO_REPOSITION sends the vehicle (PX4's reposition triplet, in the local frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reposition {
+    /// East and north of home, m (`None`: where the vehicle holds).
+    pub east_north: Option<[f64; 2]>,
+    /// Height above home, m (`None`: the height it holds).
+    pub up: Option<f64>,
+    /// Heading, rad ENU (`None`: the heading it holds).
+    pub yaw: Option<f64>,
+    /// Horizontal speed, m/s (`None`: MPC_XY_CRUISE).
+    pub speed: Option<f64>,
+}
+
 impl Vehicle {
+    /// DO_REPOSITION, as PX4's commander and navigator split it: the commander switches to
+    /// LOITER (HOLD); the navigator takes the point only when armed (a disarmed vehicle would
+    /// fly it at the next arming, which PX4 rules out). Already holding, the axes not given
+    /// keep the point held; from another mode they keep where the vehicle is.
+    pub fn reposition(&mut self, r: Reposition) -> Result<(), Refusal> {
+        let held = (self.mode == FlightMode::Loiter).then_some((self.hold, self.hold_yaw));
+        self.set_mode(FlightMode::Loiter)?;
+        if !self.armed {
+            return Ok(());
+        }
+        if let Some((hold, yaw)) = held {
+            (self.hold, self.hold_yaw) = (hold, yaw);
+        }
+        if let Some([e, n]) = r.east_north {
+            (self.hold.x, self.hold.y) = (e, n);
+        }
+        if let Some(up) = r.up {
+            self.hold.z = up;
+        }
+        if let Some(yaw) = r.yaw {
+            self.hold_yaw = yaw;
+        }
+        self.hold_speed = Some(r.speed.unwrap_or(self.settings.navigation.cruise_speed));
+        Ok(())
+    }
+
     /// Replaces the mission (an upload, or MISSION_CLEAR_ALL with an empty one); a mission
     /// being flown is left for LOITER.
     pub fn set_mission(&mut self, mission: Mission) {
@@ -53,7 +92,7 @@ impl Vehicle {
             yaw: self.hold_yaw,
             yaw_rate: None,
             climb_rate_max: None,
-            xy_speed_max: None,
+            xy_speed_max: self.hold_speed,
         }
     }
 
@@ -183,5 +222,98 @@ impl Vehicle {
                 xy_speed_max: None,
             },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Settings;
+
+    fn run(v: &mut Vehicle, seconds: f64) {
+        for _ in 0..(seconds * 1000.0).round() as usize {
+            v.step(1e-3);
+        }
+    }
+
+    fn hovering() -> Vehicle {
+        let mut v = Vehicle::new(Settings::default());
+        v.arm().unwrap();
+        v.takeoff(None).unwrap();
+        run(&mut v, 6.0);
+        assert_eq!(v.mode(), FlightMode::Loiter);
+        v
+    }
+
+    #[test]
+    fn reposition_flies_to_the_point_at_most_at_its_speed_and_turns_to_the_heading() {
+        let mut v = hovering();
+        v.reposition(Reposition {
+            east_north: Some([-6.0, 8.0]),
+            up: Some(5.0),
+            yaw: Some(std::f64::consts::FRAC_PI_2),
+            speed: Some(2.0),
+        })
+        .unwrap();
+        let mut fastest: f64 = 0.0;
+        for _ in 0..15 {
+            run(&mut v, 1.0);
+            fastest = fastest.max(v.plant.state.velocity.xy().norm());
+        }
+        let p = v.plant.state.position;
+        assert!(
+            (p - nalgebra::Vector3::new(-6.0, 8.0, 5.0)).norm() < 0.1,
+            "{p}"
+        );
+        // The speed limit is on the velocity setpoint; the velocity loop overshoots it by ~10 %.
+        assert!(
+            fastest > 1.8 && fastest < 2.3,
+            "2 m/s (sampled each second): {fastest}"
+        );
+        let yaw = v.plant.state.euler().z;
+        assert!(
+            (yaw - std::f64::consts::FRAC_PI_2).abs() < 0.02,
+            "facing north: {yaw}"
+        );
+
+        // HOLD selected again (MAVSDK does before each goto) keeps the point.
+        v.set_mode(FlightMode::Loiter).unwrap();
+        run(&mut v, 1.0);
+        assert!((v.plant.state.position - p).norm() < 0.05);
+        // Only an altitude: the point held stays, the height changes.
+        let only_up = Reposition {
+            east_north: None,
+            up: Some(3.0),
+            yaw: None,
+            speed: None,
+        };
+        v.reposition(only_up).unwrap();
+        run(&mut v, 8.0);
+        let q = v.plant.state.position;
+        assert!(
+            (q - nalgebra::Vector3::new(-6.0, 8.0, 3.0)).norm() < 0.1,
+            "{q}"
+        );
+    }
+
+    #[test]
+    fn a_disarmed_vehicle_enters_hold_and_keeps_no_reposition_point() {
+        let mut v = Vehicle::new(Settings::default());
+        v.set_mode(FlightMode::Land).unwrap();
+        let r = Reposition {
+            east_north: Some([50.0, 50.0]),
+            up: Some(10.0),
+            yaw: None,
+            speed: None,
+        };
+        v.reposition(r).unwrap();
+        assert_eq!(v.mode(), FlightMode::Loiter);
+        v.arm().unwrap();
+        run(&mut v, 3.0);
+        let p = v.plant.state.position;
+        assert!(
+            p.norm() < 0.01,
+            "armed in HOLD on the ground, it stays: {p}"
+        );
     }
 }

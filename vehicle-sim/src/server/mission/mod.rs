@@ -3,6 +3,7 @@
 //! completes. Also MISSION_CURRENT and MISSION_ITEM_REACHED.
 
 use super::Server;
+pub mod legacy;
 pub mod transfer;
 
 use crate::mission::{step_of, Mission};
@@ -23,18 +24,26 @@ pub enum MissionRequest {
     },
     /// MISSION_ITEM_INT of an upload.
     Item(Box<MISSION_ITEM_INT_DATA>),
+    /// The legacy MISSION_ITEM of an upload (latitude and longitude as f32 degrees).
+    #[allow(deprecated)]
+    LegacyItem(Box<MISSION_ITEM_DATA>),
     /// MISSION_REQUEST_LIST: a download begins.
     RequestList {
         /// Mission, fence or rally.
         mission_type: MavMissionType,
     },
-    /// MISSION_REQUEST_INT (or MISSION_REQUEST) of a download.
+    /// MISSION_REQUEST_INT (or the legacy MISSION_REQUEST) of a download.
     Request {
         /// Item wanted.
         seq: u16,
+        /// MISSION_REQUEST_INT (false: MISSION_REQUEST, answered with MISSION_ITEM).
+        int: bool,
     },
     /// MISSION_ACK from the partner.
-    Ack,
+    Ack {
+        /// Its result.
+        result: MavMissionResult,
+    },
     /// MISSION_CLEAR_ALL.
     ClearAll {
         /// Mission, fence, rally or all.
@@ -72,14 +81,34 @@ impl MissionRequest {
                 m.target_system,
                 m.target_component,
             ),
-            MavMessage::MISSION_REQUEST_INT(m) => {
-                (Request { seq: m.seq }, m.target_system, m.target_component)
-            }
             #[allow(deprecated)]
-            MavMessage::MISSION_REQUEST(m) => {
-                (Request { seq: m.seq }, m.target_system, m.target_component)
-            }
-            MavMessage::MISSION_ACK(m) => (Ack, m.target_system, m.target_component),
+            MavMessage::MISSION_ITEM(m) => (
+                LegacyItem(Box::new(m.clone())),
+                m.target_system,
+                m.target_component,
+            ),
+            MavMessage::MISSION_REQUEST_INT(m) => (
+                Request {
+                    seq: m.seq,
+                    int: true,
+                },
+                m.target_system,
+                m.target_component,
+            ),
+            #[allow(deprecated)]
+            MavMessage::MISSION_REQUEST(m) => (
+                Request {
+                    seq: m.seq,
+                    int: false,
+                },
+                m.target_system,
+                m.target_component,
+            ),
+            MavMessage::MISSION_ACK(m) => (
+                Ack { result: m.mavtype },
+                m.target_system,
+                m.target_component,
+            ),
             MavMessage::MISSION_CLEAR_ALL(m) => (
                 ClearAll {
                     mission_type: m.mission_type,
@@ -167,24 +196,34 @@ impl Server {
                 mission_type,
             } => self.transfer.count(partner, count, mission_type, now),
             MissionRequest::Item(item) => {
+                self.transfer.use_int(true);
                 let kind = item.mission_type;
                 self.transfer
                     .item(partner, &item, now, |i| validate(kind, i, &home))
+            }
+            MissionRequest::LegacyItem(m) => {
+                self.transfer.use_int(false);
+                #[allow(deprecated)]
+                let kind = m.mission_type;
+                match legacy::item_int(&m) {
+                    Ok(item) => self
+                        .transfer
+                        .item(partner, &item, now, |i| validate(kind, i, &home)),
+                    Err(result) => self.transfer.refuse_item(partner, kind, result),
+                }
             }
             MissionRequest::RequestList { mission_type } => {
                 let items = list(&self.vehicle, &self.fence, &self.rally, mission_type);
                 self.transfer
                     .request_list(partner, mission_type, items, now)
             }
-            MissionRequest::Request { seq } => {
+            MissionRequest::Request { seq, int } => {
+                self.transfer.use_int(int);
                 let kind = self.transfer.sending();
                 let items = list(&self.vehicle, &self.fence, &self.rally, kind);
                 self.transfer.request(partner, seq, kind, items, now)
             }
-            MissionRequest::Ack => {
-                self.transfer.partner_ack(partner);
-                Vec::new()
-            }
+            MissionRequest::Ack { result } => self.transfer.partner_ack(partner, result, now),
             MissionRequest::ClearAll { mission_type } => self.clear_all(partner, mission_type),
             MissionRequest::SetCurrent { seq } => {
                 if let Err(e) = self.vehicle.set_mission_current(seq as usize) {

@@ -9,11 +9,16 @@
 //!   MISSION_ITEM_INT(i) ... -> MISSION_ACK (MAVProxy never sends the last ACK: a download
 //!   goes idle on the next request or after [`GIVE_UP`]).
 //!
+//! A partner speaking the legacy float messages (MISSION_ITEM, MISSION_REQUEST) is answered
+//! in them, as PX4 does: the last of the two kinds heard sets which (`use_int`).
+//!
 //! Every reply is addressed to the partner's system and component (MAVProxy ignores 0/0).
 //! Missions, geofences and rally points each have their own list (`mission_type`), transferred
 //! the same way; one transfer is under way at a time.
 
 use crate::mission::CAPACITY;
+#[allow(deprecated)] // MISSION_REQUEST: the legacy request, still answered as PX4 does
+use mavlink::dialects::common::MISSION_REQUEST_DATA;
 use mavlink::dialects::common::{
     MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, MISSION_COUNT_DATA,
     MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA,
@@ -74,6 +79,8 @@ pub struct Transfer {
     /// The last completed upload (partner, type, count, when), to acknowledge a repeated last
     /// item whose ACK was lost.
     completed: Option<(Partner, MavMissionType, u16, Instant)>,
+    /// Requests and items in the _INT messages (false: the legacy float ones).
+    int: bool,
 }
 
 impl Default for Transfer {
@@ -81,6 +88,7 @@ impl Default for Transfer {
         Self {
             state: State::Idle,
             completed: None,
+            int: true,
         }
     }
 }
@@ -96,13 +104,24 @@ pub fn ack(partner: &Partner, result: MavMissionResult, mission_type: MavMission
     }))
 }
 
-fn request(partner: &Partner, seq: u16, mission_type: MavMissionType) -> Out {
-    Out::Reply(MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
-        seq,
-        target_system: partner.system_id,
-        target_component: partner.component_id,
-        mission_type,
-    }))
+fn request(partner: &Partner, seq: u16, mission_type: MavMissionType, int: bool) -> Out {
+    let (target_system, target_component) = (partner.system_id, partner.component_id);
+    Out::Reply(if int {
+        MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system,
+            target_component,
+            mission_type,
+        })
+    } else {
+        #[allow(deprecated)]
+        MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA {
+            seq,
+            target_system,
+            target_component,
+            mission_type,
+        })
+    })
 }
 
 /// The three lists a vehicle keeps: mission, geofence, rally points.
@@ -115,6 +134,31 @@ pub fn is_list(mission_type: MavMissionType) -> bool {
 }
 
 impl Transfer {
+    /// Whether the partner just spoke the _INT messages (MISSION_ITEM_INT, MISSION_REQUEST_INT)
+    /// or the legacy float ones: requests and downloaded items follow (PX4's `_int_mode`).
+    pub fn use_int(&mut self, int: bool) {
+        self.int = int;
+    }
+
+    /// An item of the upload under way that cannot be read (a legacy MISSION_ITEM whose
+    /// position is not one): the upload ends with `result` at once, the list stays.
+    pub fn refuse_item(
+        &mut self,
+        partner: Partner,
+        mission_type: MavMissionType,
+        result: MavMissionResult,
+    ) -> Vec<Out> {
+        match &self.state {
+            State::Receiving {
+                partner: p, kind, ..
+            } if *p == partner && *kind == mission_type => {
+                self.state = State::Idle;
+                vec![ack(&partner, result, mission_type)]
+            }
+            _ => Vec::new(),
+        }
+    }
+
     /// The partner of a transfer under way.
     pub fn partner(&self) -> Option<Partner> {
         match &self.state {
@@ -146,7 +190,7 @@ impl Transfer {
             if *p == partner && *c == count && *kind == mission_type && items.is_empty() {
                 // The same MISSION_COUNT again before any item: our request was lost.
                 self.touch(now);
-                return vec![request(&partner, 0, mission_type)];
+                return vec![request(&partner, 0, mission_type, self.int)];
             }
             let kind = *kind;
             self.state = State::Idle;
@@ -170,7 +214,7 @@ impl Transfer {
             heard: now,
             requested: now,
         };
-        vec![request(&partner, 0, mission_type)]
+        vec![request(&partner, 0, mission_type, self.int)]
     }
 
     /// MISSION_ITEM_INT: the next item of an upload, checked by `validate`.
@@ -202,7 +246,7 @@ impl Transfer {
             // A retransmission of one we have: ask again for the one we need.
             *heard = now;
             *requested = now;
-            return vec![request(&partner, next, kind)];
+            return vec![request(&partner, next, kind, self.int)];
         }
         if item.seq > next {
             self.state = State::Idle;
@@ -216,7 +260,7 @@ impl Transfer {
         *heard = now;
         *requested = now;
         if items.len() < *count as usize {
-            return vec![request(&partner, next + 1, kind)];
+            return vec![request(&partner, next + 1, kind, self.int)];
         }
         let items = std::mem::take(items);
         self.completed = Some((partner, kind, items.len() as u16, now));
@@ -305,23 +349,49 @@ impl Transfer {
         item.target_system = partner.system_id;
         item.target_component = partner.component_id;
         item.mission_type = mission_type;
-        vec![Out::Reply(MavMessage::MISSION_ITEM_INT(item))]
+        if self.int {
+            return vec![Out::Reply(MavMessage::MISSION_ITEM_INT(item))];
+        }
+        #[allow(deprecated)]
+        let legacy = MavMessage::MISSION_ITEM(super::legacy::item_float(&item));
+        vec![Out::Reply(legacy)]
     }
 
-    /// MISSION_ACK from the partner: its download is done, or it cancelled its upload.
-    pub fn partner_ack(&mut self, partner: Partner) {
-        match &self.state {
+    /// MISSION_ACK from the partner: its download is done, or it cancelled its upload; during
+    /// an upload, UNSUPPORTED says it does not speak the messages we requested in, and the
+    /// item is requested again in the other kind (PX4 does the same).
+    pub fn partner_ack(
+        &mut self,
+        partner: Partner,
+        result: MavMissionResult,
+        now: Instant,
+    ) -> Vec<Out> {
+        match &mut self.state {
+            State::Receiving {
+                partner: p,
+                kind,
+                items,
+                heard,
+                requested,
+                ..
+            } if *p == partner && result == MavMissionResult::MAV_MISSION_UNSUPPORTED => {
+                self.int = !self.int;
+                (*heard, *requested) = (now, now);
+                vec![request(&partner, items.len() as u16, *kind, self.int)]
+            }
             State::Sending { partner: p, .. } | State::Receiving { partner: p, .. }
                 if *p == partner =>
             {
-                self.state = State::Idle
+                self.state = State::Idle;
+                Vec::new()
             }
-            _ => {}
+            _ => Vec::new(),
         }
     }
 
     /// Timers: requests an overdue item again; drops a silent transfer.
     pub fn tick(&mut self, now: Instant) -> Vec<Out> {
+        let int = self.int;
         match &mut self.state {
             State::Idle => Vec::new(),
             State::Sending { heard, .. } => {
@@ -350,7 +420,7 @@ impl Transfer {
                 }
                 if now - *requested >= RETRY {
                     *requested = now;
-                    return vec![request(&partner, items.len() as u16, kind)];
+                    return vec![request(&partner, items.len() as u16, kind, int)];
                 }
                 Vec::new()
             }
@@ -530,5 +600,68 @@ mod tests {
         assert!(
             matches!(&out[0], Out::Reply(MavMessage::MISSION_ITEM_INT(i)) if i.mission_type == FENCE)
         );
+    }
+
+    #[test]
+    #[allow(deprecated)]
+    fn a_legacy_partner_is_answered_in_the_legacy_messages_and_a_bad_item_ends_at_once() {
+        let legacy_requested = |out: &[Out]| {
+            out.iter().find_map(|o| match o {
+                Out::Reply(MavMessage::MISSION_REQUEST(r)) => Some(r.seq),
+                _ => None,
+            })
+        };
+        let mut t = Transfer::default();
+        let now = Instant::now();
+        assert_eq!(requested(&t.count(partner(), 3, MISSION, now)), Some(0));
+        // It answers with a float MISSION_ITEM: the next requests are MISSION_REQUEST.
+        t.use_int(false);
+        let out = t.item(partner(), &waypoint(0, 0.0, 0.0, 5.0), now, ok);
+        assert_eq!(legacy_requested(&out), Some(1));
+        assert_eq!(requested(&out), None);
+        let later = now + RETRY;
+        assert_eq!(
+            legacy_requested(&t.tick(later)),
+            Some(1),
+            "asked again the same way"
+        );
+        // Item 1 has no position: the upload ends with that error now, not after GIVE_UP.
+        let out = t.refuse_item(
+            partner(),
+            MISSION,
+            MavMissionResult::MAV_MISSION_INVALID_PARAM5_X,
+        );
+        assert_eq!(
+            acked(&out),
+            Some(MavMissionResult::MAV_MISSION_INVALID_PARAM5_X)
+        );
+        assert!(t.partner().is_none(), "idle");
+        assert!(t.tick(later + GIVE_UP).is_empty(), "nothing more is asked");
+        // A download with MISSION_REQUEST is answered with MISSION_ITEM in degrees.
+        let list = [waypoint(0, 0.0, 0.0, 5.0)];
+        t.request_list(partner(), MISSION, &list, now);
+        let out = t.request(partner(), 0, MISSION, &list, now);
+        assert!(
+            matches!(&out[0], Out::Reply(MavMessage::MISSION_ITEM(i)) if i.seq == 0 && i.z == 5.0),
+            "{out:?}"
+        );
+        t.use_int(true);
+        let out = t.request(partner(), 0, MISSION, &list, now);
+        assert!(matches!(
+            &out[0],
+            Out::Reply(MavMessage::MISSION_ITEM_INT(_))
+        ));
+
+        // A partner that answers MISSION_REQUEST_INT with UNSUPPORTED is asked in the other kind.
+        let mut t = Transfer::default();
+        t.count(partner(), 2, MISSION, now);
+        let out = t.partner_ack(partner(), MavMissionResult::MAV_MISSION_UNSUPPORTED, now);
+        assert_eq!(legacy_requested(&out), Some(0));
+        let out = t.partner_ack(
+            partner(),
+            MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
+            now,
+        );
+        assert!(out.is_empty() && t.partner().is_none(), "cancelled");
     }
 }

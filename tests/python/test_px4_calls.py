@@ -1,0 +1,122 @@
+"""MAVSDK calls a PX4 quadrotor serves beyond the basic flight (issue #17), in both forms,
+against the real vehicle-sim binary, each with the effect PX4 gives it:
+
+- `action.goto_location` (MAV_CMD_DO_REPOSITION as COMMAND_INT): HOLD, then flies to the
+  point and altitude and turns to the heading; a position that is not one is DENIED and
+  changes nothing;
+- `offboard.set_velocity_body` (SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED): OFFBOARD
+  starts, and forward and right are the vehicle's own."""
+
+import asyncio
+import math
+
+import pytest
+
+from mavsdk_adapters import Grpc, Native, action_result, distance, wait_until
+
+FORMS = [Native, Grpc]
+EARTH_RADIUS = 6378137.0
+
+
+def run(coro, timeout=120):
+    return asyncio.run(asyncio.wait_for(coro, timeout))
+
+
+def offset(home, north, east):
+    lat = home[0] + math.degrees(north / EARTH_RADIUS)
+    lon = home[1] + math.degrees(east / (EARTH_RADIUS * math.cos(math.radians(home[0]))))
+    return lat, lon
+
+
+async def airborne(d, vehicle):
+    await d.connect(vehicle.client_port)
+    await wait_until(lambda: _healthy(d), 10, "armable")
+    await d.arm()
+    await d.takeoff()
+    # PX4 is in HOLD before its takeoff too: wait for the height, then HOLD.
+    await wait_until(lambda: _above(d, 2.0), 20, "2 m up")
+    await wait_until(lambda: _mode(d, "HOLD"), 20, "HOLD after takeoff")
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_goto_location_flies_there_and_a_bad_position_is_denied(vehicle, form):
+    async def flight():
+        d = form()
+        try:
+            await airborne(d, vehicle)
+            home = await d.home()
+            lat, lon = offset(home, 8.0, -6.0)
+            await d.goto_location(lat, lon, home[2] + 5.0, 0.0)
+            await wait_until(lambda: _mode(d, "HOLD"), 5, "HOLD")
+            target = (8.0, -6.0, -5.0)  # NED from home
+            await wait_until(lambda: _settled(d, target, 0.3), 30, f"settled within 0.3 m of {target}")
+            await wait_until(lambda: _facing(d, 0.0), 10, "facing north (yaw 0)")
+
+            # Latitude 95 deg is no position: DENIED, and the vehicle still holds where it was.
+            with pytest.raises(Exception) as e:
+                await d.goto_location(95.0, lon, home[2] + 5.0, 0.0)
+            assert action_result(e.value) == "COMMAND_DENIED", e.value
+            await asyncio.sleep(1.0)
+            assert await _near(d.position_ned(), target, 0.3), await d.position_ned()
+        finally:
+            await d.close()
+
+    run(flight())
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_velocity_body_is_the_vehicles_own_forward_and_right(vehicle, form):
+    async def flight():
+        d = form()
+        try:
+            await airborne(d, vehicle)
+            heading = await d.heading()
+            await d.set_velocity_body(0.0, 0.0, 0.0, 0.0)
+            await d.offboard_start()
+            await wait_until(lambda: _mode(d, "OFFBOARD"), 5, "OFFBOARD")
+            # Each velocity in the vehicle's own axes: the NED velocity it reaches within 6 s
+            # (vehicle-sim takes off facing east, PX4 SIH facing north).
+            c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
+            for body, ned in [
+                ((1.5, 0.0, 0.0), (1.5 * c, 1.5 * s, 0.0)),  # forward: along the heading
+                ((0.0, 1.5, 0.0), (-1.5 * s, 1.5 * c, 0.0)),  # right: 90 deg clockwise of it
+                ((0.0, 0.0, -1.0), (0.0, 0.0, -1.0)),  # up
+            ]:
+                await d.set_velocity_body(*body, 0.0)
+                await wait_until(lambda: _flying(d, ned, 0.3), 6, f"heading {heading}: body {body} is NED {ned}")
+            assert await _facing(d, heading, 6.0), f"the heading held (yaw rate 0): {await d.heading()}"
+            await d.offboard_stop()
+            await wait_until(lambda: _mode(d, "HOLD"), 5, "HOLD after offboard.stop")
+        finally:
+            await d.close()
+
+    run(flight())
+
+
+async def _mode(d, name):
+    return await d.flight_mode() == name
+
+
+async def _facing(d, yaw_deg, tol=2.0):
+    e = (await d.heading() - yaw_deg) % 360.0
+    return min(e, 360.0 - e) < tol
+
+
+async def _healthy(d):
+    return (await d.health())["is_armable"]
+
+
+async def _above(d, metres):
+    return -(await d.position_ned())[2] > metres
+
+
+async def _flying(d, ned, tol):
+    return distance(await d.velocity_ned(), ned) < tol
+
+
+async def _settled(d, target, tol):
+    return distance(await d.position_ned(), target) < tol and distance(await d.velocity_ned(), (0, 0, 0)) < 0.2
+
+
+async def _near(value, target, tol):
+    return distance(await value, target) < tol
