@@ -168,6 +168,24 @@ class Native:
 
         await self.off.set_velocity_body(VelocityBodyYawspeed(forward, right, down, yawspeed_deg))
 
+    async def upload_geofence(self, points, inclusion=True):
+        """An inclusion (or exclusion) polygon of (lat, lon) points."""
+        from mavsdk.asyncio.plugins.geofence import GeofenceAsync
+        from mavsdk.plugins.geofence import FenceType, GeofenceData, Point, Polygon
+
+        kind = FenceType.INCLUSION if inclusion else FenceType.EXCLUSION
+        polygon = Polygon([Point(lat, lon) for lat, lon in points], kind)
+        await GeofenceAsync(self.system).upload_geofence(GeofenceData([polygon], []))
+
+    async def upload_rally_points(self, points):
+        """Rally points (lat, lon, alt above home) through mission_raw, as a QGC .plan import."""
+        from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+        from mavsdk.plugins.mission_raw import MissionItem
+
+        items = [MissionItem(i, 6, 5100, 0, 1, 0.0, 0.0, 0.0, 0.0, int(round(lat * 1e7)), int(round(lon * 1e7)), alt, 2)
+                 for i, (lat, lon, alt) in enumerate(points)]
+        await MissionRawAsync(self.system).upload_rally_points(items)
+
 
 class Grpc:
     """`mavsdk-grpc`: System(port=...).connect(system_address=...), async generators."""
@@ -303,6 +321,20 @@ class Grpc:
         from mavsdk_grpc.offboard import VelocityBodyYawspeed
 
         await self.drone.offboard.set_velocity_body(VelocityBodyYawspeed(forward, right, down, yawspeed_deg))
+
+    async def upload_geofence(self, points, inclusion=True):
+        from mavsdk_grpc.geofence import FenceType, GeofenceData, Point, Polygon
+
+        kind = FenceType.INCLUSION if inclusion else FenceType.EXCLUSION
+        polygon = Polygon([Point(lat, lon) for lat, lon in points], kind)
+        await self.drone.geofence.upload_geofence(GeofenceData([polygon], []))
+
+    async def upload_rally_points(self, points):
+        from mavsdk_grpc.mission_raw import MissionItem
+
+        items = [MissionItem(i, 6, 5100, 0, 1, 0.0, 0.0, 0.0, 0.0, int(round(lat * 1e7)), int(round(lon * 1e7)), alt, 2)
+                 for i, (lat, lon, alt) in enumerate(points)]
+        await self.drone.mission_raw.upload_rally_points(items)
 
 
 def action_result(error):

@@ -5,7 +5,11 @@ against the real vehicle-sim binary, each with the effect PX4 gives it:
   point and altitude and turns to the heading; a position that is not one is DENIED and
   changes nothing;
 - `offboard.set_velocity_body` (SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED): OFFBOARD
-  starts, and forward and right are the vehicle's own."""
+  starts, and forward and right are the vehicle's own;
+- `geofence.upload_geofence`: flying out of the polygon stops the vehicle in HOLD at the fence
+  (GF_ACTION 2, PX4's default);
+- `mission_raw.upload_rally_points`: `return_to_launch` lands at the rally point when it is
+  closer than home (RTL_TYPE 0)."""
 
 import asyncio
 import math
@@ -91,6 +95,55 @@ def test_velocity_body_is_the_vehicles_own_forward_and_right(vehicle, form):
             await d.close()
 
     run(flight())
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_geofence_upload_and_a_breach_holds_at_the_fence(vehicle, form):
+    async def flight():
+        d = form()
+        try:
+            await airborne(d, vehicle)
+            home = await d.home()
+            corners = [offset(home, n, e) for n, e in [(-10, -10), (-10, 10), (10, 10), (10, -10)]]
+            await d.upload_geofence(corners)
+            await d.set_velocity_body(0.0, 0.0, 0.0, 0.0)
+            await d.offboard_start()
+            await wait_until(lambda: _mode(d, "OFFBOARD"), 5, "OFFBOARD")
+            await d.set_velocity_body(2.0, 0.0, 0.0, 0.0)
+            await wait_until(lambda: _mode(d, "HOLD"), 15, "HOLD at the fence")
+            await asyncio.sleep(3.0)
+            n, e, _ = await d.position_ned()
+            assert max(abs(n), abs(e)) < 12.0, f"stopped at the 10 m fence: {n, e}"
+            assert max(abs(n), abs(e)) > 8.0, f"by the fence, not before it: {n, e}"
+        finally:
+            await d.close()
+
+    run(flight())
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_return_to_launch_lands_at_a_closer_rally_point(vehicle, form):
+    async def flight():
+        d = form()
+        try:
+            await airborne(d, vehicle)
+            home = await d.home()
+            await d.upload_rally_points([(*offset(home, 12.0, 0.0), 5.0)])
+            lat, lon = offset(home, 9.0, 4.0)
+            await d.goto_location(lat, lon, home[2] + 4.0, float("nan"))
+            await wait_until(lambda: _settled(d, (9.0, 4.0, -4.0), 0.5), 30, "at (9, 4)")
+            await d.return_to_launch()
+            await wait_until(lambda: _landed(d), 60, "landed")
+            n, e, _ = await d.position_ned()
+            assert math.hypot(n - 12.0, e) < 1.0, f"at the rally point (12 m north), not home: {n, e}"
+        finally:
+            await d.close()
+
+    run(flight(), timeout=150)
+
+
+async def _landed(d):
+    return await d.landed_state() == "ON_GROUND"
 
 
 async def _mode(d, name):

@@ -83,6 +83,7 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
         "vehicle",
         "battery.rs",
         "home.rs",
+        "geofence.rs",
         "params.rs",
         "view/track.rs",
         "view/plan.rs",

@@ -96,6 +96,34 @@ pub struct Settings {
     /// COM_LOW_BAT_ACT: what a critical battery does when flying: 0 warn, 1 return to launch,
     /// 2 land (PX4's values; 3 acts as 1 here).
     pub low_battery_action: f64,
+    /// The geofence and where a return goes.
+    pub safety: Safety,
+}
+
+/// The geofence's action and limits, and the return's destination (PX4's names and defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Safety {
+    /// GF_ACTION: on a breach, 0 nothing, 1 warn, 2 HOLD, 3 return, 4 terminate (the rotors
+    /// stop), 5 land.
+    pub geofence_action: f64,
+    /// GF_MAX_HOR_DIST: largest distance from home, m (0: none).
+    pub max_distance: f64,
+    /// GF_MAX_VER_DIST: largest height above home, m (0: none).
+    pub max_height: f64,
+    /// RTL_TYPE: 0 the closest of home and the rally points; 1 and 5 the closest rally point
+    /// (home if none); 2 to 4 home (there are no mission landings here).
+    pub rtl_type: f64,
+}
+
+impl Default for Safety {
+    fn default() -> Self {
+        Self {
+            geofence_action: 2.0,
+            max_distance: 0.0,
+            max_height: 0.0,
+            rtl_type: 0.0,
+        }
+    }
 }
 
 /// One parameter: its name, range, and how to read and write it.
@@ -222,6 +250,10 @@ pub static PARAMS: &[ParamDef] = &[
     param!("BAT_LOW_THR", 0.0, 0.5, |s| s.battery.low_threshold),
     param!("BAT_CRIT_THR", 0.0, 0.5, |s| s.battery.critical_threshold),
     param!("COM_LOW_BAT_ACT", 0.0, 3.0, |s| s.low_battery_action),
+    param!("GF_ACTION", 0.0, 5.0, |s| s.safety.geofence_action),
+    param!("GF_MAX_HOR_DIST", 0.0, 10_000.0, |s| s.safety.max_distance),
+    param!("GF_MAX_VER_DIST", 0.0, 10_000.0, |s| s.safety.max_height),
+    param!("RTL_TYPE", 0.0, 5.0, |s| s.safety.rtl_type),
     param!("SIM_BAT_EFF", 0.1, 1.0, |s| s.battery.efficiency),
     param!("SIM_BAT_AVIONICS", 0.0, 10.0, |s| s.battery.avionics_a),
     param!("RTL_RETURN_ALT", 1.0, 500.0, |s| s

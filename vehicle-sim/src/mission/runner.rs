@@ -70,6 +70,8 @@ pub enum Progress {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rtl {
     phase: RtlPhase,
+    /// Where it lands: (east, north) m from home (home itself, or a rally point).
+    destination: [f64; 2],
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -84,11 +86,20 @@ impl Default for Rtl {
     fn default() -> Self {
         Self {
             phase: RtlPhase::Start,
+            destination: [0.0, 0.0],
         }
     }
 }
 
 impl Rtl {
+    /// A return to `destination` ((east, north) m from home: a rally point) instead of home.
+    pub fn to(destination: [f64; 2]) -> Self {
+        Self {
+            destination,
+            ..Self::default()
+        }
+    }
+
     /// Descending to land.
     pub fn landing(&self) -> bool {
         self.phase == RtlPhase::Land
@@ -107,7 +118,8 @@ impl Rtl {
             }
         }
         if let RtlPhase::Return { .. } = self.phase {
-            if p.xy().norm() < DEFAULT_ACCEPTANCE {
+            let [e, n] = self.destination;
+            if (p.x - e).hypot(p.y - n) < DEFAULT_ACCEPTANCE {
                 self.phase = RtlPhase::Land;
             }
         }
@@ -123,14 +135,17 @@ impl Rtl {
             ),
             RtlPhase::Return { altitude } => (
                 Target::Position {
-                    position: Vector3::new(0.0, 0.0, altitude),
+                    position: Vector3::new(self.destination[0], self.destination[1], altitude),
                     xy_speed: cruise,
                     climb_rate: None,
                     yaw: None,
                 },
                 false,
             ),
-            RtlPhase::Land | RtlPhase::Start => (Target::Descend { x: 0.0, y: 0.0 }, s.landed),
+            RtlPhase::Land | RtlPhase::Start => {
+                let [x, y] = self.destination;
+                (Target::Descend { x, y }, s.landed)
+            }
         }
     }
 }

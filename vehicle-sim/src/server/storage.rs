@@ -128,6 +128,7 @@ impl Server {
         }
         self.fence = loaded.fence;
         self.rally = loaded.rally;
+        self.enforce_lists();
         self.view_lists();
     }
 

@@ -3,7 +3,7 @@
 //! COMMAND_ACK and a STATUSTEXT.
 
 use super::{Event, Refusal, Vehicle};
-use crate::mission::runner::{Rtl, Runner};
+use crate::mission::runner::Runner;
 use mavlink::dialects::common::MavSeverity;
 use nalgebra::Vector4;
 use protocol::mode::FlightMode;
@@ -114,7 +114,7 @@ impl Vehicle {
                     "Return to launch denied: not flying".into(),
                 ))
             }
-            FlightMode::ReturnToLaunch => self.rtl = Rtl::default(),
+            FlightMode::ReturnToLaunch => self.rtl = self.new_return(),
             _ => {}
         }
         self.switch(mode);

@@ -1,5 +1,6 @@
 //! The failsafes: offboard setpoints lost (-> LOITER), the battery low and critical
-//! (COM_LOW_BAT_ACT), the ground (touchdown, landed disarm, hard impact).
+//! (COM_LOW_BAT_ACT), the geofence (GF_ACTION), the ground (touchdown, landed disarm, hard
+//! impact); and where a return goes (RTL_TYPE: home or a rally point).
 
 use super::Vehicle;
 use crate::battery::{rotor_power, Charge};
@@ -59,9 +60,60 @@ impl Vehicle {
         );
         if flying && mode != self.mode {
             if mode == FlightMode::ReturnToLaunch {
-                self.rtl = Rtl::default();
+                self.rtl = self.new_return();
             }
             self.switch(mode);
+        }
+    }
+
+    /// A return to launch as RTL_TYPE says: home, or the closest rally point.
+    pub(super) fn new_return(&self) -> Rtl {
+        let p = self.plant.state.position;
+        let away = |d: &[f64; 2]| (p.x - d[0]).hypot(p.y - d[1]);
+        let closest = |candidates: &mut dyn Iterator<Item = [f64; 2]>| {
+            candidates.min_by(|a, b| away(a).total_cmp(&away(b)))
+        };
+        let home = [0.0, 0.0];
+        let destination = match self.settings.safety.rtl_type.round() as i64 {
+            0 | 3 => closest(&mut self.rally.iter().copied().chain([home])),
+            1 | 5 => closest(&mut self.rally.iter().copied()),
+            _ => None,
+        };
+        Rtl::to(destination.unwrap_or(home))
+    }
+
+    /// The geofence (PX4's GF_ACTION), flying only: on entering a breach, a CRITICAL
+    /// STATUSTEXT in PX4's words and the action, once; back inside, the next breach acts again.
+    pub(super) fn geofence_check(&mut self) {
+        let safety = self.settings.safety;
+        let action = safety.geofence_action.round() as i64;
+        if !self.armed || self.landed || action == 0 {
+            self.fence_breached = false;
+            return;
+        }
+        let breach = self.geofence.breach(
+            &self.plant.state.position,
+            safety.max_distance,
+            safety.max_height,
+        );
+        let Some(breach) = breach else {
+            self.fence_breached = false;
+            return;
+        };
+        if self.fence_breached {
+            return;
+        }
+        self.fence_breached = true;
+        self.text(MavSeverity::MAV_SEVERITY_CRITICAL, breach.text());
+        match action {
+            2 => self.switch(FlightMode::Loiter),
+            3 => {
+                self.rtl = self.new_return();
+                self.switch(FlightMode::ReturnToLaunch);
+            }
+            4 => self.do_disarm("Flight termination: geofence"),
+            5 => self.switch(FlightMode::Land),
+            _ => {}
         }
     }
 
@@ -99,5 +151,100 @@ impl Vehicle {
                 self.do_disarm("Landed: disarmed");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geofence::{Geofence, Zone};
+    use crate::params::Settings;
+    use protocol::setpoint::{PositionSetpoint, Setpoint};
+
+    fn run(v: &mut Vehicle, seconds: f64) {
+        for _ in 0..(seconds * 1000.0).round() as usize {
+            v.step(1e-3);
+        }
+    }
+
+    fn hovering(settings: Settings) -> Vehicle {
+        let mut v = Vehicle::new(settings);
+        v.arm().unwrap();
+        v.takeoff(None).unwrap();
+        run(&mut v, 6.0);
+        v
+    }
+
+    /// Flies east at 2 m/s in OFFBOARD (setpoints kept live) for `seconds`.
+    fn fly_east(v: &mut Vehicle, seconds: f64) {
+        let east = PositionSetpoint {
+            position: [None, None, Some(2.5)],
+            velocity: [Some(2.0), Some(0.0), None],
+            acceleration: [None; 3],
+            yaw: None,
+            yaw_rate: None,
+        };
+        v.accept_setpoint(Setpoint::Position(east));
+        v.set_mode(FlightMode::Offboard).unwrap();
+        for _ in 0..(seconds * 10.0) as usize {
+            if v.mode() == FlightMode::Offboard {
+                v.accept_setpoint(Setpoint::Position(east));
+            }
+            run(v, 0.1);
+        }
+    }
+
+    fn square(half: f64) -> Geofence {
+        Geofence {
+            zones: vec![Zone::Polygon {
+                inclusion: true,
+                points: vec![[-half, -half], [half, -half], [half, half], [-half, half]],
+            }],
+        }
+    }
+
+    #[test]
+    fn a_breach_holds_by_default_with_px4s_words_once() {
+        let mut v = hovering(Settings::default());
+        v.geofence = square(8.0);
+        v.events.clear();
+        fly_east(&mut v, 8.0);
+        assert_eq!(v.mode(), FlightMode::Loiter, "GF_ACTION 2: HOLD");
+        let x = v.plant.state.position.x;
+        assert!(
+            (x - 8.0).abs() < 1.0,
+            "holding where it crossed the fence: {x}"
+        );
+        let texts: Vec<_> = v
+            .events
+            .iter()
+            .filter(|e| matches!(e, super::super::Event::Text(_, t) if t.starts_with("Geofence")))
+            .collect();
+        assert_eq!(texts.len(), 1, "{texts:?}");
+    }
+
+    #[test]
+    fn gf_action_return_lands_at_the_closest_rally_point_and_none_ignores_the_fence() {
+        let mut s = Settings::default();
+        s.safety.geofence_action = 3.0;
+        let mut v = hovering(s.clone());
+        v.geofence = square(8.0);
+        v.rally = vec![[12.0, 3.0], [-40.0, 0.0]];
+        fly_east(&mut v, 8.0);
+        assert_eq!(v.mode(), FlightMode::ReturnToLaunch);
+        run(&mut v, 40.0);
+        let p = v.plant.state.position;
+        assert!(v.landed(), "landed");
+        assert!(
+            (p.x - 12.0).hypot(p.y - 3.0) < 1.0,
+            "at the rally point closer than home: {p}"
+        );
+
+        s.safety.geofence_action = 0.0;
+        let mut v = hovering(s);
+        v.geofence = square(8.0);
+        fly_east(&mut v, 8.0);
+        assert_eq!(v.mode(), FlightMode::Offboard, "GF_ACTION 0: nothing");
+        assert!(v.plant.state.position.x > 12.0);
     }
 }

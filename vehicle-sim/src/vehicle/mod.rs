@@ -72,6 +72,12 @@ pub struct Vehicle {
     /// Horizontal speed limit while holding, m/s (`None`: the position loop's own; DO_REPOSITION
     /// sets MPC_XY_CRUISE or its speed).
     hold_speed: Option<f64>,
+    /// The geofence enforced (the fence list, placed from home).
+    pub geofence: crate::geofence::Geofence,
+    /// The breach acted on (cleared when the vehicle is back inside).
+    fence_breached: bool,
+    /// Rally points, (east, north) m from home: where a return may land (RTL_TYPE).
+    pub rally: Vec<[f64; 2]>,
     takeoff_altitude: f64,
     touchdown_time: Option<f64>,
     /// Airborne at some time since arming (PX4 disarms on landing only after a flight).
@@ -111,6 +117,9 @@ impl Vehicle {
             hold: Vector3::zeros(),
             hold_yaw: 0.0,
             hold_speed: None,
+            geofence: Default::default(),
+            fence_breached: false,
+            rally: Vec::new(),
             takeoff_altitude: 0.0,
             touchdown_time: None,
             flown_since_arming: false,
@@ -233,6 +242,7 @@ impl Vehicle {
     /// One physics step of `dt` seconds: mode logic, onboard loops, plant, ground events.
     pub fn step(&mut self, dt: f64) {
         self.offboard_loss();
+        self.geofence_check();
         let cmd = if self.armed {
             self.control(dt)
         } else {

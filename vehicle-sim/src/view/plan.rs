@@ -19,52 +19,9 @@ pub struct PlanView {
     pub rally: Vec<[f64; 3]>,
 }
 
-/// One geofence shape.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(tag = "shape", rename_all = "lowercase")]
-pub enum FenceShape {
-    /// A polygon (east, north vertices).
-    Polygon {
-        /// Inclusion (stay inside) or exclusion (stay out).
-        inclusion: bool,
-        /// Vertices, m.
-        points: Vec<[f64; 2]>,
-    },
-    /// A circle.
-    Circle {
-        /// Inclusion or exclusion.
-        inclusion: bool,
-        /// Centre (east, north), m.
-        center: [f64; 2],
-        /// Radius, m.
-        radius: f64,
-    },
-}
-
-/// Whether an item's `x`/`y` are a latitude and longitude in degE7 (the `_INT` frames are
-/// deprecated, but older ground stations still send them).
-#[allow(deprecated)]
-fn global(frame: MavFrame) -> bool {
-    use MavFrame::*;
-    matches!(
-        frame,
-        MAV_FRAME_GLOBAL
-            | MAV_FRAME_GLOBAL_RELATIVE_ALT
-            | MAV_FRAME_GLOBAL_INT
-            | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-            | MAV_FRAME_GLOBAL_TERRAIN_ALT
-            | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
-    )
-}
-
-/// (east, north) of an item from `home`, if it has a finite, non-zero position.
-fn place(item: &MISSION_ITEM_INT_DATA, home: &Home) -> Option<[f64; 2]> {
-    if !global(item.frame) || (item.x == 0 && item.y == 0) {
-        return None;
-    }
-    let (north, east) = home.local(item.x as f64 * 1e-7, item.y as f64 * 1e-7);
-    (north.is_finite() && east.is_finite()).then_some([east, north])
-}
+use crate::geofence::place;
+/// One geofence shape: the zone the vehicle enforces.
+pub use crate::geofence::Zone as FenceShape;
 
 /// Height above home of an item, m (AMSL frames less home's altitude).
 #[allow(deprecated)]
@@ -91,62 +48,9 @@ impl PlanView {
             .collect();
     }
 
-    /// The fence: polygons from consecutive vertices (each vertex's `param1` is its polygon's
-    /// vertex count, as MAVLink's fence protocol says), circles from `param1`'s radius.
+    /// The fence: the zones the vehicle enforces ([`crate::geofence::zones`]).
     pub fn set_fence(&mut self, items: &[MISSION_ITEM_INT_DATA], home: &Home) {
-        use MavCmd::*;
-        self.fence.clear();
-        let mut open: Option<(bool, usize, Vec<[f64; 2]>)> = None;
-        for i in items {
-            let Some(p) = place(i, home) else { continue };
-            let polygon = match i.command {
-                MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION => Some(true),
-                MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION => Some(false),
-                _ => None,
-            };
-            if let Some(inclusion) = polygon {
-                let count = if i.param1.is_finite() && i.param1 >= 3.0 {
-                    i.param1 as usize
-                } else {
-                    3
-                };
-                let (inc, want, mut points) = match open.take() {
-                    Some(o) if o.0 == inclusion && o.2.len() < o.1 => o,
-                    Some(o) => {
-                        self.close(o);
-                        (inclusion, count, Vec::new())
-                    }
-                    None => (inclusion, count, Vec::new()),
-                };
-                points.push(p);
-                open = Some((inc, want, points));
-                continue;
-            }
-            if let Some(o) = open.take() {
-                self.close(o);
-            }
-            let inclusion = match i.command {
-                MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION => true,
-                MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION => false,
-                _ => continue,
-            };
-            if i.param1.is_finite() && i.param1 > 0.0 {
-                self.fence.push(FenceShape::Circle {
-                    inclusion,
-                    center: p,
-                    radius: i.param1 as f64,
-                });
-            }
-        }
-        if let Some(o) = open.take() {
-            self.close(o);
-        }
-    }
-
-    fn close(&mut self, (inclusion, _, points): (bool, usize, Vec<[f64; 2]>)) {
-        if points.len() >= 3 {
-            self.fence.push(FenceShape::Polygon { inclusion, points });
-        }
+        self.fence = crate::geofence::zones(items, home);
     }
 
     /// Rally points.

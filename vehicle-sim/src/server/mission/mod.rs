@@ -298,6 +298,7 @@ impl Server {
             MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally = items,
             _ => return false,
         }
+        self.enforce_lists();
         self.view_lists();
         if n > 0 {
             let what = match kind {
@@ -315,6 +316,17 @@ impl Server {
 
     /// Timers of a transfer under way (simulated time in real time, the wall clock in lockstep:
     /// [`Server::protocol_now`]).
+    /// Gives the vehicle the fence to enforce and the rally points a return may land at.
+    pub(super) fn enforce_lists(&mut self) {
+        self.vehicle.geofence.zones = crate::geofence::zones(&self.fence, &self.home);
+        self.vehicle.rally = self
+            .rally
+            .iter()
+            .filter(|i| i.command == MavCmd::MAV_CMD_NAV_RALLY_POINT)
+            .filter_map(|i| crate::geofence::place(i, &self.home))
+            .collect();
+    }
+
     pub(super) fn mission_tick(&mut self) {
         if let Some(partner) = self.transfer.partner() {
             let outs = self.transfer.tick(self.protocol_now());
