@@ -32,6 +32,19 @@ def offset(home, north, east):
     return lat, lon
 
 
+def fly(form, vehicle, body, timeout=120):
+    """Connects `form`'s client to `vehicle`, takes off, runs `body(client)`, closes."""
+    async def flight():
+        d = form()
+        try:
+            await airborne(d, vehicle)
+            await body(d)
+        finally:
+            await d.close()
+
+    run(flight(), timeout)
+
+
 async def airborne(d, vehicle):
     await d.connect(vehicle.client_port)
     await wait_until(lambda: _healthy(d), 10, "armable")
@@ -44,102 +57,82 @@ async def airborne(d, vehicle):
 
 @pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
 def test_goto_location_flies_there_and_a_bad_position_is_denied(vehicle, form):
-    async def flight():
-        d = form()
-        try:
-            await airborne(d, vehicle)
-            home = await d.home()
-            lat, lon = offset(home, 8.0, -6.0)
-            await d.goto_location(lat, lon, home[2] + 5.0, 0.0)
-            await wait_until(lambda: _mode(d, "HOLD"), 5, "HOLD")
-            target = (8.0, -6.0, -5.0)  # NED from home
-            await wait_until(lambda: _settled(d, target, 0.3), 30, f"settled within 0.3 m of {target}")
-            await wait_until(lambda: _facing(d, 0.0), 10, "facing north (yaw 0)")
+    async def body(d):
+        home = await d.home()
+        lat, lon = offset(home, 8.0, -6.0)
+        await d.goto_location(lat, lon, home[2] + 5.0, 0.0)
+        await wait_until(lambda: _mode(d, "HOLD"), 5, "HOLD")
+        target = (8.0, -6.0, -5.0)  # NED from home
+        await wait_until(lambda: _settled(d, target, 0.3), 30, f"settled within 0.3 m of {target}")
+        await wait_until(lambda: _facing(d, 0.0), 10, "facing north (yaw 0)")
 
-            # Latitude 95 deg is no position: DENIED, and the vehicle still holds where it was.
-            with pytest.raises(Exception) as e:
-                await d.goto_location(95.0, lon, home[2] + 5.0, 0.0)
-            assert action_result(e.value) == "COMMAND_DENIED", e.value
-            await asyncio.sleep(1.0)
-            assert await _near(d.position_ned(), target, 0.3), await d.position_ned()
-        finally:
-            await d.close()
+        # Latitude 95 deg is no position: DENIED, and the vehicle still holds where it was.
+        with pytest.raises(Exception) as e:
+            await d.goto_location(95.0, lon, home[2] + 5.0, 0.0)
+        assert action_result(e.value) == "COMMAND_DENIED", e.value
+        await asyncio.sleep(1.0)
+        assert await _near(d.position_ned(), target, 0.3), await d.position_ned()
 
-    run(flight())
+    fly(form, vehicle, body)
 
 
 @pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
 def test_velocity_body_is_the_vehicles_own_forward_and_right(vehicle, form):
-    async def flight():
-        d = form()
-        try:
-            await airborne(d, vehicle)
-            heading = await d.heading()
-            await d.set_velocity_body(0.0, 0.0, 0.0, 0.0)
-            await d.offboard_start()
-            await wait_until(lambda: _mode(d, "OFFBOARD"), 5, "OFFBOARD")
-            # Each velocity in the vehicle's own axes: the NED velocity it reaches within 6 s
-            # (vehicle-sim takes off facing east, PX4 SIH facing north).
-            c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
-            for body, ned in [
-                ((1.5, 0.0, 0.0), (1.5 * c, 1.5 * s, 0.0)),  # forward: along the heading
-                ((0.0, 1.5, 0.0), (-1.5 * s, 1.5 * c, 0.0)),  # right: 90 deg clockwise of it
-                ((0.0, 0.0, -1.0), (0.0, 0.0, -1.0)),  # up
-            ]:
-                await d.set_velocity_body(*body, 0.0)
-                await wait_until(lambda: _flying(d, ned, 0.3), 6, f"heading {heading}: body {body} is NED {ned}")
-            assert await _facing(d, heading, 6.0), f"the heading held (yaw rate 0): {await d.heading()}"
-            await d.offboard_stop()
-            await wait_until(lambda: _mode(d, "HOLD"), 5, "HOLD after offboard.stop")
-        finally:
-            await d.close()
+    async def body(d):
+        heading = await d.heading()
+        await d.set_velocity_body(0.0, 0.0, 0.0, 0.0)
+        await d.offboard_start()
+        await wait_until(lambda: _mode(d, "OFFBOARD"), 5, "OFFBOARD")
+        # Each velocity in the vehicle's own axes: the NED velocity it reaches within 6 s
+        # (vehicle-sim takes off facing east, PX4 SIH facing north).
+        c, s = math.cos(math.radians(heading)), math.sin(math.radians(heading))
+        for body, ned in [
+            ((1.5, 0.0, 0.0), (1.5 * c, 1.5 * s, 0.0)),  # forward: along the heading
+            ((0.0, 1.5, 0.0), (-1.5 * s, 1.5 * c, 0.0)),  # right: 90 deg clockwise of it
+            ((0.0, 0.0, -1.0), (0.0, 0.0, -1.0)),  # up
+        ]:
+            await d.set_velocity_body(*body, 0.0)
+            await wait_until(lambda: _flying(d, ned, 0.3), 6, f"heading {heading}: body {body} is NED {ned}")
+        assert await _facing(d, heading, 6.0), f"the heading held (yaw rate 0): {await d.heading()}"
+        await d.offboard_stop()
+        await wait_until(lambda: _mode(d, "HOLD"), 5, "HOLD after offboard.stop")
 
-    run(flight())
+    fly(form, vehicle, body)
 
 
 @pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
 def test_geofence_upload_and_a_breach_holds_at_the_fence(vehicle, form):
-    async def flight():
-        d = form()
-        try:
-            await airborne(d, vehicle)
-            home = await d.home()
-            corners = [offset(home, n, e) for n, e in [(-10, -10), (-10, 10), (10, 10), (10, -10)]]
-            await d.upload_geofence(corners)
-            await d.set_velocity_body(0.0, 0.0, 0.0, 0.0)
-            await d.offboard_start()
-            await wait_until(lambda: _mode(d, "OFFBOARD"), 5, "OFFBOARD")
-            await d.set_velocity_body(2.0, 0.0, 0.0, 0.0)
-            await wait_until(lambda: _mode(d, "HOLD"), 15, "HOLD at the fence")
-            await asyncio.sleep(3.0)
-            n, e, _ = await d.position_ned()
-            assert max(abs(n), abs(e)) < 12.0, f"stopped at the 10 m fence: {n, e}"
-            assert max(abs(n), abs(e)) > 8.0, f"by the fence, not before it: {n, e}"
-        finally:
-            await d.close()
+    async def body(d):
+        home = await d.home()
+        corners = [offset(home, n, e) for n, e in [(-10, -10), (-10, 10), (10, 10), (10, -10)]]
+        await d.upload_geofence(corners)
+        await d.set_velocity_body(0.0, 0.0, 0.0, 0.0)
+        await d.offboard_start()
+        await wait_until(lambda: _mode(d, "OFFBOARD"), 5, "OFFBOARD")
+        await d.set_velocity_body(2.0, 0.0, 0.0, 0.0)
+        await wait_until(lambda: _mode(d, "HOLD"), 15, "HOLD at the fence")
+        await asyncio.sleep(3.0)
+        n, e, _ = await d.position_ned()
+        assert max(abs(n), abs(e)) < 12.0, f"stopped at the 10 m fence: {n, e}"
+        assert max(abs(n), abs(e)) > 8.0, f"by the fence, not before it: {n, e}"
 
-    run(flight())
+    fly(form, vehicle, body)
 
 
 @pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
 def test_return_to_launch_lands_at_a_closer_rally_point(vehicle, form):
-    async def flight():
-        d = form()
-        try:
-            await airborne(d, vehicle)
-            home = await d.home()
-            await d.upload_rally_points([(*offset(home, 12.0, 0.0), 5.0)])
-            lat, lon = offset(home, 9.0, 4.0)
-            await d.goto_location(lat, lon, home[2] + 4.0, float("nan"))
-            await wait_until(lambda: _settled(d, (9.0, 4.0, -4.0), 0.5), 30, "at (9, 4)")
-            await d.return_to_launch()
-            await wait_until(lambda: _landed(d), 60, "landed")
-            n, e, _ = await d.position_ned()
-            assert math.hypot(n - 12.0, e) < 1.0, f"at the rally point (12 m north), not home: {n, e}"
-        finally:
-            await d.close()
+    async def body(d):
+        home = await d.home()
+        await d.upload_rally_points([(*offset(home, 12.0, 0.0), 5.0)])
+        lat, lon = offset(home, 9.0, 4.0)
+        await d.goto_location(lat, lon, home[2] + 4.0, float("nan"))
+        await wait_until(lambda: _settled(d, (9.0, 4.0, -4.0), 0.5), 30, "at (9, 4)")
+        await d.return_to_launch()
+        await wait_until(lambda: _landed(d), 60, "landed")
+        n, e, _ = await d.position_ned()
+        assert math.hypot(n - 12.0, e) < 1.0, f"at the rally point (12 m north), not home: {n, e}"
 
-    run(flight(), timeout=150)
+    fly(form, vehicle, body, timeout=150)
 
 
 async def _landed(d):
