@@ -2,7 +2,8 @@
 //!
 //! Main modes: MANUAL 1, ALTCTL 2, POSCTL 3, AUTO 4, ACRO 5, OFFBOARD 6, STABILIZED 7.
 //! AUTO sub-modes: READY 1, TAKEOFF 2, LOITER 3, MISSION 4, RTL 5, LAND 6.
-//! vehicle-sim flies OFFBOARD, POSCTL and AUTO TAKEOFF, LOITER, MISSION, RTL, LAND.
+//! POSCTL sub-modes: POSCTL 0, ORBIT 1.
+//! vehicle-sim flies OFFBOARD, POSCTL, POSCTL.ORBIT and AUTO TAKEOFF, LOITER, MISSION, RTL, LAND.
 
 use std::fmt;
 
@@ -22,6 +23,8 @@ pub const PX4_SUB_MISSION: u8 = 4;
 pub const PX4_SUB_RTL: u8 = 5;
 /// AUTO sub-mode LAND.
 pub const PX4_SUB_LAND: u8 = 6;
+/// POSCTL sub-mode ORBIT (MAV_CMD_DO_ORBIT).
+pub const PX4_SUB_ORBIT: u8 = 1;
 
 /// The flight modes vehicle-sim flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -40,11 +43,13 @@ pub enum FlightMode {
     Mission,
     /// AUTO.RTL: climb to RTL_RETURN_ALT, fly home, land, disarm.
     ReturnToLaunch,
+    /// POSCTL.ORBIT: circle a centre (MAV_CMD_DO_ORBIT).
+    Orbit,
 }
 
 impl FlightMode {
     /// Every mode, in a stable order.
-    pub const ALL: [FlightMode; 7] = [
+    pub const ALL: [FlightMode; 8] = [
         FlightMode::Offboard,
         FlightMode::Takeoff,
         FlightMode::Loiter,
@@ -52,6 +57,7 @@ impl FlightMode {
         FlightMode::Position,
         FlightMode::Mission,
         FlightMode::ReturnToLaunch,
+        FlightMode::Orbit,
     ];
 
     /// `(main, sub)` in PX4's numbering.
@@ -64,6 +70,7 @@ impl FlightMode {
             FlightMode::Position => (PX4_MAIN_POSCTL, 0),
             FlightMode::Mission => (PX4_MAIN_AUTO, PX4_SUB_MISSION),
             FlightMode::ReturnToLaunch => (PX4_MAIN_AUTO, PX4_SUB_RTL),
+            FlightMode::Orbit => (PX4_MAIN_POSCTL, PX4_SUB_ORBIT),
         }
     }
 
@@ -89,6 +96,7 @@ impl FlightMode {
             (PX4_MAIN_AUTO, PX4_SUB_LAND) => Some(FlightMode::Land),
             (PX4_MAIN_AUTO, PX4_SUB_MISSION) => Some(FlightMode::Mission),
             (PX4_MAIN_AUTO, PX4_SUB_RTL) => Some(FlightMode::ReturnToLaunch),
+            (PX4_MAIN_POSCTL, PX4_SUB_ORBIT) => Some(FlightMode::Orbit),
             (PX4_MAIN_POSCTL, _) => Some(FlightMode::Position),
             _ => None,
         }
@@ -104,6 +112,7 @@ impl FlightMode {
             FlightMode::Position => "POSCTL",
             FlightMode::Mission => "MISSION",
             FlightMode::ReturnToLaunch => "RTL",
+            FlightMode::Orbit => "ORBIT",
         }
     }
 }
@@ -131,5 +140,7 @@ mod tests {
         assert_eq!(FlightMode::from_px4(4, 5), Some(FlightMode::ReturnToLaunch));
         assert_eq!(FlightMode::from_px4(4, 1), None, "AUTO.READY is not flown");
         assert_eq!(FlightMode::from_px4(1, 0), None, "MANUAL is not flown");
+        assert_eq!(FlightMode::Orbit.custom_mode(), (3 << 16) | (1 << 24));
+        assert_eq!(FlightMode::from_px4(3, 0), Some(FlightMode::Position));
     }
 }

@@ -163,6 +163,12 @@ class Native:
     async def goto_location(self, lat, lon, alt_amsl, yaw_deg):
         await self.act.goto_location(lat, lon, alt_amsl, yaw_deg)
 
+    async def do_orbit(self, radius, velocity, facing_centre, lat, lon, alt_amsl):
+        from mavsdk.plugins.action import OrbitYawBehavior
+
+        yaw = OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER if facing_centre else OrbitYawBehavior.HOLD_INITIAL_HEADING
+        await self.act.do_orbit(radius, velocity, yaw, lat, lon, alt_amsl)
+
     async def set_velocity_body(self, forward, right, down, yawspeed_deg):
         from mavsdk.plugins.offboard import VelocityBodyYawspeed
 
@@ -316,6 +322,12 @@ class Grpc:
 
     async def goto_location(self, lat, lon, alt_amsl, yaw_deg):
         await self.drone.action.goto_location(lat, lon, alt_amsl, yaw_deg)
+
+    async def do_orbit(self, radius, velocity, facing_centre, lat, lon, alt_amsl):
+        from mavsdk_grpc.action import OrbitYawBehavior
+
+        yaw = OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER if facing_centre else OrbitYawBehavior.HOLD_INITIAL_HEADING
+        await self.drone.action.do_orbit(radius, velocity, yaw, lat, lon, alt_amsl)
 
     async def set_velocity_body(self, forward, right, down, yawspeed_deg):
         from mavsdk_grpc.offboard import VelocityBodyYawspeed

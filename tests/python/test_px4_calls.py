@@ -9,7 +9,9 @@ against the real vehicle-sim binary, each with the effect PX4 gives it:
 - `geofence.upload_geofence`: flying out of the polygon stops the vehicle in HOLD at the fence
   (GF_ACTION 2, PX4's default);
 - `mission_raw.upload_rally_points`: `return_to_launch` lands at the rally point when it is
-  closer than home (RTL_TYPE 0)."""
+  closer than home (RTL_TYPE 0);
+- `action.do_orbit` (MAV_CMD_DO_ORBIT): the vehicle circles the centre at the radius and speed,
+  clockwise for a positive radius, facing the centre."""
 
 import asyncio
 import math
@@ -133,6 +135,28 @@ def test_return_to_launch_lands_at_a_closer_rally_point(vehicle, form):
         assert math.hypot(n - 12.0, e) < 1.0, f"at the rally point (12 m north), not home: {n, e}"
 
     fly(form, vehicle, body, timeout=150)
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_do_orbit_circles_the_centre_at_its_radius_and_speed(vehicle, form):
+    async def body(d):
+        home = await d.home()
+        lat, lon = offset(home, 0.0, 6.0)
+        await d.do_orbit(5.0, 2.0, True, lat, lon, home[2] + 4.0)
+        await asyncio.sleep(15.0)
+        angles = []
+        for _ in range(12):
+            n, e, dn = await d.position_ned()
+            assert abs(math.hypot(n, e - 6.0) - 5.0) < 0.6, f"on the 5 m circle: {n, e}"
+            assert abs(-dn - 4.0) < 0.5, f"at 4 m: {dn}"
+            speed = math.hypot(*(await d.velocity_ned())[:2])
+            assert abs(speed - 2.0) < 0.4, f"at 2 m/s: {speed}"
+            angles.append(math.atan2(n, e - 6.0))
+            await asyncio.sleep(0.5)
+        turned = sum(math.remainder(b - a, math.tau) for a, b in zip(angles, angles[1:]))
+        assert turned < -1.5, f"clockwise from above (negative turn, about -2.2 rad in 5.5 s): {turned}"
+
+    fly(form, vehicle, body)
 
 
 async def _landed(d):

@@ -4,7 +4,7 @@
 //! Parsing reads the seven parameters once, by name; executing never looks at a raw parameter.
 
 use super::Server;
-use crate::vehicle::{Refusal, Reposition};
+use crate::vehicle::{OrbitRequest, Refusal, Reposition};
 use mavlink::dialects::common::{
     MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, MavSeverity, AUTOPILOT_VERSION_DATA,
     COMMAND_ACK_DATA, COMMAND_INT_DATA, COMMAND_LONG_DATA, MESSAGE_INTERVAL_DATA,
@@ -141,6 +141,21 @@ pub enum Command {
         /// m AMSL.
         altitude_amsl: Option<f64>,
     },
+    /// DO_ORBIT (PX4: POSCTL.ORBIT): param1 radius (m, positive clockwise), param2 tangential
+    /// speed (m/s), param3 ORBIT_YAW_BEHAVIOUR, params 5-7 the centre's latitude, longitude
+    /// (deg) and altitude (m AMSL); `None` keeps what is in force.
+    Orbit {
+        /// m, signed.
+        radius: Option<f64>,
+        /// m/s.
+        velocity: Option<f64>,
+        /// 0 to 4, or 5 (unchanged).
+        yaw_behaviour: Option<u8>,
+        /// deg.
+        latitude_longitude: Option<[f64; 2]>,
+        /// m AMSL.
+        altitude_amsl: Option<f64>,
+    },
 }
 
 /// Outcome of a command other than acceptance, and its COMMAND_ACK result.
@@ -189,17 +204,23 @@ impl Command {
                 return Err(denied(format!("x/y invalid of command {}", c.id as u32)));
             }
             // PX4 02e73e3 takes GLOBAL_INT only; MAVLink made GLOBAL its synonym (2024-03), and
-            // MAVSDK 4 sends GLOBAL (README: departures).
+            // MAVSDK 4 sends GLOBAL. MAVSDK 4's do_orbit labels its AMSL altitude
+            // GLOBAL_RELATIVE_ALT, which PX4 refuses: taken here, for DO_ORBIT alone, with z
+            // read as AMSL as MAVSDK means it (README: departures).
             #[allow(deprecated)]
-            if !matches!(
+            let global = matches!(
                 frame,
                 MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT
-            ) {
+            );
+            let orbit = c.id == MavCmd::MAV_CMD_DO_ORBIT
+                && frame == MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT;
+            if !(global || orbit) {
                 return Err(CommandError::UnsupportedFrame);
             }
         }
         Ok(match c.id {
             MavCmd::MAV_CMD_DO_REPOSITION => parse_reposition(c)?,
+            MavCmd::MAV_CMD_DO_ORBIT => parse_orbit(c)?,
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => match p[0] {
                 1.0 => Command::Arm,
                 0.0 => Command::Disarm {
@@ -262,30 +283,55 @@ fn parse_reposition(c: &RawCommand) -> Result<Command, CommandError> {
     if p[1] != 1.0 {
         return Err(CommandError::Unsupported);
     }
-    let latitude_longitude = c.latitude_longitude();
-    if let Some([lat, lon]) = latitude_longitude {
-        if !(lat.abs() <= 90.0 && lon.abs() <= 180.0) {
-            return Err(denied(format!(
-                "Reposition: {lat}, {lon} is not a position"
-            )));
-        }
-    }
-    let keep = |v: f32, name: &str, limit: f64| -> Result<Option<f64>, CommandError> {
-        match v {
-            v if v.is_nan() => Ok(None),
-            v if (v as f64).abs() <= limit => Ok(Some(v as f64)),
-            v => Err(denied(format!("Reposition: {name} {v} out of range"))),
-        }
-    };
     let speed = match p[0] {
         v if v.is_nan() || v <= 0.0 => None,
-        v => keep(v, "speed", protocol::setpoint::MAX_VELOCITY)?,
+        v => optional(v, "Reposition: speed", protocol::setpoint::MAX_VELOCITY)?,
     };
     Ok(Command::Reposition {
         speed,
-        yaw_ned: keep(p[3], "yaw", protocol::setpoint::MAX_YAW)?,
-        latitude_longitude,
-        altitude_amsl: keep(p[6], "altitude", 100_000.0)?,
+        yaw_ned: optional(p[3], "Reposition: yaw", protocol::setpoint::MAX_YAW)?,
+        latitude_longitude: position_of(c, "Reposition")?,
+        altitude_amsl: optional(p[6], "Reposition: altitude", 100_000.0)?,
+    })
+}
+
+/// A parameter that may be NaN ("keep"), else within `±limit`.
+fn optional(v: f32, what: &str, limit: f64) -> Result<Option<f64>, CommandError> {
+    match v {
+        v if v.is_nan() => Ok(None),
+        v if (v as f64).abs() <= limit => Ok(Some(v as f64)),
+        v => Err(denied(format!("{what} {v} out of range"))),
+    }
+}
+
+/// The latitude and longitude of a command, checked to be a position.
+fn position_of(c: &RawCommand, what: &str) -> Result<Option<[f64; 2]>, CommandError> {
+    match c.latitude_longitude() {
+        Some([lat, lon]) if !(lat.abs() <= 90.0 && lon.abs() <= 180.0) => {
+            Err(denied(format!("{what}: {lat}, {lon} is not a position")))
+        }
+        p => Ok(p),
+    }
+}
+
+/// DO_ORBIT as PX4 reads it; a radius outside 1..1000 m is PX4's "Orbit radius limit exceeded".
+fn parse_orbit(c: &RawCommand) -> Result<Command, CommandError> {
+    let p = c.params;
+    let radius = optional(p[0], "Orbit: radius", 1e6)?;
+    if radius.is_some_and(|r| !(1.0..=1000.0).contains(&r.abs())) {
+        return Err(denied("Orbit radius limit exceeded".into()));
+    }
+    let yaw_behaviour = match optional(p[2], "Orbit: yaw behaviour", 5.0)? {
+        Some(b) if b >= 0.0 && b.fract() == 0.0 => Some(b as u8),
+        Some(b) => return Err(denied(format!("Orbit: yaw behaviour {b} unknown"))),
+        None => None,
+    };
+    Ok(Command::Orbit {
+        radius,
+        velocity: optional(p[1], "Orbit: velocity", protocol::setpoint::MAX_VELOCITY)?,
+        yaw_behaviour,
+        latitude_longitude: position_of(c, "Orbit")?,
+        altitude_amsl: optional(p[6], "Orbit: altitude", 100_000.0)?,
     })
 }
 
@@ -332,8 +378,9 @@ impl Server {
         };
         let frame = raw.int.map(|(f, _)| f);
         tracing::debug!(
-            "command {:?} (int {frame:?}) from {from}: {result:?}",
-            raw.id
+            "command {:?} (int {frame:?}, params {:?}) from {from}: {result:?}",
+            raw.id,
+            raw.params
         );
         self.counters.commands += 1;
         self.counters.acks_sent += 1;
@@ -424,6 +471,23 @@ impl Server {
                     up: altitude_amsl.map(|a| a - home.altitude),
                     yaw: yaw_ned.map(protocol::frames::yaw_ned_to_enu),
                     speed,
+                })?;
+            }
+            Command::Orbit {
+                radius,
+                velocity,
+                yaw_behaviour,
+                latitude_longitude,
+                altitude_amsl,
+            } => {
+                let home = self.home;
+                let north_east = latitude_longitude.map(|[lat, lon]| home.local(lat, lon));
+                self.vehicle.orbit(OrbitRequest {
+                    radius,
+                    velocity,
+                    yaw_behaviour,
+                    center: north_east.map(|(n, e)| [e, n]),
+                    up: altitude_amsl.map(|a| a - home.altitude),
                 })?;
             }
             Command::SetMessageInterval { id, interval_us } => {
@@ -595,6 +659,46 @@ mod tests {
             let mut m = goto(f, 0, 0, 500.0);
             m.param2 = flags;
             assert_eq!(parse(&m), Err(CommandError::Unsupported), "flags {flags}");
+        }
+    }
+
+    #[test]
+    fn orbit_takes_mavsdks_relative_frame_alone_and_refuses_px4s_radius_limit() {
+        // MAVSDK 4's do_orbit: frame GLOBAL_RELATIVE_ALT, z its AMSL altitude.
+        let mut m = goto(
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            473_977_421,
+            85_455_941,
+            492.0,
+        );
+        m.command = MavCmd::MAV_CMD_DO_ORBIT;
+        (m.param1, m.param2, m.param3, m.param4) = (5.0, 2.0, 0.0, f32::NAN);
+        assert_eq!(
+            Command::parse(&RawCommand::from(&m)),
+            Ok(Command::Orbit {
+                radius: Some(5.0),
+                velocity: Some(2.0),
+                yaw_behaviour: Some(0),
+                latitude_longitude: Some([473_977_421.0 * 1e-7, 85_455_941.0 * 1e-7]),
+                altitude_amsl: Some(492.0),
+            })
+        );
+        // The same frame for DO_REPOSITION stays refused, as PX4 refuses it.
+        let r = goto(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 5.0);
+        assert_eq!(
+            Command::parse(&RawCommand::from(&r)),
+            Err(CommandError::UnsupportedFrame)
+        );
+        for (radius, yaw) in [(0.5, 0.0), (-1500.0, 0.0), (5.0, 2.5), (5.0, 7.0)] {
+            let mut bad = m.clone();
+            (bad.param1, bad.param3) = (radius, yaw);
+            assert!(
+                matches!(
+                    Command::parse(&RawCommand::from(&bad)),
+                    Err(CommandError::Refused(Refusal::Denied(_)))
+                ),
+                "radius {radius}, yaw behaviour {yaw}"
+            );
         }
     }
 }

@@ -99,6 +99,7 @@ impl Vehicle {
                 ))
             }
             FlightMode::Takeoff => return self.takeoff(None),
+            FlightMode::Orbit => return self.start_orbit(),
             FlightMode::Mission if self.mission.is_empty() => {
                 return Err(Refusal::Denied(
                     "Mission denied: no mission uploaded".into(),

@@ -13,8 +13,9 @@
 mod commander;
 mod failsafe;
 mod navigator;
+pub mod orbit;
 
-pub use navigator::Reposition;
+pub use navigator::{OrbitRequest, Reposition};
 
 use crate::autopilot::{allocate, AttitudeController, AttitudeTarget, PositionController};
 use crate::battery::{Battery, Charge};
@@ -78,6 +79,8 @@ pub struct Vehicle {
     fence_breached: bool,
     /// Rally points, (east, north) m from home: where a return may land (RTL_TYPE).
     pub rally: Vec<[f64; 2]>,
+    /// The orbit in force in ORBIT.
+    orbit: Option<orbit::Orbit>,
     takeoff_altitude: f64,
     touchdown_time: Option<f64>,
     /// Airborne at some time since arming (PX4 disarms on landing only after a flight).
@@ -120,6 +123,7 @@ impl Vehicle {
             geofence: Default::default(),
             fence_breached: false,
             rally: Vec::new(),
+            orbit: None,
             takeoff_altitude: 0.0,
             touchdown_time: None,
             flown_since_arming: false,

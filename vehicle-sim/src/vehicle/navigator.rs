@@ -1,6 +1,7 @@
 //! The navigator (PX4's split): the position target of each autonomous mode (LOITER,
 //! TAKEOFF, LAND, MISSION, RTL), the mission in force and its progress as events.
 
+use super::orbit::{Orbit, RADIUS_MIN, YAW_UNCHANGED};
 use super::{Event, Refusal, Vehicle};
 use crate::autopilot::PositionTarget;
 use crate::mission::runner::{Progress, Runner, Situation, Target};
@@ -22,7 +23,78 @@ pub struct Reposition {
     pub speed: Option<f64>,
 }
 
+/// DO_ORBIT's parameters, in the local frame; `None` keeps what is in force (or PX4's default:
+/// radius 1 m, 1 m/s clockwise, around where the vehicle is, at its height).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrbitRequest {
+    /// m, signed: positive clockwise seen from above (MAVLink's sign).
+    pub radius: Option<f64>,
+    /// Tangential speed, m/s (its sign is the radius's).
+    pub velocity: Option<f64>,
+    /// ORBIT_YAW_BEHAVIOUR (5: unchanged).
+    pub yaw_behaviour: Option<u8>,
+    /// (east, north), m from home.
+    pub center: Option<[f64; 2]>,
+    /// Height above home, m.
+    pub up: Option<f64>,
+}
+
 impl Vehicle {
+    /// DO_ORBIT (PX4's orbit flight task): flying only; an orbit already in force keeps what
+    /// is not given. Too fast for the radius is slowed to `sqrt(2 r)` m/s, as PX4 does.
+    pub fn orbit(&mut self, r: OrbitRequest) -> Result<(), Refusal> {
+        if !self.armed || self.landed {
+            return Err(Refusal::NotNow("Orbit denied: not flying".into()));
+        }
+        let p = self.plant.state.position;
+        let yaw = self.plant.state.euler().z;
+        let mut o = match (self.mode, self.orbit) {
+            (FlightMode::Orbit, Some(o)) => o,
+            _ => Orbit::around(&p, yaw, 0),
+        };
+        let mut speed = o.velocity.abs();
+        if let Some(radius) = r.radius {
+            if !(RADIUS_MIN..=1000.0).contains(&radius.abs()) {
+                return Err(Refusal::Denied("Orbit radius limit exceeded".into()));
+            }
+            o.radius = radius.abs();
+            o.velocity = speed.copysign(radius);
+        }
+        if let Some(v) = r.velocity {
+            speed = v.abs();
+        }
+        let signed = speed.copysign(o.velocity);
+        o.velocity = Orbit::sanitized_velocity(signed, o.radius, self.position.gains.xy_vel_max);
+        match r.yaw_behaviour {
+            Some(b) if b < YAW_UNCHANGED => (o.yaw_behaviour, o.initial_yaw) = (b, yaw),
+            _ => {}
+        }
+        if let Some(c) = r.center {
+            o.center = c;
+        }
+        if let Some(up) = r.up {
+            o.up = up;
+        }
+        self.orbit = Some(o);
+        self.switch(FlightMode::Orbit);
+        Ok(())
+    }
+
+    /// ORBIT selected as a mode: PX4's default orbit around where the vehicle is.
+    pub(super) fn start_orbit(&mut self) -> Result<(), Refusal> {
+        if self.mode == FlightMode::Orbit {
+            return Ok(());
+        }
+        let none = OrbitRequest {
+            radius: None,
+            velocity: None,
+            yaw_behaviour: None,
+            center: None,
+            up: None,
+        };
+        self.orbit(none)
+    }
+
     /// DO_REPOSITION, as PX4's commander and navigator split it: the commander switches to
     /// LOITER (HOLD); the navigator takes the point only when armed (a disarmed vehicle would
     /// fly it at the next arming, which PX4 rules out). Already holding, the axes not given
@@ -145,6 +217,10 @@ impl Vehicle {
                 t.velocity[2] = Some(-self.settings.navigation.land_speed);
                 Some(t)
             }
+            FlightMode::Orbit => match self.orbit {
+                Some(o) if !self.landed => Some(o.target(&self.plant.state.position)),
+                _ => (!self.landed).then(|| self.hold_target()),
+            },
             FlightMode::Offboard => None,
         }
     }
@@ -315,5 +391,64 @@ mod tests {
             p.norm() < 0.01,
             "armed in HOLD on the ground, it stays: {p}"
         );
+    }
+
+    #[test]
+    fn orbit_circles_the_centre_clockwise_at_its_radius_and_speed_facing_it() {
+        let mut v = hovering();
+        let none = OrbitRequest {
+            radius: None,
+            velocity: None,
+            yaw_behaviour: None,
+            center: None,
+            up: None,
+        };
+        assert!(
+            Vehicle::new(Settings::default()).orbit(none).is_err(),
+            "not flying"
+        );
+        let r = OrbitRequest {
+            radius: Some(5.0),
+            velocity: Some(2.0),
+            yaw_behaviour: Some(0),
+            center: Some([3.0, 0.0]),
+            up: Some(4.0),
+        };
+        v.orbit(r).unwrap();
+        assert_eq!(v.mode(), FlightMode::Orbit);
+        run(&mut v, 20.0);
+        let mut angle_before = None;
+        for _ in 0..20 {
+            run(&mut v, 0.25);
+            let s = v.plant.state;
+            let (dx, dy) = (s.position.x - 3.0, s.position.y);
+            let d = dx.hypot(dy);
+            assert!((d - 5.0).abs() < 0.3, "on the circle: {d}");
+            assert!(
+                (s.position.z - 4.0).abs() < 0.1,
+                "at its height: {}",
+                s.position.z
+            );
+            let speed = s.velocity.xy().norm();
+            assert!((speed - 2.0).abs() < 0.3, "at its speed: {speed}");
+            let facing = (-dy).atan2(-dx);
+            let yaw_error = protocol::frames::wrap_pi(s.euler().z - facing);
+            assert!(yaw_error.abs() < 0.15, "facing the centre: {yaw_error}");
+            let angle = dy.atan2(dx);
+            if let Some(before) = angle_before {
+                assert!(
+                    protocol::frames::wrap_pi(angle - before) < 0.0,
+                    "clockwise from above"
+                );
+            }
+            angle_before = Some(angle);
+        }
+        // Radius out of PX4's range: refused, the orbit stays.
+        let far = OrbitRequest {
+            radius: Some(2000.0),
+            ..r
+        };
+        assert!(v.orbit(far).is_err());
+        assert_eq!(v.orbit.unwrap().radius, 5.0);
     }
 }
