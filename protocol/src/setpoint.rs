@@ -373,20 +373,7 @@ fn body_from_mavlink(
             "body frame without a velocity (all three axes)",
         ));
     }
-    let yaw_ned = axis(
-        mask,
-        M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,
-        m.yaw,
-        "yaw",
-        MAX_YAW,
-    )?;
-    let yaw_rate_ned = axis(
-        mask,
-        M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
-        m.yaw_rate,
-        "yaw_rate",
-        MAX_BODY_RATE,
-    )?;
+    let (yaw_ned, yaw_rate_ned) = yaw_fields(m)?;
     Ok(BodySetpoint {
         velocity,
         acceleration,
@@ -408,7 +395,6 @@ pub fn position_from_mavlink(
             "force setpoint (type_mask bit 9)",
         ));
     }
-    use PositionTargetTypemask as M;
     let pos_ned = axes(
         mask,
         POSITION_IGNORE,
@@ -428,20 +414,7 @@ pub fn position_from_mavlink(
             "position and velocity all ignored",
         ));
     }
-    let yaw = axis(
-        mask,
-        M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,
-        m.yaw,
-        "yaw",
-        MAX_YAW,
-    )?;
-    let yaw_rate = axis(
-        mask,
-        M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
-        m.yaw_rate,
-        "yaw_rate",
-        MAX_BODY_RATE,
-    )?;
+    let (yaw, yaw_rate) = yaw_fields(m)?;
     Ok(PositionSetpoint {
         position: frames::ned_to_enu_axes(pos_ned),
         velocity: frames::ned_to_enu_axes(vel_ned),
@@ -449,6 +422,23 @@ pub fn position_from_mavlink(
         yaw: yaw.map(frames::yaw_ned_to_enu),
         yaw_rate: yaw_rate.map(frames::yaw_rate_ned_to_enu),
     })
+}
+
+/// The yaw (rad) and yaw rate (rad/s) of a position target, NED, as its `type_mask` says.
+fn yaw_fields(
+    m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+) -> Result<(Option<f64>, Option<f64>), SetpointError> {
+    use PositionTargetTypemask as M;
+    let yaw = axis(
+        m.type_mask,
+        M::POSITION_TARGET_TYPEMASK_YAW_IGNORE,
+        m.yaw,
+        "yaw",
+        MAX_YAW,
+    )?;
+    let rate = M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
+    let yaw_rate = axis(m.type_mask, rate, m.yaw_rate, "yaw_rate", MAX_BODY_RATE)?;
+    Ok((yaw, yaw_rate))
 }
 
 /// One field of a position target: `None` when its `ignore` bit is set, else within `±limit`.

@@ -188,9 +188,7 @@ class Native:
         from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
         from mavsdk.plugins.mission_raw import MissionItem
 
-        items = [MissionItem(i, 6, 5100, 0, 1, 0.0, 0.0, 0.0, 0.0, int(round(lat * 1e7)), int(round(lon * 1e7)), alt, 2)
-                 for i, (lat, lon, alt) in enumerate(points)]
-        await MissionRawAsync(self.system).upload_rally_points(items)
+        await MissionRawAsync(self.system).upload_rally_points(rally_items(MissionItem, points))
 
 
 class Grpc:
@@ -344,9 +342,14 @@ class Grpc:
     async def upload_rally_points(self, points):
         from mavsdk_grpc.mission_raw import MissionItem
 
-        items = [MissionItem(i, 6, 5100, 0, 1, 0.0, 0.0, 0.0, 0.0, int(round(lat * 1e7)), int(round(lon * 1e7)), alt, 2)
-                 for i, (lat, lon, alt) in enumerate(points)]
-        await self.drone.mission_raw.upload_rally_points(items)
+        await self.drone.mission_raw.upload_rally_points(rally_items(MissionItem, points))
+
+
+def rally_items(MissionItem, points):
+    """NAV_RALLY_POINT items (frame GLOBAL_RELATIVE_ALT_INT, mission type RALLY) of (lat, lon,
+    alt above home), in either form's mission_raw MissionItem."""
+    return [MissionItem(i, 6, 5100, 0, 1, 0.0, 0.0, 0.0, 0.0, int(round(lat * 1e7)), int(round(lon * 1e7)), alt, 2)
+            for i, (lat, lon, alt) in enumerate(points)]
 
 
 def action_result(error):

@@ -6,7 +6,7 @@
 //! `GF_MAX_HOR_DIST` and `GF_MAX_VER_DIST` (0: off) bound the distance from home and the height.
 
 use crate::home::Home;
-use mavlink::dialects::common::{MavCmd, MavFrame, MISSION_ITEM_INT_DATA};
+use mavlink::dialects::common::{MavCmd, MISSION_ITEM_INT_DATA};
 use nalgebra::Vector3;
 use serde::Serialize;
 
@@ -62,31 +62,6 @@ impl Zone {
     }
 }
 
-/// Whether an item's `x`/`y` are a latitude and longitude in degE7 (the `_INT` frames are
-/// deprecated, but older ground stations still send them).
-#[allow(deprecated)]
-pub fn is_global(frame: MavFrame) -> bool {
-    use MavFrame::*;
-    matches!(
-        frame,
-        MAV_FRAME_GLOBAL
-            | MAV_FRAME_GLOBAL_RELATIVE_ALT
-            | MAV_FRAME_GLOBAL_INT
-            | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-            | MAV_FRAME_GLOBAL_TERRAIN_ALT
-            | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
-    )
-}
-
-/// (east, north) of an item from `home`, if it has a finite, non-zero position.
-pub fn place(item: &MISSION_ITEM_INT_DATA, home: &Home) -> Option<[f64; 2]> {
-    if !is_global(item.frame) || (item.x == 0 && item.y == 0) {
-        return None;
-    }
-    let (north, east) = home.local(item.x as f64 * 1e-7, item.y as f64 * 1e-7);
-    (north.is_finite() && east.is_finite()).then_some([east, north])
-}
-
 /// The zones of a fence list: polygons from consecutive vertices (each vertex's `param1` is its
 /// polygon's vertex count, as MAVLink's fence protocol says), circles from `param1`'s radius.
 pub fn zones(items: &[MISSION_ITEM_INT_DATA], home: &Home) -> Vec<Zone> {
@@ -99,7 +74,7 @@ pub fn zones(items: &[MISSION_ITEM_INT_DATA], home: &Home) -> Vec<Zone> {
     };
     let mut open: Option<(bool, usize, Vec<[f64; 2]>)> = None;
     for i in items {
-        let Some(p) = place(i, home) else { continue };
+        let Some(p) = home.place(i) else { continue };
         let polygon = match i.command {
             MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION => Some(true),
             MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION => Some(false),

@@ -2,6 +2,8 @@
 //! north/east offsets (m) and latitude/longitude (deg) that GLOBAL_POSITION_INT, GPS_RAW_INT,
 //! HOME_POSITION and mission items use.
 
+use mavlink::dialects::common::{MavFrame, MISSION_ITEM_INT_DATA};
+
 /// WGS-84 equatorial radius, m.
 const EARTH_RADIUS: f64 = 6_378_137.0;
 
@@ -45,6 +47,32 @@ impl Home {
             * self.latitude.to_radians().cos();
         (north, east)
     }
+
+    /// (east, north), m, of a mission, fence or rally item, if it has a finite, non-zero
+    /// position in a global frame.
+    pub fn place(&self, item: &MISSION_ITEM_INT_DATA) -> Option<[f64; 2]> {
+        if !is_global(item.frame) || (item.x == 0 && item.y == 0) {
+            return None;
+        }
+        let (north, east) = self.local(item.x as f64 * 1e-7, item.y as f64 * 1e-7);
+        (north.is_finite() && east.is_finite()).then_some([east, north])
+    }
+}
+
+/// Whether an item's `x`/`y` are a latitude and longitude (degE7 in the _INT messages, degrees
+/// in MISSION_ITEM); the `_INT` frames are deprecated, but older ground stations still send them.
+#[allow(deprecated)]
+pub fn is_global(frame: MavFrame) -> bool {
+    use MavFrame::*;
+    matches!(
+        frame,
+        MAV_FRAME_GLOBAL
+            | MAV_FRAME_GLOBAL_RELATIVE_ALT
+            | MAV_FRAME_GLOBAL_INT
+            | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            | MAV_FRAME_GLOBAL_TERRAIN_ALT
+            | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+    )
 }
 
 #[cfg(test)]

@@ -17,15 +17,16 @@ use std::net::SocketAddr;
 const FORCE_DISARM: f32 = 21196.0;
 
 /// A command as received: its id and param1..param7, with COMMAND_INT's x, y as params 5, 6 in
-/// degrees (NaN for PX4's "ignore", both `INT32_MAX`) and also kept at full precision.
+/// degrees (NaN for PX4's "ignore", both `INT32_MAX`), and COMMAND_INT's frame and integer x, y
+/// kept for the full precision.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RawCommand {
     /// Which command.
     pub id: MavCmd,
     /// param1..param7.
     pub params: [f32; 7],
-    /// COMMAND_INT only: its frame and its x, y in degrees (`None`: ignored).
-    pub int: Option<(MavFrame, Option<[f64; 2]>)>,
+    /// COMMAND_INT only: its frame and its x, y as sent (degE7).
+    pub int: Option<(MavFrame, [i32; 2])>,
 }
 
 impl RawCommand {
@@ -39,10 +40,10 @@ impl RawCommand {
     }
 
     /// Latitude and longitude, deg (params 5, 6; COMMAND_INT's at full precision), `None` when
-    /// either is NaN (MAVLink's "keep").
+    /// MAVLink says "keep" (NaN, or both `INT32_MAX` in a COMMAND_INT).
     fn latitude_longitude(&self) -> Option<[f64; 2]> {
         match self.int {
-            Some((_, xy)) => xy,
+            Some((_, xy)) => degrees(xy),
             None => {
                 let [lat, lon] = [self.params[4], self.params[5]];
                 (!lat.is_nan() && !lon.is_nan()).then_some([lat as f64, lon as f64])
@@ -58,13 +59,20 @@ impl From<&COMMAND_LONG_DATA> for RawCommand {
 }
 
 /// COMMAND_INT's x, y when they mean "ignore" (PX4: both `INT32_MAX`).
-const XY_IGNORED: i32 = i32::MAX;
+const XY_IGNORED: [i32; 2] = [i32::MAX; 2];
+
+/// A NaN sent as an integer in both x and y (PX4 refuses it: DENIED).
+const NAN_AS_INT: [i32; 2] = [0x7ff8_0000; 2];
+
+/// COMMAND_INT's x, y in degrees, unless they say "ignore".
+fn degrees(xy: [i32; 2]) -> Option<[f64; 2]> {
+    (xy != XY_IGNORED).then_some(xy.map(|v| v as f64 * 1e-7))
+}
 
 impl From<&COMMAND_INT_DATA> for RawCommand {
     fn from(m: &COMMAND_INT_DATA) -> Self {
-        let xy = (m.x != XY_IGNORED || m.y != XY_IGNORED)
-            .then_some([m.x as f64 * 1e-7, m.y as f64 * 1e-7]);
-        let [x, y] = xy.map_or([f32::NAN; 2], |[x, y]| [x as f32, y as f32]);
+        let xy = [m.x, m.y];
+        let [x, y] = degrees(xy).map_or([f32::NAN; 2], |d| d.map(|v| v as f32));
         Self {
             id: m.command,
             params: [m.param1, m.param2, m.param3, m.param4, x, y, m.z],
@@ -72,9 +80,6 @@ impl From<&COMMAND_INT_DATA> for RawCommand {
         }
     }
 }
-
-/// A NaN sent as an integer in both x and y (PX4 refuses it: DENIED).
-const NAN_AS_INT: i32 = 0x7ff8_0000;
 
 /// A command this vehicle carries out, with its parameters typed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -200,7 +205,7 @@ impl Command {
     pub(super) fn parse(c: &RawCommand) -> Result<Self, CommandError> {
         let p = c.params;
         if let Some((frame, xy)) = c.int {
-            if xy.is_some_and(|[x, y]| x == NAN_AS_INT as f64 * 1e-7 && y == x) {
+            if xy == NAN_AS_INT {
                 return Err(denied(format!("x/y invalid of command {}", c.id as u32)));
             }
             // PX4 02e73e3 takes GLOBAL_INT only; MAVLink made GLOBAL its synonym (2024-03), and
@@ -634,7 +639,7 @@ mod tests {
             "latitude 95 deg"
         );
         assert!(
-            denied(parse(&goto(f, NAN_AS_INT, NAN_AS_INT, 500.0))),
+            denied(parse(&goto(f, NAN_AS_INT[0], NAN_AS_INT[1], 500.0))),
             "NaN sent as int"
         );
         assert!(
@@ -645,7 +650,7 @@ mod tests {
         m.param1 = 1e6;
         assert!(denied(parse(&m)), "a ground speed of 1000 km/s");
         // Both x, y INT32_MAX: keep the position, change the altitude.
-        let keep = goto(f, XY_IGNORED, XY_IGNORED, 500.0);
+        let keep = goto(f, i32::MAX, i32::MAX, 500.0);
         assert!(matches!(
             parse(&keep),
             Ok(Command::Reposition {

@@ -3,6 +3,7 @@
 //! and MAVProxy read and write). Every error names the file and the line.
 
 use super::StoreError;
+use crate::home::is_global;
 use mavlink::dialects::common::{MavCmd, MavFrame, MavMissionType, MISSION_ITEM_INT_DATA};
 use num_traits::FromPrimitive;
 
@@ -42,10 +43,6 @@ pub fn parse_params(file: &str, text: &str) -> Result<Vec<(String, f64, usize)>,
         out.push((name.trim().to_string(), value, i + 1));
     }
     Ok(out)
-}
-
-fn is_global(frame: MavFrame) -> bool {
-    format!("{frame:?}").starts_with("MAV_FRAME_GLOBAL")
 }
 
 /// MISSION_ITEM_INT's x and y scale: 1e7 per degree in a global frame, 1e4 per metre otherwise.

@@ -69,17 +69,15 @@ impl Vehicle {
     /// A return to launch as RTL_TYPE says: home, or the closest rally point.
     pub(super) fn new_return(&self) -> Rtl {
         let p = self.plant.state.position;
-        let away = |d: &[f64; 2]| (p.x - d[0]).hypot(p.y - d[1]);
-        let closest = |candidates: &mut dyn Iterator<Item = [f64; 2]>| {
-            candidates.min_by(|a, b| away(a).total_cmp(&away(b)))
-        };
         let home = [0.0, 0.0];
-        let destination = match self.settings.safety.rtl_type.round() as i64 {
-            0 | 3 => closest(&mut self.rally.iter().copied().chain([home])),
-            1 | 5 => closest(&mut self.rally.iter().copied()),
-            _ => None,
+        let candidates: &[[f64; 2]] = match self.settings.safety.rtl_type.round() as i64 {
+            0 | 3 => &[&self.rally[..], &[home]].concat(),
+            1 | 5 => &self.rally,
+            _ => &[],
         };
-        Rtl::to(destination.unwrap_or(home))
+        let away = |d: &&[f64; 2]| (p.x - d[0]).hypot(p.y - d[1]);
+        let closest = candidates.iter().min_by(|a, b| away(a).total_cmp(&away(b)));
+        Rtl::to(closest.copied().unwrap_or(home))
     }
 
     /// The geofence (PX4's GF_ACTION), flying only: on entering a breach, a CRITICAL

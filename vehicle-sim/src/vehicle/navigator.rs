@@ -25,7 +25,7 @@ pub struct Reposition {
 
 /// DO_ORBIT's parameters, in the local frame; `None` keeps what is in force (or PX4's default:
 /// radius 1 m, 1 m/s clockwise, around where the vehicle is, at its height).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OrbitRequest {
     /// m, signed: positive clockwise seen from above (MAVLink's sign).
     pub radius: Option<f64>,
@@ -85,14 +85,7 @@ impl Vehicle {
         if self.mode == FlightMode::Orbit {
             return Ok(());
         }
-        let none = OrbitRequest {
-            radius: None,
-            velocity: None,
-            yaw_behaviour: None,
-            center: None,
-            up: None,
-        };
-        self.orbit(none)
+        self.orbit(OrbitRequest::default())
     }
 
     /// DO_REPOSITION, as PX4's commander and navigator split it: the commander switches to

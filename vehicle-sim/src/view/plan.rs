@@ -19,7 +19,6 @@ pub struct PlanView {
     pub rally: Vec<[f64; 3]>,
 }
 
-use crate::geofence::place;
 /// One geofence shape: the zone the vehicle enforces.
 pub use crate::geofence::Zone as FenceShape;
 
@@ -44,7 +43,7 @@ impl PlanView {
     pub fn set_mission(&mut self, items: &[MISSION_ITEM_INT_DATA], home: &Home) {
         self.mission = items
             .iter()
-            .filter_map(|i| place(i, home).map(|[e, n]| [e, n, height(i, home)]))
+            .filter_map(|i| home.place(i).map(|[e, n]| [e, n, height(i, home)]))
             .collect();
     }
 
@@ -58,7 +57,7 @@ impl PlanView {
         self.rally = items
             .iter()
             .filter(|i| i.command == MavCmd::MAV_CMD_NAV_RALLY_POINT)
-            .filter_map(|i| place(i, home).map(|[e, n]| [e, n, height(i, home)]))
+            .filter_map(|i| home.place(i).map(|[e, n]| [e, n, height(i, home)]))
             .collect();
     }
 

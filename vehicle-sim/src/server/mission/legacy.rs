@@ -8,23 +8,8 @@
 // The whole module is about the two messages MAVLink deprecated (2020-06) and clients still send.
 #![allow(deprecated)]
 
-use mavlink::dialects::common::{
-    MavFrame, MavMissionResult, MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA,
-};
-
-/// Whether `frame` puts a latitude and longitude in x and y.
-fn is_global(frame: MavFrame) -> bool {
-    use MavFrame::*;
-    matches!(
-        frame,
-        MAV_FRAME_GLOBAL
-            | MAV_FRAME_GLOBAL_RELATIVE_ALT
-            | MAV_FRAME_GLOBAL_TERRAIN_ALT
-            | MAV_FRAME_GLOBAL_INT
-            | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-            | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
-    )
-}
+use crate::home::is_global;
+use mavlink::dialects::common::{MavMissionResult, MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA};
 
 /// MISSION_ITEM -> MISSION_ITEM_INT, or the MISSION_ACK error that ends the upload at once: a
 /// latitude or longitude that is NaN, infinite or off the Earth in a global frame
@@ -102,7 +87,7 @@ pub fn item_float(m: &MISSION_ITEM_INT_DATA) -> MISSION_ITEM_DATA {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::common::MavCmd;
+    use mavlink::dialects::common::{MavCmd, MavFrame};
 
     fn waypoint(lat: f32, lon: f32) -> MISSION_ITEM_DATA {
         MISSION_ITEM_DATA {

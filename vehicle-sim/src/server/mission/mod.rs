@@ -323,7 +323,7 @@ impl Server {
             .rally
             .iter()
             .filter(|i| i.command == MavCmd::MAV_CMD_NAV_RALLY_POINT)
-            .filter_map(|i| crate::geofence::place(i, &self.home))
+            .filter_map(|i| self.home.place(i))
             .collect();
     }
 
