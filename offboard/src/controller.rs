@@ -253,6 +253,7 @@ impl Controller {
                 },
                 inertia: airframe.inertia.into(),
                 rotor_inertia: airframe.rotor_inertia,
+                layout: airframe.layout,
             },
             mixer: Mixer {
                 w_max: match config.saturation {

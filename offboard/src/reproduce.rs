@@ -118,7 +118,7 @@ pub fn simulate(s: &Scenario) -> Result<Run, Error> {
             diverged = Some((t, d));
             break;
         }
-        let measured = sensors.measure(&truth, &noise);
+        let measured = sensors.measure(&truth, &noise, h);
         let cmd = match controller.update(&measured, &r) {
             Ok(c) => c,
             Err(_) => {

@@ -109,6 +109,47 @@ fn two_processes_fly_the_rectangle_in_lockstep() {
 }
 
 #[test]
+fn sihs_plant_by_name_flies_both_setpoint_kinds_with_its_drag_lag() {
+    // vehicle-sim --airframe px4-sih-quadx: the offboard reads SIH's model from the vehicle
+    // (X layout, linear thrust) and flies it with rotor speeds (its own X mixer) and with
+    // attitude setpoints. SIH's 1 N s/m drag, which law (9) does not model, leaves the same
+    // along-track lag on both: c v / (m K1) = 1 N s/m x 2 m/s / (1 kg x 2) = 1.0 m.
+    for setpoint in ["rotor-speed", "attitude"] {
+        let port = free_port();
+        let mut sim = Command::new(vehicle_sim())
+            .args(["--lockstep", "--airframe", "px4-sih-quadx", "--bind"])
+            .arg(format!("127.0.0.1:{port}"))
+            .args(["--no-default-remotes", "--data-dir", "none"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let out = Command::new(offboard())
+            .args(["fly", "--lockstep", "--duration", "20", "--json"])
+            .args(["--setpoint", setpoint, "--connect"])
+            .arg(format!("udpout:127.0.0.1:{port}"))
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let _ = sim.kill();
+        let _ = sim.wait();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{setpoint}: {stderr}");
+        assert!(
+            stderr.contains("airframe (read from the vehicle): m 1 kg, b 5e-6, k 1e-7"),
+            "{stderr}"
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(
+            (v["stable"].as_bool(), v["landed"].as_bool()),
+            (Some(true), Some(true))
+        );
+        let max = v["pos_max_m"].as_f64().unwrap();
+        assert!((0.95..1.1).contains(&max), "{setpoint}: {v}");
+    }
+}
+
+#[test]
 fn demo_runs_both_setpoint_kinds_and_prints_one_json_object() {
     let dir = std::env::temp_dir().join(format!("offboard-demo-{}", std::process::id()));
     let out = Command::new(offboard())

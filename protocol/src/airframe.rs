@@ -1,6 +1,8 @@
 //! Airframe parameters (paper, Table 1) with units, loaded from TOML and validated.
 //!
-//! The Table 1 airframe is embedded (`airframes/zuo-table1.toml`) and is the default.
+//! The Table 1 airframe is embedded (`airframes/zuo-table1.toml`) and is the default. PX4's SIH
+//! quadrotor is embedded too (`airframes/px4-sih-quadx.toml`): [`Airframe::named`] finds either by
+//! name, [`Airframe::named_or_load`] takes a name or a file path (what `--airframe` takes).
 
 use crate::Error;
 use serde::{Deserialize, Serialize};
@@ -8,6 +10,62 @@ use std::path::Path;
 
 /// The embedded TOML of the paper's Table 1 airframe.
 pub const TABLE1_TOML: &str = include_str!("../airframes/zuo-table1.toml");
+
+/// The embedded TOML of PX4's SIH quadrotor X (airframe 10040 with SIH's default parameters).
+pub const PX4_SIH_QUADX_TOML: &str = include_str!("../airframes/px4-sih-quadx.toml");
+
+/// The embedded airframes, by name.
+pub const NAMED: [(&str, &str); 2] = [
+    ("zuo-table1", TABLE1_TOML),
+    ("px4-sih-quadx", PX4_SIH_QUADX_TOML),
+];
+
+/// Where the rotors sit. World ENU, body FLU as everywhere in the model.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Layout {
+    /// The paper's "+" (reading note 3): rotor 1 front, 2 right, 3 back, 4 left, each
+    /// `arm_length` from the centre; 1 and 3 spin counter-clockwise seen from above.
+    #[default]
+    Plus,
+    /// PX4's quadrotor X (and SIH's): rotor 1 front right, 2 rear left, 3 front left, 4 rear
+    /// right, each `arm_length` from the centre (`arm_length / sqrt 2` along each body axis:
+    /// SIH_L_ROLL, SIH_L_PITCH); 1 and 2 spin counter-clockwise seen from above.
+    X,
+}
+
+/// How a rotor's thrust and reaction torque grow with its speed `w` (rad/s).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ThrustCurve {
+    /// The paper's eqs. (5), (7): `f = b w^2`, `Q = k w^2`.
+    #[default]
+    Quadratic,
+    /// Linear in the normalised command `u = w / w_max`, with the same largest values:
+    /// `f = b w_max^2 u`, `Q = k w_max^2 u` (SIH's `T_MAX u` and `Q_MAX u`).
+    Linear,
+}
+
+impl ThrustCurve {
+    /// A rotor's effort `e` with `f = b e`, `Q = k e`, rad^2/s^2: `w^2` or `w_max w`.
+    #[inline]
+    pub fn effort(self, w: f64, w_max: f64) -> f64 {
+        match self {
+            ThrustCurve::Quadratic => w * w,
+            ThrustCurve::Linear => w_max * w,
+        }
+    }
+
+    /// The rotor speed giving effort `e` (rad/s; negative efforts give 0): `sqrt(e)` (reading
+    /// note 9) or `e / w_max`.
+    #[inline]
+    pub fn speed(self, e: f64, w_max: f64) -> f64 {
+        match self {
+            ThrustCurve::Quadratic => e.max(0.0).sqrt(),
+            ThrustCurve::Linear => e.max(0.0) / w_max,
+        }
+    }
+}
 
 /// Rigid-body and rotor parameters of a "+" quadrotor. Every field is SI.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,6 +88,13 @@ pub struct Airframe {
     pub thrust_coefficient: f64,
     /// `k`, reaction torque per squared rotor speed, N m s^2/rad^2 (eq. 7).
     pub drag_torque_coefficient: f64,
+    /// Where the rotors sit (extension; the paper's "+" by default).
+    #[serde(default)]
+    pub layout: Layout,
+    /// Thrust and reaction torque against rotor speed (extension; the paper's `b w^2` by
+    /// default).
+    #[serde(default)]
+    pub thrust_curve: ThrustCurve,
     /// `w_max`, rotor speed limit, rad/s (extension; the paper gives none).
     #[serde(default = "default_w_max")]
     pub rotor_speed_max: f64,
@@ -39,6 +104,10 @@ pub struct Airframe {
     /// Linear drag coefficient `c`, N s/m: force `-c (v - wind)` (extension, 0 by default).
     #[serde(default)]
     pub linear_drag: f64,
+    /// Angular drag coefficient, N m s/rad: body torque `-c_w Omega` (extension, 0 by default;
+    /// SIH_KDW).
+    #[serde(default)]
+    pub angular_drag: f64,
     /// Steady wind, ENU, m/s (acts only through `linear_drag`).
     #[serde(default)]
     pub wind: [f64; 3],
@@ -54,9 +123,11 @@ pub struct Airframe {
     pub sensor_noise: SensorNoise,
 }
 
-/// Standard deviations of additive Gaussian white noise on each measured state component, drawn
-/// once per measurement (per physics step in vehicle-sim, per control sample in `reproduce`).
-/// All 0 (perfect measurement, the paper) by default.
+/// Standard deviations of additive Gaussian noise on each measured state component, drawn once
+/// per measurement (per physics step in vehicle-sim, per control sample in `reproduce`): white
+/// by default, or with `correlation_time > 0` a first-order Gauss-Markov process of that time
+/// constant (what an estimator's error looks like: PX4 EKF2's on SIH has a few seconds). All 0
+/// (perfect measurement, the paper) by default.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorNoise {
@@ -68,6 +139,9 @@ pub struct SensorNoise {
     pub attitude: f64,
     /// Body rates, each FLU axis, rad/s.
     pub body_rates: f64,
+    /// Correlation time of the position, velocity and attitude errors, s; 0 = white noise. Body
+    /// rates stay white (a gyro's noise is).
+    pub correlation_time: f64,
 }
 
 impl SensorNoise {
@@ -102,6 +176,30 @@ impl Airframe {
     /// The paper's Table 1 airframe, parsed from the embedded TOML.
     pub fn table1() -> Self {
         Self::from_toml(TABLE1_TOML).expect("the embedded Table 1 airframe is valid")
+    }
+
+    /// An embedded airframe by name (`zuo-table1`, `px4-sih-quadx`).
+    pub fn named(name: &str) -> Option<Self> {
+        NAMED
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, text)| Self::from_toml(text).expect("the embedded airframes are valid"))
+    }
+
+    /// An embedded airframe if `name_or_path` names one, otherwise the TOML file at that path.
+    pub fn named_or_load(name_or_path: &str) -> Result<Self, Error> {
+        if let Some(a) = Self::named(name_or_path) {
+            return Ok(a);
+        }
+        let path = Path::new(name_or_path);
+        if !path.exists() {
+            let names: Vec<&str> = NAMED.iter().map(|(n, _)| *n).collect();
+            return Err(Error::Airframe(format!(
+                "{name_or_path:?} is neither an embedded airframe ({}) nor a file",
+                names.join(", ")
+            )));
+        }
+        Self::load(path)
     }
 
     /// Parses and validates an airframe from TOML text.
@@ -145,11 +243,16 @@ impl Airframe {
             ("rotor_inertia", self.rotor_inertia),
             ("motor_time_constant", self.motor_time_constant),
             ("linear_drag", self.linear_drag),
+            ("angular_drag", self.angular_drag),
             ("gust_std", self.gust_std),
             ("sensor_noise.position", self.sensor_noise.position),
             ("sensor_noise.velocity", self.sensor_noise.velocity),
             ("sensor_noise.attitude", self.sensor_noise.attitude),
             ("sensor_noise.body_rates", self.sensor_noise.body_rates),
+            (
+                "sensor_noise.correlation_time",
+                self.sensor_noise.correlation_time,
+            ),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -188,9 +291,11 @@ impl Airframe {
         self.mass * self.gravity
     }
 
-    /// The rotor speed at which four equal rotors carry the weight: `sqrt(m g / 4 b)`, rad/s.
+    /// The rotor speed at which four equal rotors carry the weight, rad/s: `sqrt(m g / 4 b)`, or
+    /// `m g / (4 b w_max)` on the linear curve.
     pub fn hover_rotor_speed(&self) -> f64 {
-        (self.weight() / (4.0 * self.thrust_coefficient)).sqrt()
+        let effort = self.weight() / (4.0 * self.thrust_coefficient);
+        self.thrust_curve.speed(effort, self.rotor_speed_max)
     }
 }
 
@@ -213,6 +318,51 @@ mod tests {
         assert_eq!(a.linear_drag, 0.0);
         assert!((a.max_thrust() - 11.92).abs() < 1e-9);
         assert!((a.hover_rotor_speed() - 620.6).abs() < 0.1);
+    }
+
+    #[test]
+    fn px4_sih_quadx_is_sihs_default_plant() {
+        let a = Airframe::named("px4-sih-quadx").unwrap();
+        assert_eq!((a.layout, a.thrust_curve), (Layout::X, ThrustCurve::Linear));
+        assert_eq!(a.mass, 1.0);
+        assert_eq!(a.inertia, [0.025, 0.025, 0.030]);
+        // SIH_T_MAX 5 N and SIH_Q_MAX 0.1 N m a rotor at full command.
+        let w = a.rotor_speed_max;
+        let t_max = a.thrust_coefficient * a.thrust_curve.effort(w, w);
+        assert!((t_max - 5.0).abs() < 1e-9, "{t_max}");
+        let q_max = a.drag_torque_coefficient * a.thrust_curve.effort(w, w);
+        assert!((q_max - 0.1).abs() < 1e-9, "{q_max}");
+        assert!((a.max_thrust() - 20.0).abs() < 1e-9);
+        // SIH_L_ROLL = SIH_L_PITCH = 0.2 m along each axis.
+        assert!((a.arm_length / 2f64.sqrt() - 0.2).abs() < 1e-6);
+        assert_eq!((a.linear_drag, a.angular_drag), (1.0, 0.025));
+        assert_eq!(a.motor_time_constant, 0.05);
+        // Hover at u = m g / T_max on the linear curve.
+        assert!((a.hover_rotor_speed() / w - a.gravity / 20.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn a_name_or_a_path() {
+        assert_eq!(
+            Airframe::named_or_load("zuo-table1").unwrap(),
+            Airframe::table1()
+        );
+        let e = Airframe::named_or_load("no-such-airframe").unwrap_err();
+        assert!(e.to_string().contains("no-such-airframe"), "{e}");
+        let bad = TABLE1_TOML.replace("layout = \"plus\"", "layout = \"hexa\"");
+        assert!(Airframe::from_toml(&bad).is_err());
+    }
+
+    #[test]
+    fn the_curves_share_their_largest_values_and_invert() {
+        for curve in [ThrustCurve::Quadratic, ThrustCurve::Linear] {
+            assert_eq!(curve.effort(1000.0, 1000.0), 1e6);
+            for w in [0.0, 1.0, 400.0, 999.0] {
+                assert!((curve.speed(curve.effort(w, 1000.0), 1000.0) - w).abs() < 1e-9);
+            }
+            assert_eq!(curve.speed(-5.0, 1000.0), 0.0);
+        }
+        assert_eq!(ThrustCurve::Linear.effort(500.0, 1000.0), 5e5);
     }
 
     #[test]

@@ -5,11 +5,14 @@
 //! `vehicle-sim` integrates the plant with them; `offboard`'s laws (19)-(22) invert them. Flying
 //! a real autopilot therefore links this module and nothing of the simulator.
 //!
-//! World frame ENU, body frame FLU, "+" layout (reading note 3): rotor 1 front, 2 right, 3 back,
-//! 4 left; 1 and 3 spin counter-clockwise seen from above.
+//! World frame ENU, body frame FLU. The paper's "+" layout (reading note 3): rotor 1 front,
+//! 2 right, 3 back, 4 left; 1 and 3 spin counter-clockwise seen from above. PX4's X layout and a
+//! thrust linear in the command (SIH's plant) are the airframe's `layout` and `thrust_curve`.
 
+use crate::airframe::{Layout, ThrustCurve};
 use crate::Airframe;
 use nalgebra::{Matrix3, Vector3, Vector4};
+use std::f64::consts::FRAC_1_SQRT_2;
 
 /// Eq. (2): `W(phi, theta)`, mapping body rates (rad/s) to Z-Y-X Euler-angle rates (rad/s).
 ///
@@ -66,15 +69,21 @@ pub fn euler_rate_matrix_dot(phi: f64, theta: f64, phi_dot: f64, theta_dot: f64)
 /// Eq. (6): gyroscopic torque of the spinning rotors on the body, N m (FLU), for body rates
 /// `Omega` (rad/s), rotor speeds `w_i` (rad/s) and rotor inertia `I_r` (kg m^2).
 ///
-/// `G_a = I_r (Omega x e_z) (w1 - w2 + w3 - w4)`: rotors 1 and 3 spin counter-clockwise seen
-/// from above (angular momentum along +z), 2 and 4 clockwise.
+/// `G_a = I_r (Omega x e_z) sum(+-w_i)`, `+` for the rotors that spin counter-clockwise seen
+/// from above (angular momentum along +z): 1 and 3 in the paper's "+" (`w1 - w2 + w3 - w4`),
+/// 1 and 2 in PX4's X.
 #[inline]
 pub fn gyroscopic_torque(
     body_rates: &Vector3<f64>,
     rotor_speeds: &Vector4<f64>,
     rotor_inertia: f64,
+    layout: Layout,
 ) -> Vector3<f64> {
-    let imbalance = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3];
+    let w = rotor_speeds;
+    let imbalance = match layout {
+        Layout::Plus => w[0] - w[1] + w[2] - w[3],
+        Layout::X => w[0] + w[1] - w[2] - w[3],
+    };
     body_rates.cross(&Vector3::z()) * (rotor_inertia * imbalance)
 }
 
@@ -87,17 +96,27 @@ pub struct Wrench {
     pub torque: Vector3<f64>,
 }
 
-/// The mixer of eqs. (5) and (7) for one airframe.
+/// The mixer of eqs. (5) and (7) for one airframe, in rotor efforts `e_i` (rad^2/s^2): a rotor
+/// gives thrust `b e_i` and reaction torque `k e_i`, with `e_i = w_i^2` on the paper's curve and
+/// `w_max w_i` on the linear one ([`ThrustCurve`]).
 ///
-/// With `s_i = w_i^2`:
+/// The paper's "+" layout:
 /// ```text
-/// T      = b (s1 + s2 + s3 + s4)          (5)
-/// tau_1  = b l (s4 - s2)                  (7) roll
-/// tau_2  = b l (s3 - s1)                  (7) pitch
-/// tau_3  = k (s2 + s4 - s1 - s3)          (7) yaw
+/// T      = b (e1 + e2 + e3 + e4)          (5)
+/// tau_1  = b l (e4 - e2)                  (7) roll
+/// tau_2  = b l (e3 - e1)                  (7) pitch
+/// tau_3  = k (e2 + e4 - e1 - e3)          (7) yaw
 /// ```
-/// The inverse solves this linear system for `s`, then `w_i = sqrt(max(s_i, 0))` (reading note
-/// 9), clamped to `[0, w_max]`.
+/// PX4's X, with `d = l / sqrt 2` along each axis (1 front right, 2 rear left, 3 front left,
+/// 4 rear right; 1 and 2 counter-clockwise):
+/// ```text
+/// T      = b (e1 + e2 + e3 + e4)
+/// tau_1  = b d (-e1 + e2 + e3 - e4)       roll
+/// tau_2  = b d (-e1 + e2 - e3 + e4)       pitch
+/// tau_3  = k (-e1 - e2 + e3 + e4)         yaw
+/// ```
+/// The inverse solves this linear system for `e`, then `w_i = sqrt(max(e_i, 0))` (reading
+/// note 9) or `max(e_i, 0) / w_max`, clamped to `[0, w_max]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mixer {
     /// `b`, N s^2/rad^2.
@@ -106,8 +125,15 @@ pub struct Mixer {
     pub k: f64,
     /// `l`, m.
     pub l: f64,
-    /// `w_max`, rad/s.
+    /// `w_max`, the limit the rotor speeds are clamped to, rad/s.
     pub w_max: f64,
+    /// The airframe's `w_max`, rad/s: the full command, the linear curve's scale (apart from
+    /// `w_max` so that a mixer may drop the limit and keep the curve).
+    pub full_speed: f64,
+    /// Where the rotors sit.
+    pub layout: Layout,
+    /// Effort against rotor speed.
+    pub curve: ThrustCurve,
 }
 
 impl Mixer {
@@ -118,47 +144,92 @@ impl Mixer {
             k: a.drag_torque_coefficient,
             l: a.arm_length,
             w_max: a.rotor_speed_max,
+            full_speed: a.rotor_speed_max,
+            layout: a.layout,
+            curve: a.thrust_curve,
         }
+    }
+
+    /// The largest effort of a rotor, `e(w_max) = w_max^2` on either curve, rad^2/s^2.
+    #[inline]
+    pub fn effort_max(&self) -> f64 {
+        self.w_max * self.w_max
     }
 
     /// Eqs. (5), (7): the wrench produced by rotor speeds `w` (rad/s).
     #[inline]
     pub fn forward(&self, w: &Vector4<f64>) -> Wrench {
-        let s = w.component_mul(w);
-        let bl = self.b * self.l;
-        Wrench {
-            thrust: self.b * (s[0] + s[1] + s[2] + s[3]),
-            torque: Vector3::new(
-                bl * (s[3] - s[1]),
-                bl * (s[2] - s[0]),
-                self.k * (s[1] + s[3] - s[0] - s[2]),
-            ),
+        let e = w.map(|wi| self.curve.effort(wi, self.full_speed));
+        let thrust = self.b * (e[0] + e[1] + e[2] + e[3]);
+        let torque = match self.layout {
+            Layout::Plus => {
+                let bl = self.b * self.l;
+                Vector3::new(
+                    bl * (e[3] - e[1]),
+                    bl * (e[2] - e[0]),
+                    self.k * (e[1] + e[3] - e[0] - e[2]),
+                )
+            }
+            Layout::X => {
+                let bd = self.b * self.l * FRAC_1_SQRT_2;
+                Vector3::new(
+                    bd * (-e[0] + e[1] + e[2] - e[3]),
+                    bd * (-e[0] + e[1] - e[2] + e[3]),
+                    self.k * (-e[0] - e[1] + e[2] + e[3]),
+                )
+            }
+        };
+        Wrench { thrust, torque }
+    }
+
+    /// The exact inverse of eqs. (5), (7): rotor efforts `e_i` (rad^2/s^2) for a thrust `T`
+    /// (N) and torques `tau` (N m). Entries may be negative where the wrench is not achievable.
+    #[inline]
+    pub fn inverse_effort(&self, thrust: f64, torque: &Vector3<f64>) -> Vector4<f64> {
+        match self.layout {
+            Layout::Plus => {
+                let bl = self.b * self.l;
+                // e1 + e3 = a13, e2 + e4 = a24.
+                let a24 = 0.5 * (thrust / self.b + torque.z / self.k);
+                let a13 = 0.5 * (thrust / self.b - torque.z / self.k);
+                Vector4::new(
+                    0.5 * (a13 - torque.y / bl),
+                    0.5 * (a24 - torque.x / bl),
+                    0.5 * (a13 + torque.y / bl),
+                    0.5 * (a24 + torque.x / bl),
+                )
+            }
+            Layout::X => {
+                // The four rows are orthogonal with norm 2: e = M^T (T/b, tau1/bd, tau2/bd,
+                // tau3/k) / 4.
+                let bd = self.b * self.l * FRAC_1_SQRT_2;
+                let (t, r, p, y) = (
+                    thrust / self.b,
+                    torque.x / bd,
+                    torque.y / bd,
+                    torque.z / self.k,
+                );
+                Vector4::new(t - r - p - y, t + r + p - y, t + r - p + y, t - r + p + y) * 0.25
+            }
         }
     }
 
-    /// The exact inverse of eqs. (5), (7): squared rotor speeds `s_i = w_i^2` (rad^2/s^2) for a
-    /// thrust `T` (N) and torques `tau` (N m). Entries may be negative where the wrench is not
-    /// achievable.
+    /// Rotor speeds (rad/s) for efforts (rad^2/s^2): the curve's inverse, negative efforts
+    /// giving 0, and the `[0, w_max]` limit; NaN gives 0.
     #[inline]
-    pub fn inverse_squared(&self, thrust: f64, torque: &Vector3<f64>) -> Vector4<f64> {
-        let bl = self.b * self.l;
-        // s1 + s3 = a13, s2 + s4 = a24.
-        let a24 = 0.5 * (thrust / self.b + torque.z / self.k);
-        let a13 = 0.5 * (thrust / self.b - torque.z / self.k);
-        Vector4::new(
-            0.5 * (a13 - torque.y / bl),
-            0.5 * (a24 - torque.x / bl),
-            0.5 * (a13 + torque.y / bl),
-            0.5 * (a24 + torque.x / bl),
+    pub fn speeds(&self, e: &Vector4<f64>) -> Vector4<f64> {
+        clamp_rotor_speeds(
+            &e.map(|ei| self.curve.speed(ei, self.full_speed)),
+            self.w_max,
         )
     }
 
-    /// Rotor speeds (rad/s) for a wrench: the inverse, `sqrt(max(s, 0))` (reading note 9), and
-    /// the `[0, w_max]` limit. Non-finite input gives zero speeds for the non-finite entries.
+    /// Rotor speeds (rad/s) for a wrench: the inverse, the curve's inverse (reading note 9 on
+    /// the paper's), and the `[0, w_max]` limit. Non-finite input gives zero speeds for the
+    /// non-finite entries.
     #[inline]
     pub fn rotor_speeds(&self, wrench: &Wrench) -> Vector4<f64> {
-        let s = self.inverse_squared(wrench.thrust, &wrench.torque);
-        clamp_rotor_speeds(&s.map(|si| si.max(0.0).sqrt()), self.w_max)
+        self.speeds(&self.inverse_effort(wrench.thrust, &wrench.torque))
     }
 }
 
@@ -224,19 +295,19 @@ mod tests {
         let omega = Vector3::new(0.5, -0.2, 0.1);
         let ccw_fast = Vector4::new(700.0, 600.0, 700.0, 600.0);
         let cw_fast = Vector4::new(600.0, 700.0, 600.0, 700.0);
-        let g1 = gyroscopic_torque(&omega, &ccw_fast, 3.36e-5);
-        let g2 = gyroscopic_torque(&omega, &cw_fast, 3.36e-5);
+        let g1 = gyroscopic_torque(&omega, &ccw_fast, 3.36e-5, Layout::Plus);
+        let g2 = gyroscopic_torque(&omega, &cw_fast, 3.36e-5, Layout::Plus);
         assert!(g1.norm() > 0.0);
         assert!((g1 + g2).norm() < 1e-15, "{g1} vs {g2}");
         // (Omega x e_z) = (q, -p, 0): no yaw component, and zero for a pure yaw rate.
         assert_eq!(g1.z, 0.0);
         let balanced = Vector4::repeat(650.0);
         assert_eq!(
-            gyroscopic_torque(&omega, &balanced, 3.36e-5),
+            gyroscopic_torque(&omega, &balanced, 3.36e-5, Layout::Plus),
             Vector3::zeros()
         );
         assert_eq!(
-            gyroscopic_torque(&Vector3::z(), &ccw_fast, 3.36e-5),
+            gyroscopic_torque(&Vector3::z(), &ccw_fast, 3.36e-5, Layout::Plus),
             Vector3::zeros()
         );
     }
@@ -274,6 +345,62 @@ mod tests {
         assert!(m.forward(&w).torque.z < 0.0);
     }
 
+    fn sih() -> Mixer {
+        Mixer::new(&Airframe::named("px4-sih-quadx").unwrap())
+    }
+
+    #[test]
+    fn x_torque_signs_follow_px4s_rotor_positions() {
+        // PX4 quad X, FLU: 1 front right, 2 rear left (CCW), 3 front left, 4 rear right (CW).
+        let m = sih();
+        let base = Vector4::repeat(500.0);
+        let faster = |i: usize| {
+            let mut w = base;
+            w[i] += 10.0;
+            m.forward(&w).torque
+        };
+        // Front right faster: roll left (-x), nose up (-y), CCW rotor => clockwise yaw (-z).
+        let t = faster(0);
+        assert!(t.x < 0.0 && t.y < 0.0 && t.z < 0.0, "{t}");
+        // Rear left: roll right, nose down, clockwise yaw.
+        let t = faster(1);
+        assert!(t.x > 0.0 && t.y > 0.0 && t.z < 0.0, "{t}");
+        // Front left: roll right, nose up, counter-clockwise yaw.
+        let t = faster(2);
+        assert!(t.x > 0.0 && t.y < 0.0 && t.z > 0.0, "{t}");
+        // Rear right: roll left, nose down, counter-clockwise yaw.
+        let t = faster(3);
+        assert!(t.x < 0.0 && t.y > 0.0 && t.z > 0.0, "{t}");
+    }
+
+    #[test]
+    fn x_matches_sihs_equations_in_frd() {
+        // SIH: Mt_B = (L T_MAX (-u1 + u2 + u3 - u4), L T_MAX (u1 - u2 + u3 - u4),
+        // Q_MAX (u1 + u2 - u3 - u4)) in FRD with L = 0.2, T_MAX = 5, Q_MAX = 0.1.
+        let m = sih();
+        let u = Vector4::new(0.7, 0.4, 0.55, 0.3);
+        let got = m.forward(&(u * m.w_max));
+        let frd = Vector3::new(
+            0.2 * 5.0 * (-u[0] + u[1] + u[2] - u[3]),
+            0.2 * 5.0 * (u[0] - u[1] + u[2] - u[3]),
+            0.1 * (u[0] + u[1] - u[2] - u[3]),
+        );
+        let flu = crate::frames::frd_to_flu(&frd);
+        assert!((got.torque - flu).norm() < 1e-9, "{} vs {flu}", got.torque);
+        assert!((got.thrust - 5.0 * u.sum()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_x_gyroscopic_term_counts_rotors_1_and_2_as_counter_clockwise() {
+        let omega = Vector3::new(0.5, -0.2, 0.1);
+        let w = Vector4::new(700.0, 700.0, 600.0, 600.0);
+        assert!(gyroscopic_torque(&omega, &w, 1e-5, Layout::X).norm() > 0.0);
+        assert_eq!(
+            gyroscopic_torque(&omega, &w, 1e-5, Layout::Plus),
+            Vector3::zeros()
+        );
+    }
+
     #[test]
     fn unreachable_wrench_saturates_without_nan() {
         let m = mixer();
@@ -304,8 +431,8 @@ mod tests {
 
     proptest! {
         #[test]
-        fn inverse_round_trips(w in proptest::array::uniform4(0.0f64..1000.0)) {
-            let m = mixer();
+        fn inverse_round_trips(w in proptest::array::uniform4(0.0f64..1000.0), x in any::<bool>()) {
+            let m = if x { sih() } else { mixer() };
             let w = Vector4::from(w);
             let wrench = m.forward(&w);
             let back = m.rotor_speeds(&wrench);

@@ -6,6 +6,7 @@
 //! airframe, and writes the [`Role::Disturbance`] entries to put a scenario's wind, gusts, drag,
 //! motor lag and sensor noise on the vehicle. Units are SI, as in [`Airframe`].
 
+use crate::airframe::{Layout, ThrustCurve};
 use crate::Airframe;
 
 /// What the offboard side does with a parameter.
@@ -141,6 +142,48 @@ airframe_param!(
     "Largest rotor speed, rad/s."
 );
 airframe_param!(
+    NOISE_TAU,
+    "SIM_NOISE_TAU",
+    0.0,
+    100.0,
+    Disturbance,
+    |a| a.sensor_noise.correlation_time,
+    "Correlation time of the position, velocity and attitude noise, s (0: white)."
+);
+
+/// Where the rotors sit: 0 the paper's "+", 1 PX4's X (a value of 0.5 or more reads as X).
+pub const LAYOUT: AirframeParam = AirframeParam {
+    name: "SIM_LAYOUT",
+    min: 0.0,
+    max: 1.0,
+    role: Role::Model,
+    get: |a| match a.layout {
+        Layout::Plus => 0.0,
+        Layout::X => 1.0,
+    },
+    set: |a, v| a.layout = if v >= 0.5 { Layout::X } else { Layout::Plus },
+};
+
+/// The thrust curve: 0 the paper's `b w^2`, 1 linear in the command (SIH's).
+pub const THR_CURVE: AirframeParam = AirframeParam {
+    name: "SIM_THR_CURVE",
+    min: 0.0,
+    max: 1.0,
+    role: Role::Model,
+    get: |a| match a.thrust_curve {
+        ThrustCurve::Quadratic => 0.0,
+        ThrustCurve::Linear => 1.0,
+    },
+    set: |a, v| {
+        a.thrust_curve = if v >= 0.5 {
+            ThrustCurve::Linear
+        } else {
+            ThrustCurve::Quadratic
+        }
+    },
+};
+
+airframe_param!(
     MOTOR_TAU,
     "SIM_MOTOR_TAU",
     0.0,
@@ -157,6 +200,15 @@ airframe_param!(
     Disturbance,
     |a| a.linear_drag,
     "Linear drag, N s/m."
+);
+airframe_param!(
+    ANG_DRAG,
+    "SIM_ANG_DRAG",
+    0.0,
+    10.0,
+    Disturbance,
+    |a| a.angular_drag,
+    "Angular drag, N m s/rad (SIH_KDW)."
 );
 airframe_param!(
     WIND_E,
@@ -245,7 +297,7 @@ airframe_param!(
 pub const SPEED_RANGE: std::ops::RangeInclusive<f64> = 0.01..=1000.0;
 
 /// Every airframe parameter, in vehicle-sim's PARAM index order.
-pub const AIRFRAME_PARAMS: [AirframeParam; 21] = [
+pub const AIRFRAME_PARAMS: [AirframeParam; 25] = [
     MASS,
     GRAVITY,
     ARM_LEN,
@@ -267,6 +319,10 @@ pub const AIRFRAME_PARAMS: [AirframeParam; 21] = [
     NOISE_VEL,
     NOISE_ATT,
     NOISE_RATE,
+    LAYOUT,
+    THR_CURVE,
+    ANG_DRAG,
+    NOISE_TAU,
 ];
 
 /// The parameters of one role, in table order.
@@ -285,7 +341,10 @@ mod tests {
             let before: Vec<f64> = AIRFRAME_PARAMS.iter().map(|q| (q.get)(&a)).collect();
             let v = (p.min + p.max) / 2.0 + 1e-3 * p.max.abs().min(1.0);
             (p.set)(&mut a, v);
-            assert_eq!((p.get)(&a), v, "{}", p.name);
+            // The layout and the curve are choices: a value reads as the nearer one.
+            let choice = matches!(p.name, "SIM_LAYOUT" | "SIM_THR_CURVE");
+            let expect = if choice { v.round() } else { v };
+            assert_eq!((p.get)(&a), expect, "{}", p.name);
             for (j, q) in AIRFRAME_PARAMS.iter().enumerate() {
                 if j != i {
                     assert_eq!((q.get)(&a), before[j], "{} changed {}", p.name, q.name);
@@ -310,12 +369,27 @@ mod tests {
     }
 
     #[test]
+    fn sihs_plant_travels_as_parameters() {
+        let sih = Airframe::named("px4-sih-quadx").unwrap();
+        let mut a = Airframe::table1();
+        for p in &AIRFRAME_PARAMS {
+            (p.set)(&mut a, (p.get)(&sih) as f32 as f64);
+        }
+        assert_eq!((a.layout, a.thrust_curve), (sih.layout, sih.thrust_curve));
+        assert_eq!(a.angular_drag as f32, 0.025);
+        for p in &AIRFRAME_PARAMS {
+            let v = (p.get)(&sih);
+            assert!(p.min <= v && v <= p.max, "{} = {v}", p.name);
+        }
+    }
+
+    #[test]
     fn the_model_is_what_the_controller_needs_and_disturbances_are_the_rest() {
         let model: Vec<_> = with_role(Role::Model).map(|p| p.name).collect();
-        assert_eq!(model.len(), 10);
+        assert_eq!(model.len(), 12);
         assert!(model.contains(&"SIM_MASS") && model.contains(&"SIM_W_MAX"));
         let disturbances = with_role(Role::Disturbance).count();
         assert_eq!(model.len() + disturbances, AIRFRAME_PARAMS.len());
-        assert_eq!(disturbances, 11);
+        assert_eq!(disturbances, 13);
     }
 }

@@ -334,7 +334,7 @@ async fn a_scenario_flies_over_the_link_with_its_disturbances_set_on_the_vehicle
     let v = lockstep_vehicle().await?;
     let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
     c.apply_scenario(&scenario, true);
-    assert_eq!(c.vehicle_params.len(), 11);
+    assert_eq!(c.vehicle_params.len(), 13);
     let r = fly_within(c, 120 * S).await??;
     assert!(r.landed && r.figures.stable);
     assert_eq!(r.samples.len(), 2000);

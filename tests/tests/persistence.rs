@@ -204,6 +204,26 @@ async fn connect(addr: SocketAddr) -> Result<Gcs> {
     }
 }
 
+/// A vehicle on the data folder `dir`, and a ground station that heard it. The port is free a
+/// moment before the vehicle binds it, so another test may take it in between: a vehicle that
+/// exits at once (its bind failed) is started again on another port, three times at most.
+async fn start(dir: &Path, extra: &[&str]) -> Result<(Running, Gcs)> {
+    let mut last = String::new();
+    for _ in 0..3 {
+        let port = free_port();
+        let addr: SocketAddr = ([127, 0, 0, 1], port).into();
+        let mut child = spawn(dir, port, extra);
+        match connect(addr).await {
+            Ok(g) => return Ok((child, g)),
+            Err(e) if matches!(child.0.try_wait(), Ok(Some(_))) => {
+                last = format!("{e}: {}", child.kill());
+            }
+            Err(e) => bail!("{e}: {}", child.kill()),
+        }
+    }
+    bail!("three starts failed; the last: {last}")
+}
+
 /// Kill-and-restart rounds `first..first + n`, each on a data folder of its own.
 async fn rounds(first: u32, n: u32) -> Result<()> {
     let root = std::env::temp_dir().join(format!("vs-persist-{}-{first}", std::process::id()));
@@ -212,21 +232,16 @@ async fn rounds(first: u32, n: u32) -> Result<()> {
     let (mut params_checked, mut missions_checked) = (0, 0);
     for it in first..first + n {
         let dir = root.join(it.to_string());
-        let port = free_port();
-        let addr: SocketAddr = ([127, 0, 0, 1], port).into();
         // A disk 20 ms slow: acknowledging before the write lands would be caught.
-        let child = spawn(&dir, port, &["--data-write-delay-ms", "20"]);
-        let mut g = connect(addr).await?;
+        let (child, mut g) = start(&dir, &["--data-write-delay-ms", "20"])
+            .await
+            .map_err(|e| anyhow::anyhow!("round {it}: no start: {e}"))?;
         let ledger = burst(&mut g, 20 + rng.next() % 300, it).await?;
         drop(child); // SIGKILL
         drop(g);
-        let port = free_port();
-        let addr: SocketAddr = ([127, 0, 0, 1], port).into();
-        let child = spawn(&dir, port, &[]);
-        let mut g = match connect(addr).await {
-            Ok(g) => g,
-            Err(e) => bail!("round {it}: no restart: {e}: {}", child.kill()),
-        };
+        let (child, mut g) = start(&dir, &[])
+            .await
+            .map_err(|e| anyhow::anyhow!("round {it}: no restart: {e}"))?;
         for (name, sent) in &ledger.sent {
             let Some(&acked) = ledger.acked.get(name) else {
                 continue;

@@ -38,9 +38,10 @@ struct Args {
     /// MAVLink system id (default 1+i).
     #[arg(long)]
     sysid: Option<u8>,
-    /// Airframe TOML (default: the paper's Table 1).
+    /// Airframe: an embedded one by name (`zuo-table1`, the paper's Table 1, the default;
+    /// `px4-sih-quadx`, PX4's SIH plant) or a TOML file.
     #[arg(long)]
-    airframe: Option<PathBuf>,
+    airframe: Option<String>,
     /// Plant integration rate, Hz.
     #[arg(long, default_value_t = 1000.0)]
     physics_hz: f64,
@@ -156,7 +157,7 @@ fn plan(args: Args) -> Result<Plan> {
         config.system_id = s;
     }
     if let Some(p) = &args.airframe {
-        config.settings.airframe = Airframe::load(p)?;
+        config.settings.airframe = Airframe::named_or_load(p)?;
     }
     if let Some(h) = args.home {
         config.home = h;

@@ -202,6 +202,10 @@ pub static PARAMS: &[ParamDef] = &[
     airframe!(sim_params::NOISE_VEL),
     airframe!(sim_params::NOISE_ATT),
     airframe!(sim_params::NOISE_RATE),
+    airframe!(sim_params::LAYOUT),
+    airframe!(sim_params::THR_CURVE),
+    airframe!(sim_params::ANG_DRAG),
+    airframe!(sim_params::NOISE_TAU),
     ParamDef {
         name: "SIM_PHYS_HZ",
         min: 100.0,

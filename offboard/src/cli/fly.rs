@@ -37,9 +37,10 @@ pub struct FlightArgs {
     /// Flight altitude, m (the paper's z_c = 0 is flown at this height).
     #[arg(long, default_value_t = 2.0)]
     altitude: f64,
-    /// Airframe TOML, for a vehicle that does not publish its airframe parameters.
+    /// Airframe, for a vehicle that does not publish its airframe parameters: an embedded one
+    /// by name (`px4-sih-quadx` for PX4 SIH, `zuo-table1`) or a TOML file.
     #[arg(long)]
-    airframe: Option<PathBuf>,
+    airframe: Option<String>,
     /// Print exactly one JSON object with the figures.
     #[arg(long)]
     json: bool,
@@ -184,7 +185,11 @@ fn config(address: Address, a: &FlightArgs) -> Result<FlyConfig> {
         bail!("--altitude must be in (0.5, 500] m, got {}", a.altitude);
     }
     c.altitude = a.altitude;
-    c.airframe = a.airframe.as_deref().map(Airframe::load).transpose()?;
+    c.airframe = a
+        .airframe
+        .as_deref()
+        .map(Airframe::named_or_load)
+        .transpose()?;
     c.tlog = a.tlog.clone();
     c.signing_key = a
         .signing_key

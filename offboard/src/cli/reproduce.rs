@@ -26,9 +26,10 @@ pub struct ReproduceArgs {
     /// Plant integration rate, Hz (a whole multiple of the control rate).
     #[arg(long)]
     physics_hz: Option<f64>,
-    /// Airframe TOML (default: the paper's Table 1).
+    /// Airframe: an embedded one by name (`zuo-table1`, the default; `px4-sih-quadx`) or a
+    /// TOML file.
     #[arg(long)]
-    airframe: Option<PathBuf>,
+    airframe: Option<String>,
     /// Print exactly one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -105,9 +106,13 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
         overrides.push(Override::new("physics_hz", hz));
     }
     if let Some(p) = &args.airframe {
-        // Relative to where the command runs, not to the scenario file.
-        let abs = std::path::absolute(p).with_context(|| p.display().to_string())?;
-        overrides.push(Override::new("airframe", abs.display().to_string()));
+        if protocol::Airframe::named(p).is_some() {
+            overrides.push(Override::new("airframe", p.clone()));
+        } else {
+            // Relative to where the command runs, not to the scenario file.
+            let abs = std::path::absolute(p).with_context(|| p.clone())?;
+            overrides.push(Override::new("airframe", abs.display().to_string()));
+        }
     }
     overrides.extend(args.scenario.set.iter().cloned());
     if args.scenario.scenario.is_none() {

@@ -150,6 +150,7 @@ impl FlyConfig {
         let disturbed = p.wind != [0.0; 3]
             || p.gust_std > 0.0
             || p.linear_drag > 0.0
+            || p.angular_drag > 0.0
             || p.motor_time_constant > 0.0
             || !n.is_zero();
         self.vehicle_params = if disturbed {

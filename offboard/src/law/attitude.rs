@@ -12,6 +12,7 @@
 //! `W^-1 K3 W = K3`.
 
 use nalgebra::{Matrix3, Vector3, Vector4};
+use protocol::airframe::Layout;
 use protocol::frames::wrap_pi;
 use protocol::model::{
     euler_rate_matrix, euler_rate_matrix_dot, euler_rate_matrix_inverse, gyroscopic_torque,
@@ -56,6 +57,8 @@ pub struct AttitudeLaw {
     pub inertia: Vector3<f64>,
     /// `I_r`, kg m^2.
     pub rotor_inertia: f64,
+    /// Which rotors spin which way, for (6).
+    pub layout: Layout,
 }
 
 impl AttitudeLaw {
@@ -92,7 +95,7 @@ impl AttitudeLaw {
             shaped += x.command_accel + self.k3.component_mul(&x.command_rate);
         }
         let coriolis = omega.cross(&(i_f * omega)); // Omega x I_f Omega
-        let gyroscopic = gyroscopic_torque(omega, &x.rotor_speeds, self.rotor_inertia); // G_a (6)
+        let gyroscopic = gyroscopic_torque(omega, &x.rotor_speeds, self.rotor_inertia, self.layout); // G_a (6)
         let rate_damping = i_f * self.k3.component_mul(omega); // I_f K3 Omega
         coriolis + gyroscopic - rate_damping + i_f * (w_inv * shaped)
     }
@@ -112,6 +115,7 @@ mod tests {
             feed_forward: ff,
             inertia: Vector3::from(a.inertia),
             rotor_inertia: a.rotor_inertia,
+            layout: a.layout,
         }
     }
 
@@ -181,9 +185,9 @@ mod tests {
                 rotor_speeds: w,
                 ..x
             });
-            let s2 = mixer.inverse_squared(5.0, &tau);
-            assert!(s2.iter().all(|v| *v > 0.0));
-            w = s2.map(f64::sqrt);
+            let e = mixer.inverse_effort(5.0, &tau);
+            assert!(e.iter().all(|v| *v > 0.0));
+            w = mixer.speeds(&e);
         }
         let s = State {
             attitude: protocol::frames::from_euler_zyx(&euler),

@@ -64,7 +64,7 @@ impl<'de> Deserialize<'de> for AirframeSource {
         impl<'de> Visitor<'de> for V {
             type Value = AirframeSource;
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("an airframe file name or an inline airframe table")
+                f.write_str("an embedded airframe's name, an airframe file name or an inline airframe table")
             }
             fn visit_str<E: de::Error>(self, v: &str) -> Result<AirframeSource, E> {
                 Ok(AirframeSource::File(PathBuf::from(v)))
@@ -199,20 +199,23 @@ fn run_lengths(
 }
 
 impl AirframeSource {
-    /// The airframe: Table 1, inline, or read from a file relative to `base`.
+    /// The airframe: Table 1, inline, embedded by name, or read from a file relative to `base`.
     fn load(self, base: &Path) -> Result<Airframe, Invalid> {
         Ok(match self {
             AirframeSource::Table1 => Airframe::table1(),
             AirframeSource::Inline(a) => *a,
-            AirframeSource::File(p) => Airframe::load(&base.join(&p)).map_err(|e| {
-                let mut why = e.to_string();
-                let mut source = std::error::Error::source(&e);
-                while let Some(s) = source {
-                    why = format!("{why}: {s}");
-                    source = s.source();
-                }
-                ("airframe".to_string(), why)
-            })?,
+            AirframeSource::File(p) => match p.to_str().and_then(Airframe::named) {
+                Some(named) => named,
+                None => Airframe::load(&base.join(&p)).map_err(|e| {
+                    let mut why = e.to_string();
+                    let mut source = std::error::Error::source(&e);
+                    while let Some(s) = source {
+                        why = format!("{why}: {s}");
+                        source = s.source();
+                    }
+                    ("airframe".to_string(), why)
+                })?,
+            },
         })
     }
 }

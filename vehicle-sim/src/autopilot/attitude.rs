@@ -28,7 +28,7 @@ pub struct AttitudeGains {
 impl Default for AttitudeGains {
     fn default() -> Self {
         Self {
-            attitude_p: Vector3::new(6.5, 6.5, 2.8),
+            attitude_p: Vector3::new(4.0, 4.0, 2.8),
             rate_p: Vector3::new(25.0, 25.0, 10.0),
             rate_i: Vector3::new(10.0, 10.0, 2.0),
             rate_d: Vector3::new(0.0, 0.0, 0.0),
@@ -47,7 +47,10 @@ impl Default for AttitudeGains {
 pub struct AttitudeTarget {
     /// Desired attitude, FLU -> ENU (`None`: fly the rates alone).
     pub attitude: Option<UnitQuaternion<f64>>,
-    /// Body-rate feed-forward or command per axis, FLU, rad/s.
+    /// Body-rate command per axis, FLU, rad/s, when there is no attitude. With an attitude only
+    /// the yaw rate counts, as a feed-forward (PX4's `yaw_sp_move_rate`): PX4 publishes the roll
+    /// and pitch rates of a SET_ATTITUDE_TARGET that also carries an attitude, but its attitude
+    /// loop's own rate setpoint replaces them.
     pub body_rates: [Option<f64>; 3],
     /// Collective thrust, N.
     pub thrust: f64,
@@ -91,11 +94,11 @@ impl AttitudeController {
             };
             rate_sp = (e.imag() * 2.0).component_mul(&self.gains.attitude_p);
         }
-        for i in 0..3 {
-            if let Some(r) = t.body_rates[i] {
-                if t.attitude.is_some() {
-                    rate_sp[i] += r;
-                } else {
+        if t.attitude.is_some() {
+            rate_sp.z += t.body_rates[2].unwrap_or(0.0);
+        } else {
+            for i in 0..3 {
+                if let Some(r) = t.body_rates[i] {
                     rate_sp[i] = r;
                 }
             }
@@ -205,5 +208,28 @@ mod tests {
         };
         let r = c.rate_setpoint(&UnitQuaternion::identity(), &t);
         assert!(r.x <= 220f64.to_radians() + 1e-12 && r.x > 3.0);
+    }
+
+    #[test]
+    fn with_an_attitude_only_the_yaw_rate_is_fed_forward_as_px4_does() {
+        let c = AttitudeController::new(AttitudeGains::default());
+        let level = UnitQuaternion::identity();
+        let with = |rates: [Option<f64>; 3]| {
+            c.rate_setpoint(
+                &level,
+                &AttitudeTarget {
+                    attitude: Some(level),
+                    body_rates: rates,
+                    thrust: 5.0,
+                },
+            )
+        };
+        // At the setpoint: PX4's attitude loop replaces roll and pitch rates it was sent...
+        assert_eq!(with([Some(1.0), Some(-1.0), None]), Vector3::zeros());
+        // ...and adds the yaw rate (yaw_sp_move_rate).
+        assert_eq!(
+            with([Some(1.0), Some(-1.0), Some(0.5)]),
+            Vector3::new(0.0, 0.0, 0.5)
+        );
     }
 }

@@ -123,6 +123,9 @@ impl Gusts {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sensors {
     rng: Rng,
+    /// The correlated errors of position (m), velocity (m/s) and attitude (rad, a body
+    /// rotation vector) in force, once drawn.
+    errors: Option<[Vector3<f64>; 3]>,
 }
 
 impl Sensors {
@@ -130,21 +133,35 @@ impl Sensors {
     pub fn new(seed: u64) -> Self {
         Self {
             rng: Rng::new(seed, SENSOR_STREAM),
+            errors: None,
         }
     }
 
-    /// The state at `t` (s) as measured with `noise`: position and velocity (ENU) and body rates
-    /// (FLU) plus white noise, the attitude turned by a small random body rotation. Exactly the
-    /// truth, with no draws, when every deviation is 0.
-    pub fn measure(&mut self, truth: &VehicleState, noise: &SensorNoise) -> VehicleState {
+    /// The state as measured with `noise`, `dt` seconds after the last measurement: position and
+    /// velocity (ENU) plus noise, the attitude turned by a small random body rotation, the body
+    /// rates (FLU) plus white noise. With a correlation time `tau`, each error is the
+    /// Gauss-Markov step `e = phi e + sigma sqrt(1 - phi^2) n` with `phi = exp(-dt / tau)`
+    /// (started from its stationary spread), otherwise `sigma n`. Exactly the truth, with no
+    /// draws, when every deviation is 0.
+    pub fn measure(&mut self, truth: &VehicleState, noise: &SensorNoise, dt: f64) -> VehicleState {
         if noise.is_zero() {
             return *truth;
         }
+        let sigmas = [noise.position, noise.velocity, noise.attitude];
+        let tau = noise.correlation_time;
+        let errors = match (self.errors, tau > 0.0) {
+            (Some(e), true) => {
+                let phi = (-dt.max(0.0) / tau).exp();
+                let spread = (1.0 - phi * phi).sqrt();
+                [0, 1, 2].map(|i| e[i] * phi + self.rng.normal3() * (sigmas[i] * spread))
+            }
+            _ => sigmas.map(|s| self.rng.normal3() * s),
+        };
+        self.errors = (tau > 0.0).then_some(errors);
         let mut m = *truth;
-        m.position += self.rng.normal3() * noise.position;
-        m.velocity += self.rng.normal3() * noise.velocity;
-        let turn = UnitQuaternion::from_scaled_axis(self.rng.normal3() * noise.attitude);
-        m.attitude = truth.attitude * turn;
+        m.position += errors[0];
+        m.velocity += errors[1];
+        m.attitude = truth.attitude * UnitQuaternion::from_scaled_axis(errors[2]);
         m.body_rates += self.rng.normal3() * noise.body_rates;
         m
     }
@@ -206,7 +223,10 @@ mod tests {
             position: Vector3::new(1.0, 2.0, 3.0),
             ..Default::default()
         };
-        assert_eq!(Sensors::new(1).measure(&truth, &a.sensor_noise), truth);
+        assert_eq!(
+            Sensors::new(1).measure(&truth, &a.sensor_noise, 1e-3),
+            truth
+        );
     }
 
     #[test]
@@ -216,10 +236,13 @@ mod tests {
             velocity: 0.2,
             attitude: 0.01,
             body_rates: 0.3,
+            correlation_time: 0.0,
         };
         let truth = VehicleState::default();
         let mut s = Sensors::new(5);
-        let ms: Vec<VehicleState> = (0..50_000).map(|_| s.measure(&truth, &noise)).collect();
+        let ms: Vec<VehicleState> = (0..50_000)
+            .map(|_| s.measure(&truth, &noise, 1e-3))
+            .collect();
         let (_, sp) = mean_std(&ms.iter().map(|m| m.position.y).collect::<Vec<_>>());
         let (_, sv) = mean_std(&ms.iter().map(|m| m.velocity.z).collect::<Vec<_>>());
         let (_, sr) = mean_std(&ms.iter().map(|m| m.body_rates.x).collect::<Vec<_>>());
@@ -228,5 +251,41 @@ mod tests {
         assert!((sv - 0.2).abs() < 0.006, "{sv}");
         assert!((sr - 0.3).abs() < 0.009, "{sr}");
         assert!((sa - 0.01).abs() < 0.0005, "{sa}");
+    }
+
+    #[test]
+    fn correlated_noise_keeps_its_spread_and_its_correlation_time() {
+        let noise = SensorNoise {
+            position: 0.2,
+            velocity: 0.3,
+            attitude: 0.01,
+            body_rates: 0.05,
+            correlation_time: 0.5,
+        };
+        let truth = VehicleState::default();
+        let mut s = Sensors::new(9);
+        let dt = 0.01;
+        let ms: Vec<VehicleState> = (0..200_000)
+            .map(|_| s.measure(&truth, &noise, dt))
+            .collect();
+        let xs: Vec<f64> = ms.iter().map(|m| m.position.x).collect();
+        let (mean, sp) = mean_std(&xs);
+        assert!((sp - 0.2).abs() < 0.01, "{sp}");
+        // Lag-tau autocorrelation of a first-order Gauss-Markov process is 1/e; white noise's 0.
+        let lag = (0.5 / dt) as usize;
+        let n = xs.len() - lag;
+        let c = (0..n)
+            .map(|i| (xs[i] - mean) * (xs[i + lag] - mean))
+            .sum::<f64>()
+            / (n as f64 * sp * sp);
+        assert!((c - (-1f64).exp()).abs() < 0.05, "{c}");
+        // The gyro stays white: consecutive rates are uncorrelated.
+        let rs: Vec<f64> = ms.iter().map(|m| m.body_rates.y).collect();
+        let (rm, rsd) = mean_std(&rs);
+        let c1 = (0..rs.len() - 1)
+            .map(|i| (rs[i] - rm) * (rs[i + 1] - rm))
+            .sum::<f64>()
+            / ((rs.len() - 1) as f64 * rsd * rsd);
+        assert!(c1.abs() < 0.02, "{c1}");
     }
 }

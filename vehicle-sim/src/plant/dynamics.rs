@@ -4,13 +4,16 @@
 //! p'       = v                                             (1)
 //! theta'   = W(phi, theta) Omega                           (2)  (integrated as q' = q (0,Omega)/2)
 //! m v'     = -m g e_z + T R e_z  [- c (v - wind)]           (3)  (wind: steady + gusts)
-//! I Omega' = -Omega x I Omega - G_a + tau_a                (4)
+//! I Omega' = -Omega x I Omega - G_a + tau_a  [- c_w Omega]  (4)
 //! T        = b sum w_i^2                                   (5)
 //! G_a      = sum I_r (Omega x e_z) (-1)^(i+1) w_i          (6)
 //! tau_a    = (b l (w4^2 - w2^2), b l (w3^2 - w1^2),
 //!             k (w2^2 + w4^2 - w1^2 - w3^2))               (7)
 //! ```
-//! World frame ENU, body frame FLU, "+" layout (reading note 3). The attitude is integrated as a
+//! World frame ENU, body frame FLU, "+" layout (reading note 3); the airframe may instead put
+//! the rotors in PX4's X and make thrust linear in the command (SIH's plant: `b w_max w` for
+//! `b w^2` in (5) and (7); see [`protocol::model::Mixer`]), and add SIH's angular drag
+//! `-c_w Omega`. The attitude is integrated as a
 //! unit quaternion so the model has no singularity at theta = +-90 deg. The pieces the control
 //! laws share — `W` of (2), the gyroscopic torque (6), the mixer (5)/(7) — live in
 //! [`protocol::model`].
@@ -48,8 +51,10 @@ pub fn derivative(
 
     // (4) with (6) and (7): rotational dynamics in the body frame.
     let i_omega = inertia.component_mul(omega);
-    let gyro = gyroscopic_torque(omega, w, a.rotor_inertia);
-    let omega_dot = (-omega.cross(&i_omega) - gyro + wrench.torque).component_div(&inertia);
+    let gyro = gyroscopic_torque(omega, w, a.rotor_inertia, a.layout);
+    let damping = omega * a.angular_drag;
+    let omega_dot =
+        (-omega.cross(&i_omega) - gyro + wrench.torque - damping).component_div(&inertia);
 
     // Attitude kinematics (the quaternion form of (2)).
     let q_dot = state.attitude.into_inner() * Quaternion::from_parts(0.0, *omega) * 0.5;
@@ -90,6 +95,60 @@ mod tests {
         let drift = plant.state.position.norm();
         assert!(drift < 1e-9, "drift {drift:e} m over 10 s");
         assert!(plant.state.body_rates.norm() < 1e-12);
+    }
+
+    fn sih() -> Airframe {
+        Airframe::named("px4-sih-quadx").unwrap()
+    }
+
+    #[test]
+    fn sih_hovers_at_the_linear_command_mg_over_t_max() {
+        let a = sih();
+        // SIH: T = T_MAX (u1 + u2 + u3 + u4), so hover is u = m g / (4 T_MAX) = 0.490.
+        let u = a.mass * a.gravity / (4.0 * 5.0);
+        let w = Vector4::repeat(u * a.rotor_speed_max);
+        let s = State {
+            rotor_speeds: w,
+            ..State::default()
+        };
+        let d = derivative(&s, &w, &a, &Vector3::zeros());
+        assert!(d.velocity.norm() < 1e-12, "{}", d.velocity);
+        assert!(d.body_rates.norm() < 1e-12, "{}", d.body_rates);
+        assert!((a.hover_rotor_speed() - u * a.rotor_speed_max).abs() < 1e-9);
+    }
+
+    #[test]
+    fn sihs_linear_and_angular_drag_oppose_the_motion() {
+        let a = sih();
+        let w = Vector4::repeat(a.hover_rotor_speed());
+        let s = State {
+            velocity: Vector3::new(2.0, 0.0, 0.0),
+            body_rates: Vector3::new(0.0, 0.0, 1.0),
+            rotor_speeds: w,
+            ..State::default()
+        };
+        let d = derivative(&s, &w, &a, &Vector3::zeros());
+        // Fa_E = -SIH_KDV v: -1 N s/m x 2 m/s on 1 kg.
+        assert!((d.velocity.x + 2.0).abs() < 1e-12, "{}", d.velocity);
+        // Ma_B = -SIH_KDW w: -0.025 N m s/rad x 1 rad/s on I_z 0.030 (no gyro: I_r = 0).
+        assert!(
+            (d.body_rates.z + 0.025 / 0.030).abs() < 1e-12,
+            "{}",
+            d.body_rates
+        );
+    }
+
+    #[test]
+    fn sihs_motors_lag_by_t_tau() {
+        let a = sih();
+        let mut plant = Plant::new(a.clone());
+        let cmd = Vector4::repeat(a.rotor_speed_max);
+        for _ in 0..50 {
+            plant.step(&cmd, 1e-3);
+        }
+        // After one SIH_T_TAU (0.05 s) a first-order lag has covered 1 - 1/e of the step.
+        let frac = plant.state.rotor_speeds[0] / a.rotor_speed_max;
+        assert!((frac - (1.0 - (-1f64).exp())).abs() < 1e-3, "{frac}");
     }
 
     #[test]

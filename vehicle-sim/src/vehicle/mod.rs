@@ -22,7 +22,7 @@ use crate::battery::{Battery, Charge};
 use crate::mission::runner::{Progress, Rtl, Runner};
 use crate::mission::Mission;
 use crate::params::Settings;
-use crate::plant::{Ground, Plant, Sensors};
+use crate::plant::{Ground, Plant, Sensors, State};
 use mavlink::dialects::common::{MavLandedState, MavSeverity};
 use nalgebra::{Vector3, Vector4};
 use protocol::mode::FlightMode;
@@ -263,7 +263,7 @@ impl Vehicle {
         let noise = self.plant.airframe.sensor_noise;
         if !noise.is_zero() {
             let truth = self.plant.state.observed(self.plant.time);
-            self.measured = self.sensors.measure(&truth, &noise);
+            self.measured = self.sensors.measure(&truth, &noise, dt);
         }
         self.drain_battery(dt);
     }
@@ -274,10 +274,23 @@ impl Vehicle {
         )
     }
 
+    /// What the onboard loops fly on: the measured state when the airframe has sensor noise (as
+    /// PX4's loops fly its estimate), otherwise the truth.
+    fn sensed(&self) -> State {
+        let mut s = self.plant.state;
+        if !self.plant.airframe.sensor_noise.is_zero() {
+            s.position = self.measured.position;
+            s.velocity = self.measured.velocity;
+            s.attitude = self.measured.attitude;
+            s.body_rates = self.measured.body_rates;
+        }
+        s
+    }
+
     fn control(&mut self, dt: f64) -> Vector4<f64> {
+        let s = self.sensed();
         let a = &self.plant.airframe;
         let (m, g, t_max) = (a.mass, a.gravity, a.max_thrust());
-        let s = self.plant.state;
         let target = if self.mode == FlightMode::Offboard {
             match self.setpoint {
                 Some(Setpoint::Rotors(r)) => {
@@ -410,6 +423,22 @@ mod tests {
         assert!(v.landed());
         assert!(!v.armed(), "disarmed after touchdown");
         assert!(v.plant.state.position.z == 0.0);
+    }
+
+    #[test]
+    fn sihs_plant_takes_off_and_holds_its_altitude() {
+        let settings = Settings {
+            airframe: protocol::Airframe::named("px4-sih-quadx").unwrap(),
+            ..Settings::default()
+        };
+        let mut v = Vehicle::new(settings);
+        v.arm().unwrap();
+        v.takeoff(None).unwrap();
+        run(&mut v, 8.0);
+        let p = v.plant.state.position;
+        assert_eq!(v.mode(), FlightMode::Loiter);
+        assert!((p.z - 2.5).abs() < 0.15 && p.xy().norm() < 0.05, "{p}");
+        assert!(v.plant.state.body_rates.norm() < 0.01);
     }
 
     #[test]
