@@ -89,6 +89,21 @@ pub struct Run {
 
 /// Runs one scenario.
 pub fn simulate(s: &Scenario) -> Result<Run, Error> {
+    if !s.failures.is_empty() {
+        return Err(Error::Config(
+            "[[failure]] needs a vehicle to fail: fly the scenario (`offboard fly --scenario`)"
+                .into(),
+        ));
+    }
+    if s.controller.saturation == Saturation::Paper
+        && s.plant.thrust_curve == protocol::airframe::ThrustCurve::Linear
+    {
+        return Err(Error::Config(
+            "saturation \"paper\" (no rotor limit) has no meaning on a linear thrust curve, \
+             whose scale is the limit: use \"guarded\""
+                .into(),
+        ));
+    }
     let h = s.controller.h;
     let substeps = (h * s.physics_hz).round().max(1.0) as usize;
     let dt = h / substeps as f64;

@@ -190,6 +190,22 @@ class Native:
 
         await MissionRawAsync(self.system).upload_rally_points(rally_items(MissionItem, points))
 
+    async def set_param_float(self, name, value):
+        from mavsdk.asyncio.plugins.param import ParamAsync
+
+        await ParamAsync(self.system).set_param_float(name, value)
+
+    async def inject_failure(self, unit, kind, instance):
+        """`failure.inject` by the enums' names (e.g. "SENSOR_GPS", "OFF")."""
+        from mavsdk.asyncio.plugins.failure import FailureAsync
+        from mavsdk.plugins.failure import FailureType, FailureUnit
+
+        await FailureAsync(self.system).inject(FailureUnit[unit], FailureType[kind], instance)
+
+    async def gps_fix(self):
+        g = await self.tel.gps_info()
+        return (g.num_satellites, g.fix_type.name)
+
 
 class Grpc:
     """`mavsdk-grpc`: System(port=...).connect(system_address=...), async generators."""
@@ -343,6 +359,18 @@ class Grpc:
         from mavsdk_grpc.mission_raw import MissionItem
 
         await self.drone.mission_raw.upload_rally_points(rally_items(MissionItem, points))
+
+    async def set_param_float(self, name, value):
+        await self.drone.param.set_param_float(name, value)
+
+    async def inject_failure(self, unit, kind, instance):
+        from mavsdk_grpc.failure import FailureType, FailureUnit
+
+        await self.drone.failure.inject(FailureUnit[unit], FailureType[kind], instance)
+
+    async def gps_fix(self):
+        g = await self._first(self.drone.telemetry.gps_info())
+        return (g.num_satellites, g.fix_type.name)
 
 
 def rally_items(MissionItem, points):

@@ -11,7 +11,9 @@ against the real vehicle-sim binary, each with the effect PX4 gives it:
 - `mission_raw.upload_rally_points`: `return_to_launch` lands at the rally point when it is
   closer than home (RTL_TYPE 0);
 - `action.do_orbit` (MAV_CMD_DO_ORBIT): the vehicle circles the centre at the radius and speed,
-  clockwise for a positive radius, facing the centre."""
+  clockwise for a positive radius, facing the centre;
+- `failure.inject` (MAV_CMD_INJECT_FAILURE): DENIED with SYS_FAILURE_EN 0; GPS off reported as
+  no fix; the battery forced empty lands the vehicle (COM_LOW_BAT_ACT 3, SITL's)."""
 
 import asyncio
 import math
@@ -190,3 +192,36 @@ async def _settled(d, target, tol):
 
 async def _near(value, target, tol):
     return distance(await value, target) < tol
+
+
+def failure_result(error):
+    """The result name (e.g. DENIED) of either form's FailureError."""
+    r = getattr(error, "result", None) or getattr(error, "_result", None)
+    return getattr(r, "result", r).name
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_failure_injection_denied_when_disabled_then_gps_off_and_an_empty_battery(vehicle, form):
+    async def body(d):
+        # vehicle-sim's parameters are all REAL32 (PX4's SYS_FAILURE_EN is INT32: MAVSDK's
+        # set_param_int gets WRONG_TYPE here; typed parameters are still to come).
+        await d.set_param_float("SYS_FAILURE_EN", 0.0)
+        with pytest.raises(Exception) as e:
+            await d.inject_failure("SENSOR_GPS", "OFF", 0)
+        assert failure_result(e.value) == "DENIED", e.value
+        await d.set_param_float("SYS_FAILURE_EN", 1.0)
+
+        await d.inject_failure("SENSOR_GPS", "OFF", 0)
+        await wait_until(lambda: _gps_is(d, (0, "NO_GPS")), 5, "no GPS reported")
+        await d.inject_failure("SENSOR_GPS", "OK", 0)
+        await wait_until(lambda: _gps_is(d, (12, "FIX_3D")), 5, "the fix back")
+
+        await d.inject_failure("SYSTEM_BATTERY", "OFF", 0)
+        await wait_until(lambda: _mode(d, "LAND"), 10, "LAND on an empty battery")
+        await wait_until(lambda: _landed(d), 30, "landed")
+
+    fly(form, vehicle, body)
+
+
+async def _gps_is(d, want):
+    return await d.gps_fix() == want

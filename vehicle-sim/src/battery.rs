@@ -28,6 +28,9 @@ pub struct BatterySettings {
     pub low_threshold: f64,
     /// BAT_CRIT_THR: remaining fraction below which it is critical (the failsafe acts).
     pub critical_threshold: f64,
+    /// BAT_EMERGEN_THR: remaining fraction below which it is an emergency (the failsafe acts
+    /// again: COM_LOW_BAT_ACT 3 lands then).
+    pub emergency_threshold: f64,
 }
 
 impl Default for BatterySettings {
@@ -43,6 +46,7 @@ impl Default for BatterySettings {
             avionics_a: 0.3,
             low_threshold: 0.15,
             critical_threshold: 0.07,
+            emergency_threshold: 0.05,
         }
     }
 }
@@ -56,6 +60,8 @@ pub enum Charge {
     Low,
     /// Below BAT_CRIT_THR.
     Critical,
+    /// Below BAT_EMERGEN_THR.
+    Emergency,
 }
 
 /// The battery's state.
@@ -88,7 +94,9 @@ impl Battery {
     /// Low, critical or fine.
     pub fn charge(&self, s: &BatterySettings) -> Charge {
         let r = self.remaining(s);
-        if r < s.critical_threshold {
+        if r < s.emergency_threshold {
+            Charge::Emergency
+        } else if r < s.critical_threshold {
             Charge::Critical
         } else if r < s.low_threshold {
             Charge::Low
@@ -100,6 +108,12 @@ impl Battery {
     /// Open-circuit voltage of the pack at the present charge, V.
     pub fn open_circuit_voltage(&self, s: &BatterySettings) -> f64 {
         s.cells * (s.v_empty + (s.v_charged - s.v_empty) * self.remaining(s))
+    }
+
+    /// Forced empty (an injected battery failure, as PX4's battery simulator does): all the
+    /// charge drawn.
+    pub fn empty(&mut self, s: &BatterySettings) {
+        self.consumed_mah = self.consumed_mah.max(s.capacity_mah);
     }
 
     /// Draws `rotor_power_w` (mechanical, W) plus the avionics for `dt` s.

@@ -20,6 +20,7 @@
 
 pub mod autopilot;
 pub mod battery;
+pub mod failure;
 pub mod geofence;
 pub mod home;
 pub mod mission;

@@ -79,7 +79,7 @@ impl Default for Simulation {
 }
 
 /// All of the vehicle's settings.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
     /// The airframe (plant parameters).
     pub airframe: Airframe,
@@ -93,11 +93,27 @@ pub struct Settings {
     pub simulation: Simulation,
     /// The battery.
     pub battery: BatterySettings,
-    /// COM_LOW_BAT_ACT: what a critical battery does when flying: 0 warn, 1 return to launch,
-    /// 2 land (PX4's values; 3 acts as 1 here).
+    /// COM_LOW_BAT_ACT: what a critical (and an emergency) battery does when flying: 0 warn,
+    /// 1 return to launch, 2 land, 3 return when critical and land at the emergency level (PX4's
+    /// values; SITL's default 3).
     pub low_battery_action: f64,
     /// The geofence and where a return goes.
     pub safety: Safety,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            airframe: Airframe::default(),
+            attitude: AttitudeGains::default(),
+            position: PositionGains::default(),
+            navigation: Navigation::default(),
+            simulation: Simulation::default(),
+            battery: BatterySettings::default(),
+            low_battery_action: 3.0,
+            safety: Safety::default(),
+        }
+    }
 }
 
 /// The geofence's action and limits, and the return's destination (PX4's names and defaults).
@@ -113,6 +129,11 @@ pub struct Safety {
     /// RTL_TYPE: 0 the closest of home and the rally points; 1 and 5 the closest rally point
     /// (home if none); 2 to 4 home (there are no mission landings here).
     pub rtl_type: f64,
+    /// SYS_FAILURE_EN: 1 takes MAV_CMD_INJECT_FAILURE (PX4 SITL's default), 0 denies it.
+    pub failure_injection: f64,
+    /// CA_FAILURE_MODE: 0 a motor failure is not acted on by the allocator (PX4's default: an
+    /// injected motor OFF is acknowledged and the motor keeps running), 1 or 2 it stops.
+    pub motor_failure_mode: f64,
 }
 
 impl Default for Safety {
@@ -122,6 +143,8 @@ impl Default for Safety {
             max_distance: 0.0,
             max_height: 0.0,
             rtl_type: 0.0,
+            failure_injection: 1.0,
+            motor_failure_mode: 0.0,
         }
     }
 }
@@ -253,7 +276,12 @@ pub static PARAMS: &[ParamDef] = &[
     param!("BAT1_R_INTERNAL", 0.0, 1.0, |s| s.battery.r_internal),
     param!("BAT_LOW_THR", 0.0, 0.5, |s| s.battery.low_threshold),
     param!("BAT_CRIT_THR", 0.0, 0.5, |s| s.battery.critical_threshold),
+    param!("BAT_EMERGEN_THR", 0.0, 0.5, |s| s
+        .battery
+        .emergency_threshold),
     param!("COM_LOW_BAT_ACT", 0.0, 3.0, |s| s.low_battery_action),
+    param!("SYS_FAILURE_EN", 0.0, 1.0, |s| s.safety.failure_injection),
+    param!("CA_FAILURE_MODE", 0.0, 2.0, |s| s.safety.motor_failure_mode),
     param!("GF_ACTION", 0.0, 5.0, |s| s.safety.geofence_action),
     param!("GF_MAX_HOR_DIST", 0.0, 10_000.0, |s| s.safety.max_distance),
     param!("GF_MAX_VER_DIST", 0.0, 10_000.0, |s| s.safety.max_height),
@@ -373,9 +401,12 @@ impl Settings {
             .validate()
             .map_err(|e| ParamError::Invalid(e.to_string()))?;
         let b = &next.battery;
-        if b.v_empty >= b.v_charged || b.critical_threshold > b.low_threshold {
+        if b.v_empty >= b.v_charged
+            || b.critical_threshold > b.low_threshold
+            || b.emergency_threshold > b.critical_threshold
+        {
             return Err(ParamError::Invalid(format!(
-                "{}: needs BAT1_V_EMPTY < BAT1_V_CHARGED and BAT_CRIT_THR <= BAT_LOW_THR",
+                "{}: needs BAT1_V_EMPTY < BAT1_V_CHARGED and BAT_EMERGEN_THR <= BAT_CRIT_THR <= BAT_LOW_THR",
                 p.name
             )));
         }

@@ -90,6 +90,9 @@ pub struct FlyConfig {
     pub model_scale: (f64, f64),
     /// Control periods between a state and the setpoint computed from it being sent.
     pub control_delay: usize,
+    /// Failures sent to the vehicle (MAV_CMD_INJECT_FAILURE) at their time into the
+    /// trajectory (a scenario's `[[failure]]`), in time order.
+    pub failures: Vec<crate::scenario::ScheduledFailure>,
     /// MAVLink 2 signing with this key (sign everything, accept only signed frames).
     pub signing_key: Option<protocol::signing::SigningKey>,
     /// Parameters written to the vehicle before arming (a scenario's plant disturbances as
@@ -124,6 +127,7 @@ impl FlyConfig {
             trajectory: Arc::new(Rectangle { altitude: 0.0 }),
             model_scale: (1.0, 1.0),
             control_delay: 0,
+            failures: Vec::new(),
             signing_key: None,
             vehicle_params: Vec::new(),
             label: None,
@@ -145,6 +149,7 @@ impl FlyConfig {
             s.model.inertia[0] / s.plant.inertia[0],
         );
         self.control_delay = s.control_delay;
+        self.failures = s.failures.clone();
         let p = &s.plant;
         let n = &p.sensor_noise;
         let disturbed = p.wind != [0.0; 3]

@@ -258,10 +258,14 @@ impl Session {
         let h = self.config.controller.h;
         self.speaker
             .phase(&format!("{}: {duration} s", trajectory.name()));
+        let mut failures = self.config.failures.clone().into_iter().peekable();
         for k in 0..(duration / h).round() as usize {
             let t = k as f64 * h;
             if !self.config.lockstep {
                 self.speaker.progress(trajectory.name(), t, duration);
+            }
+            while let Some(f) = failures.next_if(|f| f.at <= t + 1e-9) {
+                self.inject(&f, t).await;
             }
             let r = trajectory.sample(t);
             self.report_reference(k, &r).await;
@@ -284,6 +288,23 @@ impl Session {
             self.last_setpoint = msg;
         }
         Ok(Outcome::Completed)
+    }
+
+    /// Sends a scheduled failure (its ACK is not waited for: the setpoint stream goes on; the
+    /// vehicle's words for it show in the log).
+    async fn inject(&mut self, f: &crate::scenario::ScheduledFailure, t: f64) {
+        let m = protocol::peer::command_long(
+            (self.client.system_id, self.client.component_id),
+            MavCmd::MAV_CMD_INJECT_FAILURE,
+            f.params(),
+            0,
+        );
+        match self.client.send(&m).await {
+            Ok(()) => self
+                .speaker
+                .phase(&format!("failure injected at {t:.2} s: {}", f.what)),
+            Err(e) => tracing::warn!("failure {} not sent: {e}", f.what),
+        }
     }
 
     /// One control period in wall time (`h` of simulated time at the vehicle's speed).

@@ -108,6 +108,8 @@ pub(super) struct Keys {
     trajectory: TrajectorySpec,
     #[serde(default)]
     disturbance: DisturbanceKeys,
+    #[serde(default)]
+    failure: Vec<super::failures::FailureKey>,
 }
 
 /// A key that cannot be used, before it is placed in the file.
@@ -137,6 +139,13 @@ impl Keys {
             .trajectory
             .build(base)
             .map_err(|(key, why)| (format!("trajectory.{key}"), why))?;
+        let mut failures = self
+            .failure
+            .iter()
+            .enumerate()
+            .map(|(i, f)| f.resolve(i, duration))
+            .collect::<Result<Vec<_>, _>>()?;
+        failures.sort_by(|a, b| a.at.total_cmp(&b.at));
         Ok(Scenario {
             name: self.name.unwrap_or_else(|| default_name.to_string()),
             plant,
@@ -148,6 +157,7 @@ impl Keys {
             physics_hz,
             seed: self.seed.unwrap_or(0),
             control_delay: control_delay as usize,
+            failures,
         })
     }
 }

@@ -42,10 +42,12 @@
 //! | `spans.rs` | where each key is in the text, for the line of an error |
 
 mod disturbances;
+mod failures;
 mod keys;
 mod overrides;
 mod spans;
 
+pub use failures::ScheduledFailure;
 pub use overrides::{parse_value, Override};
 
 use crate::controller::ControllerConfig;
@@ -105,6 +107,9 @@ pub struct Scenario {
     /// Control periods between a measurement and the command computed from it reaching the
     /// rotors (0: the paper's zero-order hold of the current sample).
     pub control_delay: usize,
+    /// `[[failure]]`: failures to inject, by time into the trajectory (`fly` only: they need a
+    /// vehicle).
+    pub failures: Vec<ScheduledFailure>,
 }
 
 impl fmt::Debug for Scenario {
@@ -119,6 +124,7 @@ impl fmt::Debug for Scenario {
             .field("physics_hz", &self.physics_hz)
             .field("seed", &self.seed)
             .field("control_delay", &self.control_delay)
+            .field("failures", &self.failures)
             .finish()
     }
 }

@@ -4,6 +4,7 @@
 //! Parsing reads the seven parameters once, by name; executing never looks at a raw parameter.
 
 use super::Server;
+use crate::failure::Injection;
 use crate::vehicle::{OrbitRequest, Refusal, Reposition};
 use mavlink::dialects::common::{
     MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, MavSeverity, AUTOPILOT_VERSION_DATA,
@@ -146,6 +147,8 @@ pub enum Command {
         /// m AMSL.
         altitude_amsl: Option<f64>,
     },
+    /// INJECT_FAILURE: param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance (0 all).
+    InjectFailure(Injection),
     /// DO_ORBIT (PX4: POSCTL.ORBIT): param1 radius (m, positive clockwise), param2 tangential
     /// speed (m/s), param3 ORBIT_YAW_BEHAVIOUR, params 5-7 the centre's latitude, longitude
     /// (deg) and altitude (m AMSL); `None` keeps what is in force.
@@ -196,6 +199,11 @@ impl CommandError {
     }
 }
 
+/// A vehicle's refusal, or UNSUPPORTED where it has none.
+fn refused(r: Option<Refusal>) -> CommandError {
+    r.map_or(CommandError::Unsupported, CommandError::Refused)
+}
+
 fn denied(text: String) -> CommandError {
     CommandError::Refused(Refusal::Denied(text))
 }
@@ -226,6 +234,9 @@ impl Command {
         Ok(match c.id {
             MavCmd::MAV_CMD_DO_REPOSITION => parse_reposition(c)?,
             MavCmd::MAV_CMD_DO_ORBIT => parse_orbit(c)?,
+            MavCmd::MAV_CMD_INJECT_FAILURE => {
+                Command::InjectFailure(Injection::from_params([p[0], p[1], p[2]]).map_err(denied)?)
+            }
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => match p[0] {
                 1.0 => Command::Arm,
                 0.0 => Command::Disarm {
@@ -463,6 +474,7 @@ impl Server {
                 self.vehicle.set_mode(FlightMode::Mission)?;
             }
             Command::SetMissionCurrent { seq } => self.vehicle.set_mission_current(seq)?,
+            Command::InjectFailure(i) => drop(self.vehicle.inject_failure(i).map_err(refused)?),
             Command::Reposition {
                 speed,
                 yaw_ned,

@@ -4,6 +4,7 @@
 //!
 //! (What the offboard makes of them is `protocol::state`.)
 
+use crate::failure::{Fault, Reading};
 use crate::home::Home;
 use crate::vehicle::Vehicle;
 use mavlink::dialects::common::*;
@@ -54,7 +55,10 @@ impl Context<'_> {
     }
     /// Latitude, longitude (degE7) and altitude above mean sea level (mm) of the vehicle.
     fn global_int(&self) -> (i32, i32, i32) {
-        let p = self.position_ned();
+        self.global_int_at(&self.position_ned())
+    }
+    /// The same of a position, m NED from home.
+    fn global_int_at(&self, p: &Vector3<f64>) -> (i32, i32, i32) {
         let (lat, lon) = self.home.geodetic(p.x, p.y);
         (
             (lat * 1e7).round() as i32,
@@ -140,10 +144,27 @@ fn sys_status(c: &Context) -> MavMessage {
         | S::MAV_SYS_STATUS_AHRS
         | S::MAV_SYS_STATUS_SENSOR_BATTERY
         | S::MAV_SYS_STATUS_PREARM_CHECK;
+    // An injected sensor failure (off or stuck) is unhealthy, as PX4's sensor checks say.
+    let f = &c.vehicle.failures;
+    let mut health = sensors;
+    for (fault, bit) in [
+        (f.gyro, S::MAV_SYS_STATUS_SENSOR_3D_GYRO),
+        (f.accel, S::MAV_SYS_STATUS_SENSOR_3D_ACCEL),
+        (f.mag, S::MAV_SYS_STATUS_SENSOR_3D_MAG),
+        (f.baro, S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
+        (f.gps, S::MAV_SYS_STATUS_SENSOR_GPS),
+    ] {
+        if fault.unhealthy() {
+            health.remove(bit);
+        }
+    }
+    if f.battery_empty {
+        health.remove(S::MAV_SYS_STATUS_SENSOR_BATTERY);
+    }
     MavMessage::SYS_STATUS(SYS_STATUS_DATA {
         onboard_control_sensors_present: sensors,
         onboard_control_sensors_enabled: sensors,
-        onboard_control_sensors_health: sensors,
+        onboard_control_sensors_health: health,
         load: 0,
         voltage_battery: (c.vehicle.battery().voltage_v * 1e3)
             .round()
@@ -237,8 +258,29 @@ fn global_position_int(c: &Context) -> MavMessage {
 /// A simulated GPS: a steady 3D fix with 12 satellites, at the vehicle's true position (the
 /// same latitude, longitude and altitude as GLOBAL_POSITION_INT).
 fn gps_raw_int(c: &Context) -> MavMessage {
-    let v = c.velocity_ned();
-    let (lat, lon, alt) = c.global_int();
+    let (mut v, (mut lat, mut lon, mut alt)) = (c.velocity_ned(), c.global_int());
+    let mut fix = (GpsFixType::GPS_FIX_TYPE_3D_FIX, 12);
+    match c.vehicle.failures.gps {
+        Fault::Ok => {}
+        // No receiver: no fix, no position (PX4 stops publishing; MAVLink's "no GPS").
+        Fault::Off => {
+            (v, lat, lon, alt) = (Vector3::zeros(), 0, 0, 0);
+            fix = (GpsFixType::GPS_FIX_TYPE_NO_GPS, 0);
+        }
+        // The fix it had when it stuck.
+        Fault::Stuck(r) => {
+            v = frames::enu_to_ned(&r.state.velocity);
+            let p = frames::enu_to_ned(&r.state.position);
+            (lat, lon, alt) = c.global_int_at(&p);
+        }
+        // PX4's SimulatorMavlink: +1 deg latitude and longitude, +100 m, velocity (+5, -8, +2).
+        Fault::Wrong => {
+            lat = lat.saturating_add(10_000_000);
+            lon = lon.saturating_add(10_000_000);
+            alt = alt.saturating_add(100_000);
+            v += Vector3::new(5.0, -8.0, 2.0);
+        }
+    }
     MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
         time_usec: c.time_us(),
         lat,
@@ -248,8 +290,8 @@ fn gps_raw_int(c: &Context) -> MavMessage {
         epv: 120, // VDOP 1.2
         vel: (v.xy().norm() * 100.0).round().min(65_534.0) as u16,
         cog: centidegrees(v.y.atan2(v.x)),
-        fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
-        satellites_visible: 12,
+        fix_type: fix.0,
+        satellites_visible: fix.1,
         alt_ellipsoid: alt,
         h_acc: 500,   // mm
         v_acc: 800,   // mm
@@ -285,6 +327,7 @@ fn battery_status(c: &Context) -> MavMessage {
             Charge::Ok => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
             Charge::Low => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
             Charge::Critical => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL,
+            Charge::Emergency => MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY,
         },
         voltages_ext: [0; 4],
         mode: MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
@@ -330,12 +373,41 @@ fn attitude_target(c: &Context) -> MavMessage {
 }
 
 fn highres_imu(c: &Context) -> MavMessage {
-    let acc = frames::flu_to_frd(&c.vehicle.specific_force());
-    let rates = c.rates_frd();
+    let f = &c.vehicle.failures;
+    let now = Reading {
+        state: c.vehicle.measured(),
+        specific_force: c.vehicle.specific_force(),
+    };
+    // Each sensor reads now, or what it read when it stuck; one that is off reads nothing
+    // (zeros, and its bits cleared from fields_updated).
+    let read = |fault: Fault| match fault {
+        Fault::Stuck(r) => Some(r),
+        Fault::Off => None,
+        _ => Some(now),
+    };
+    let acc = read(f.accel).map_or(Vector3::zeros(), |r| frames::flu_to_frd(&r.specific_force));
+    let rates = read(f.gyro).map_or(Vector3::zeros(), |r| {
+        frames::flu_to_frd(&r.state.body_rates)
+    });
     // Earth field (gauss) near Zurich, NED, seen in the body frame.
-    let mag = c.attitude_ned().inverse() * Vector3::new(0.21, 0.015, 0.42);
-    let alt = c.home.altitude + c.vehicle.measured().position.z;
-    let pressure = 1013.25 * (1.0f64 - 2.25577e-5 * alt).powf(5.25588);
+    let mag = read(f.mag).map_or(Vector3::zeros(), |r| {
+        frames::attitude_enu_flu_to_ned_frd(&r.state.attitude).inverse()
+            * Vector3::new(0.21, 0.015, 0.42)
+    });
+    let baro = read(f.baro);
+    let alt = c.home.altitude + baro.map_or(0.0, |r| r.state.position.z);
+    let pressure = baro.map_or(0.0, |_| 1013.25 * (1.0f64 - 2.25577e-5 * alt).powf(5.25588));
+    let mut updated = 0x1fff_u16;
+    for (fault, bits) in [
+        (f.accel, 0x7),
+        (f.gyro, 0x38),
+        (f.mag, 0x1c0),
+        (f.baro, 0x1a00),
+    ] {
+        if fault != Fault::Ok {
+            updated &= !bits;
+        }
+    }
     MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
         time_usec: c.time_us(),
         xacc: acc.x as f32,
@@ -349,9 +421,9 @@ fn highres_imu(c: &Context) -> MavMessage {
         zmag: mag.z as f32,
         abs_pressure: pressure as f32,
         diff_pressure: 0.0,
-        pressure_alt: alt as f32,
+        pressure_alt: baro.map_or(0.0, |_| alt as f32),
         temperature: 25.0,
-        fields_updated: HighresImuUpdatedFlags::from_bits_truncate(0x1fff),
+        fields_updated: HighresImuUpdatedFlags::from_bits_truncate(updated),
         id: 0,
     })
 }
@@ -404,16 +476,24 @@ fn extended_sys_state(c: &Context) -> MavMessage {
 
 fn esc_status(c: &Context) -> MavMessage {
     let w = c.vehicle.plant.state.rotor_speeds;
+    let f = &c.vehicle.failures;
+    let (mut rpm, mut voltage, mut current) = ([0; 4], [16.2; 4], [0.0; 4]);
+    for i in 0..4 {
+        rpm[i] = rad_s_to_rpm(w[i]);
+        // PX4's failure injector: STUCK blocks a motor's telemetry, WRONG scales it.
+        if f.esc_blocked & (1 << i) != 0 {
+            (rpm[i], voltage[i], current[i]) = (0, 0.0, 0.0);
+        } else if f.esc_wrong & (1 << i) != 0 {
+            rpm[i] = rpm[i].saturating_mul(10);
+            voltage[i] *= 0.1;
+            current[i] *= 0.1;
+        }
+    }
     MavMessage::ESC_STATUS(ESC_STATUS_DATA {
         time_usec: c.time_us(),
-        rpm: [
-            rad_s_to_rpm(w[0]),
-            rad_s_to_rpm(w[1]),
-            rad_s_to_rpm(w[2]),
-            rad_s_to_rpm(w[3]),
-        ],
-        voltage: [16.2; 4],
-        current: [0.0; 4],
+        rpm,
+        voltage,
+        current,
         index: 0,
     })
 }

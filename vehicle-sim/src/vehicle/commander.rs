@@ -58,6 +58,11 @@ impl Vehicle {
                 "Arming denied: no offboard setpoints".into(),
             ));
         }
+        if let Some(sensor) = self.failures.failed_sensor() {
+            return Err(Refusal::NotNow(format!(
+                "Arming denied: {sensor} failure injected"
+            )));
+        }
         self.armed = true;
         self.flown_since_arming = false;
         self.touchdown_time = None;

@@ -1,4 +1,4 @@
-//! The failsafes: offboard setpoints lost (-> LOITER), the battery low and critical
+//! The failsafes: offboard setpoints lost (-> LOITER), the battery low, critical and emergency
 //! (COM_LOW_BAT_ACT), the geofence (GF_ACTION), the ground (touchdown, landed disarm, hard
 //! impact); and where a return goes (RTL_TYPE: home or a rally point).
 
@@ -34,6 +34,9 @@ impl Vehicle {
         );
         let settings = self.settings.battery;
         self.battery.step(&settings, power, dt);
+        if self.failures.battery_empty {
+            self.battery.empty(&settings);
+        }
         let charge = self.battery.charge(&settings);
         if charge <= self.battery_reported {
             return;
@@ -49,14 +52,17 @@ impl Vehicle {
         }
         let flying = self.armed && !self.landed;
         let action = self.settings.low_battery_action.round() as i64;
-        let (mode, words) = match action {
-            1 | 3 => (FlightMode::ReturnToLaunch, "returning"),
-            2 => (FlightMode::Land, "landing"),
+        let emergency = charge == Charge::Emergency;
+        // PX4's fromBatteryWarningActParam: 3 returns when critical and lands in an emergency.
+        let (mode, words) = match (action, emergency) {
+            (1, _) | (3, false) => (FlightMode::ReturnToLaunch, "returning"),
+            (2, _) | (3, true) => (FlightMode::Land, "landing"),
             _ => (self.mode, "land now"),
         };
+        let level = if emergency { "Emergency" } else { "Critical" };
         self.text(
             MavSeverity::MAV_SEVERITY_CRITICAL,
-            format!("Critical battery: {percent:.0}% remaining, {words}"),
+            format!("{level} battery: {percent:.0}% remaining, {words}"),
         );
         if flying && mode != self.mode {
             if mode == FlightMode::ReturnToLaunch {
@@ -157,6 +163,7 @@ mod tests {
     use super::*;
     use crate::geofence::{Geofence, Zone};
     use crate::params::Settings;
+    use crate::vehicle::{Event, Refusal};
     use protocol::setpoint::{PositionSetpoint, Setpoint};
 
     fn run(v: &mut Vehicle, seconds: f64) {
@@ -244,5 +251,63 @@ mod tests {
         fly_east(&mut v, 8.0);
         assert_eq!(v.mode(), FlightMode::Offboard, "GF_ACTION 0: nothing");
         assert!(v.plant.state.position.x > 12.0);
+    }
+
+    fn injection(unit: f32, kind: f32, instance: f32) -> crate::failure::Injection {
+        crate::failure::Injection::from_params([unit, kind, instance]).unwrap()
+    }
+
+    #[test]
+    fn a_motor_off_stops_only_under_ca_failure_mode_as_px4() {
+        // PX4 SITL: CA_FAILURE_MODE 0 (its default) acknowledges the failure and flies on.
+        let mut v = hovering(Settings::default());
+        v.inject_failure(injection(101.0, 1.0, 1.0)).unwrap();
+        run(&mut v, 3.0);
+        assert!((v.plant.state.position.z - 2.5).abs() < 0.2 && v.armed());
+        // With the allocator acting on failures the motor stops: a quadrotor falls.
+        v.settings.safety.motor_failure_mode = 1.0;
+        run(&mut v, 0.01);
+        assert_eq!(v.rotor_command()[0], 0.0);
+        run(&mut v, 3.0);
+        assert!(
+            v.landed() || v.plant.state.position.z < 1.0,
+            "{}",
+            v.plant.state.position
+        );
+        // OK brings it back.
+        v.inject_failure(injection(101.0, 0.0, 0.0)).unwrap();
+        assert_eq!(v.failures.stopped_motors(1.0), 0);
+    }
+
+    #[test]
+    fn an_empty_battery_lands_at_the_emergency_level_as_px4_sitl() {
+        // COM_LOW_BAT_ACT 3 (SITL's default): emergency => land.
+        let mut v = hovering(Settings::default());
+        assert_eq!(v.settings.low_battery_action, 3.0);
+        v.inject_failure(injection(100.0, 1.0, 0.0)).unwrap();
+        run(&mut v, 0.1);
+        assert_eq!(v.mode(), FlightMode::Land);
+        assert!(v
+            .drain_events()
+            .iter()
+            .any(|e| matches!(e, Event::Text(_, t) if t.starts_with("Emergency battery"))));
+    }
+
+    #[test]
+    fn failure_injection_is_denied_when_disabled_and_a_failed_sensor_blocks_arming() {
+        let mut settings = Settings::default();
+        settings.safety.failure_injection = 0.0;
+        let mut v = Vehicle::new(settings);
+        assert!(matches!(
+            v.inject_failure(injection(4.0, 1.0, 0.0)),
+            Err(Some(Refusal::Denied(_)))
+        ));
+        assert_eq!(v.failures, crate::failure::Failures::default());
+        v.settings.safety.failure_injection = 1.0;
+        assert_eq!(v.inject_failure(injection(3.0, 4.0, 0.0)), Err(None));
+        v.inject_failure(injection(0.0, 2.0, 0.0)).unwrap();
+        assert!(matches!(v.arm(), Err(Refusal::NotNow(t)) if t.contains("gyro")));
+        v.inject_failure(injection(0.0, 0.0, 0.0)).unwrap();
+        v.arm().unwrap();
     }
 }

@@ -19,6 +19,7 @@ pub use navigator::{OrbitRequest, Reposition};
 
 use crate::autopilot::{allocate, AttitudeController, AttitudeTarget, PositionController};
 use crate::battery::{Battery, Charge};
+use crate::failure::{Failures, Injection, Reading};
 use crate::mission::runner::{Progress, Rtl, Runner};
 use crate::mission::Mission;
 use crate::params::Settings;
@@ -96,6 +97,9 @@ pub struct Vehicle {
     battery_reported: Charge,
     sensors: Sensors,
     measured: VehicleState,
+    /// What is failed (MAV_CMD_INJECT_FAILURE): the step stops motors and empties the
+    /// battery; the message builders report the sensors.
+    pub failures: Failures,
 }
 
 impl Vehicle {
@@ -138,6 +142,7 @@ impl Vehicle {
             battery_reported: Charge::Ok,
             sensors: Sensors::new(settings.simulation.seed),
             measured: VehicleState::default(),
+            failures: Failures::default(),
             settings,
         }
     }
@@ -257,6 +262,7 @@ impl Vehicle {
             self.position.reset();
             self.attitude_target = None;
         }
+        let cmd = self.without_stopped_motors(cmd);
         self.rotor_command = cmd;
         let contact = self.plant.step(&cmd, dt);
         self.on_contact(contact);
@@ -266,6 +272,37 @@ impl Vehicle {
             self.measured = self.sensors.measure(&truth, &noise, dt);
         }
         self.drain_battery(dt);
+    }
+
+    /// Motors failed OFF stop, when CA_FAILURE_MODE lets the failure act (PX4).
+    fn without_stopped_motors(&self, mut cmd: Vector4<f64>) -> Vector4<f64> {
+        let stopped = self
+            .failures
+            .stopped_motors(self.settings.safety.motor_failure_mode);
+        for i in 0..4 {
+            if stopped & (1 << i) != 0 {
+                cmd[i] = 0.0;
+            }
+        }
+        cmd
+    }
+
+    /// MAV_CMD_INJECT_FAILURE (PX4 SITL's failure injection, [`crate::failure`]): DENIED while
+    /// SYS_FAILURE_EN is 0; what PX4 does not support is UNSUPPORTED (the `Err(None)`). Returns
+    /// PX4's words for it.
+    pub fn inject_failure(&mut self, i: Injection) -> Result<String, Option<Refusal>> {
+        if self.settings.safety.failure_injection < 0.5 {
+            return Err(Some(Refusal::Denied(
+                "Failure injection disabled: SYS_FAILURE_EN 0".into(),
+            )));
+        }
+        let now = Reading {
+            state: self.measured(),
+            specific_force: self.specific_force(),
+        };
+        let said = self.failures.inject(i, now).map_err(|_| None)?;
+        self.text(MavSeverity::MAV_SEVERITY_WARNING, said.clone());
+        Ok(said)
     }
 
     fn idle(&self) -> Vector4<f64> {
