@@ -190,10 +190,15 @@ class Native:
 
         await MissionRawAsync(self.system).upload_rally_points(rally_items(MissionItem, points))
 
-    async def set_param_float(self, name, value):
+    async def set_param_int(self, name, value):
         from mavsdk.asyncio.plugins.param import ParamAsync
 
-        await ParamAsync(self.system).set_param_float(name, value)
+        await ParamAsync(self.system).set_param_int(name, value)
+
+    async def get_param_int(self, name):
+        from mavsdk.asyncio.plugins.param import ParamAsync
+
+        return await ParamAsync(self.system).get_param_int(name)
 
     async def inject_failure(self, unit, kind, instance):
         """`failure.inject` by the enums' names (e.g. "SENSOR_GPS", "OFF")."""
@@ -205,6 +210,36 @@ class Native:
     async def gps_fix(self):
         g = await self.tel.gps_info()
         return (g.num_satellites, g.fix_type.name)
+
+    def _ftp(self):
+        """One ftp plugin a connection (a plugin made and dropped a call can hang MAVSDK 4.1's
+        teardown)."""
+        from mavsdk.asyncio.plugins.ftp import FtpAsync
+
+        if getattr(self, "ftp", None) is None:
+            self.ftp = FtpAsync(self.system)
+        return self.ftp
+
+    async def ftp_list(self, path):
+        data = await self._ftp().list_directory(path)
+        return sorted((e.name, e.entry_type.name, e.size_bytes) for e in data.entries)
+
+    async def ftp_download(self, remote, local_dir, burst):
+        async for _ in self._ftp().download(remote, local_dir, burst):
+            pass
+
+    async def ftp_upload(self, local, remote_dir):
+        async for _ in self._ftp().upload(local, remote_dir):
+            pass
+
+    async def ftp_identical(self, local, remote):
+        return await self._ftp().are_files_identical(local, remote)
+
+    async def ftp_remove_file(self, path):
+        await self._ftp().remove_file(path)
+
+    async def ftp_create_directory(self, path):
+        await self._ftp().create_directory(path)
 
 
 class Grpc:
@@ -360,8 +395,11 @@ class Grpc:
 
         await self.drone.mission_raw.upload_rally_points(rally_items(MissionItem, points))
 
-    async def set_param_float(self, name, value):
-        await self.drone.param.set_param_float(name, value)
+    async def set_param_int(self, name, value):
+        await self.drone.param.set_param_int(name, value)
+
+    async def get_param_int(self, name):
+        return await self.drone.param.get_param_int(name)
 
     async def inject_failure(self, unit, kind, instance):
         from mavsdk_grpc.failure import FailureType, FailureUnit
@@ -371,6 +409,27 @@ class Grpc:
     async def gps_fix(self):
         g = await self._first(self.drone.telemetry.gps_info())
         return (g.num_satellites, g.fix_type.name)
+
+    async def ftp_list(self, path):
+        data = await self.drone.ftp.list_directory(path)
+        return sorted((e.name, e.entry_type.name, e.size_bytes) for e in data.entries)
+
+    async def ftp_download(self, remote, local_dir, burst):
+        async for _ in self.drone.ftp.download(remote, local_dir, burst):
+            pass
+
+    async def ftp_upload(self, local, remote_dir):
+        async for _ in self.drone.ftp.upload(local, remote_dir):
+            pass
+
+    async def ftp_identical(self, local, remote):
+        return await self.drone.ftp.are_files_identical(local, remote)
+
+    async def ftp_remove_file(self, path):
+        await self.drone.ftp.remove_file(path)
+
+    async def ftp_create_directory(self, path):
+        await self.drone.ftp.create_directory(path)
 
 
 def rally_items(MissionItem, points):

@@ -12,8 +12,8 @@ against the real vehicle-sim binary, each with the effect PX4 gives it:
   closer than home (RTL_TYPE 0);
 - `action.do_orbit` (MAV_CMD_DO_ORBIT): the vehicle circles the centre at the radius and speed,
   clockwise for a positive radius, facing the centre;
-- `failure.inject` (MAV_CMD_INJECT_FAILURE): DENIED with SYS_FAILURE_EN 0; GPS off reported as
-  no fix; the battery forced empty lands the vehicle (COM_LOW_BAT_ACT 3, SITL's)."""
+- `failure.inject` (MAV_CMD_INJECT_FAILURE): GPS off reported as no fix; refused with
+  SYS_FAILURE_EN 0; the battery forced empty lands the vehicle (COM_LOW_BAT_ACT 3, SITL's)."""
 
 import asyncio
 import math
@@ -201,20 +201,26 @@ def failure_result(error):
 
 
 @pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
-def test_failure_injection_denied_when_disabled_then_gps_off_and_an_empty_battery(vehicle, form):
+def test_failure_injection_gps_off_an_empty_battery_and_disabled(vehicle, form):
     async def body(d):
-        # vehicle-sim's parameters are all REAL32 (PX4's SYS_FAILURE_EN is INT32: MAVSDK's
-        # set_param_int gets WRONG_TYPE here; typed parameters are still to come).
-        await d.set_param_float("SYS_FAILURE_EN", 0.0)
-        with pytest.raises(Exception) as e:
-            await d.inject_failure("SENSOR_GPS", "OFF", 0)
-        assert failure_result(e.value) == "DENIED", e.value
-        await d.set_param_float("SYS_FAILURE_EN", 1.0)
+        # INT32, as PX4 types them (MAVSDK's failure plugin reads SYS_FAILURE_EN as an int).
+        assert await d.get_param_int("SYS_FAILURE_EN") == 1, "PX4 SITL's default"
+        assert await d.get_param_int("COM_LOW_BAT_ACT") == 3, "PX4 SITL's default"
 
         await d.inject_failure("SENSOR_GPS", "OFF", 0)
         await wait_until(lambda: _gps_is(d, (0, "NO_GPS")), 5, "no GPS reported")
         await d.inject_failure("SENSOR_GPS", "OK", 0)
         await wait_until(lambda: _gps_is(d, (12, "FIX_3D")), 5, "the fix back")
+
+        # Disabled: the vehicle answers DENIED (MAVSDK may refuse first, DISABLED, from the
+        # parameter it read); either way nothing is failed.
+        await d.set_param_int("SYS_FAILURE_EN", 0)
+        with pytest.raises(Exception) as e:
+            await d.inject_failure("SENSOR_GPS", "OFF", 0)
+        assert failure_result(e.value) in ("DENIED", "DISABLED"), e.value
+        await asyncio.sleep(0.5)
+        assert await d.gps_fix() == (12, "FIX_3D")
+        await d.set_param_int("SYS_FAILURE_EN", 1)
 
         await d.inject_failure("SYSTEM_BATTERY", "OFF", 0)
         await wait_until(lambda: _mode(d, "LAND"), 10, "LAND on an empty battery")

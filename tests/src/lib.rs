@@ -457,6 +457,17 @@ pub fn param_set(name: &str, value: f32) -> MavMessage {
     })
 }
 
+/// A PARAM_VALUE's number: INT32 bytewise (PX4's encoding, for its integer parameters), else the
+/// float.
+pub fn param_number(p: &PARAM_VALUE_DATA) -> f64 {
+    match p.param_type {
+        MavParamType::MAV_PARAM_TYPE_INT32 => {
+            i32::from_le_bytes(p.param_value.to_le_bytes()) as f64
+        }
+        _ => p.param_value as f64,
+    }
+}
+
 /// MISSION_COUNT of a plain mission to system 1.
 pub fn mission_count(count: u16) -> MavMessage {
     MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {

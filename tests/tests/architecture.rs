@@ -74,6 +74,22 @@ fn forbidden_in(code: &str) -> Option<&'static str> {
 }
 
 #[test]
+fn the_protocol_state_machines_do_no_io() {
+    // The mission transfer and MAVLink FTP are state machines: files, sockets and clocks are
+    // their callers' (FTP reaches files only through its `Files` trait).
+    let src = root().join("vehicle-sim/src/server");
+    for f in ["mission/transfer.rs", "ftp/protocol.rs"] {
+        let code = code_of(&std::fs::read_to_string(src.join(f)).expect("readable"));
+        for io in ["std::fs", "std::net", "tokio", "Instant::now", "SystemTime"] {
+            assert!(
+                !code.contains(io),
+                "{f} uses {io}: a state machine does no I/O"
+            );
+        }
+    }
+}
+
+#[test]
 fn the_vehicles_domain_names_no_server_and_no_tokio() {
     let src = root().join("vehicle-sim/src");
     let domain = [
@@ -84,6 +100,7 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
         "battery.rs",
         "home.rs",
         "geofence.rs",
+        "failure.rs",
         "params.rs",
         "view/track.rs",
         "view/plan.rs",

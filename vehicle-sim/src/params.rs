@@ -3,7 +3,7 @@
 //! Names follow PX4 where PX4 has the concept (COM_OF_LOSS_T, MIS_TAKEOFF_ALT, MPC_*, MC_*),
 //! but the units are this simulator's, all SI (gains of the rate loop are angular
 //! accelerations per rad/s of error, not PX4's normalised torque). Airframe and simulation
-//! settings are `SIM_*`. All values travel as REAL32.
+//! settings are `SIM_*`. Values travel as REAL32, and those PX4 types INT32 ([`INT32`]) as INT32.
 
 use crate::autopilot::{AttitudeGains, PositionGains};
 use crate::battery::BatterySettings;
@@ -147,6 +147,23 @@ impl Default for Safety {
             motor_failure_mode: 0.0,
         }
     }
+}
+
+/// The parameters PX4 types INT32 (the rest are REAL32): they take whole numbers only, and
+/// travel INT32, encoded bytewise as PX4 encodes them.
+pub const INT32: [&str; 7] = [
+    "BAT1_N_CELLS",
+    "COM_LOW_BAT_ACT",
+    "SYS_FAILURE_EN",
+    "CA_FAILURE_MODE",
+    "GF_ACTION",
+    "RTL_TYPE",
+    "SIM_LOCKSTEP",
+];
+
+/// Whether parameter `name` is INT32.
+pub fn is_int(name: &str) -> bool {
+    INT32.contains(&name)
 }
 
 /// One parameter: its name, range, and how to read and write it.
@@ -386,6 +403,12 @@ impl Settings {
         }
         if !value.is_finite() {
             return Err(ParamError::NonFinite(p.name));
+        }
+        if is_int(p.name) && value.fract() != 0.0 {
+            return Err(ParamError::Invalid(format!(
+                "{} takes whole numbers, got {value}",
+                p.name
+            )));
         }
         if value < p.min || value > p.max {
             return Err(ParamError::OutOfRange {

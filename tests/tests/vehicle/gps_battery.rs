@@ -91,7 +91,7 @@ async fn a_critical_battery_lands_the_vehicle() -> Result<()> {
     for (name, value) in [("BAT1_CAPACITY", 30.0), ("COM_LOW_BAT_ACT", 2.0)] {
         g.send(&param_set(name, value));
         g.wait_for(2 * S, |m| {
-            matches!(m, MavMessage::PARAM_VALUE(p) if p.param_value == value).then_some(())
+            matches!(m, MavMessage::PARAM_VALUE(p) if param_number(p) == value as f64).then_some(())
         })
         .await?;
     }

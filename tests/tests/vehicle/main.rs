@@ -5,6 +5,7 @@
 mod bad_input;
 mod commands;
 mod disturbances;
+mod failures;
 mod gps_battery;
 mod identity;
 mod lockstep;

@@ -6,7 +6,7 @@
 use super::commands::RawCommand;
 use super::mission::MissionRequest;
 use super::params::ParamRequest;
-use super::{ftp, Server};
+use super::Server;
 use mavlink::dialects::common::*;
 use protocol::link::Received;
 use protocol::mode::FlightMode;
@@ -204,9 +204,10 @@ impl Server {
             }
             Request::Ftp(m) => {
                 let (system, component) = r.sender();
-                let reply = ftp::nak(&m, system, component);
-                self.link
-                    .send_to(r.from, &MavMessage::FILE_TRANSFER_PROTOCOL(reply));
+                for reply in self.ftp.handle(&m, system, component) {
+                    self.link
+                        .send_to(r.from, &MavMessage::FILE_TRANSFER_PROTOCOL(reply));
+                }
             }
             Request::Mission(m) => self.handle_mission(m, r),
         }

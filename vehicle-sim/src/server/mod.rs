@@ -12,7 +12,7 @@
 //! | [`messages`] | what the vehicle sends: one builder per message, chosen by a table |
 //! | [`streams`] | which messages are due when (SET_MESSAGE_INTERVAL) |
 //! | [`mission`] | the mission protocol (upload, download, clear, set current), MISSION_CURRENT, MISSION_ITEM_REACHED |
-//! | [`ftp`] | the MAVLink FTP NAK |
+//! | [`ftp`] | MAVLink FTP over the data folder (state machine in `ftp::protocol`, the folder's checks in `ftp::sandbox`) |
 //! | [`storage`] | the data folder: loaded at start, written on change, acknowledgments held until on disk |
 //! | [`view`] | the live view: this vehicle's frame and lists published to the board (`--view`) |
 
@@ -119,6 +119,8 @@ pub struct Server {
     greet: Vec<SocketAddr>,
     /// The data folder's writer (`None`: keep nothing).
     store: Option<crate::store::Store>,
+    /// MAVLink FTP over the data folder.
+    ftp: ftp::FtpServer,
     /// The settings before anything stored was applied: what "changed" is measured from, and
     /// what PREFLIGHT_STORAGE resets to.
     defaults: crate::params::Settings,
@@ -182,6 +184,7 @@ impl Server {
             config.remotes
         );
         let spin = protocol::link::spin::AdaptiveSpin::new(config.lockstep_spin);
+        let ftp = ftp::FtpServer::new(config.data_dir.as_deref());
         Self {
             link,
             vehicle,
@@ -197,6 +200,7 @@ impl Server {
             transfer: Transfer::default(),
             last_lockstep_stamp: None,
             greet: Vec::new(),
+            ftp,
             store,
             defaults,
             fence: Vec::new(),

@@ -1,6 +1,10 @@
 //! The PARAM protocol over the parameter table of [`crate::params`]: PARAM_REQUEST_LIST,
-//! PARAM_REQUEST_READ (by index or name) and PARAM_SET, each answered with PARAM_VALUE (all
-//! REAL32). A refused write is explained by a STATUSTEXT and echoes the old value.
+//! PARAM_REQUEST_READ (by index or name) and PARAM_SET, each answered with PARAM_VALUE: REAL32,
+//! or INT32 for the parameters PX4 types so ([`params::INT32`]), encoded bytewise as PX4 does
+//! (AUTOPILOT_VERSION says PARAM_ENCODE_BYTEWISE). A PARAM_SET is read by its own `param_type`
+//! (an integer type bytewise, REAL32 as a float), so a client that writes 2.0 as REAL32 to an
+//! INT32 parameter is understood too. A refused write is explained by a STATUSTEXT and echoes
+//! the old value.
 
 use super::Server;
 use crate::params::{self, PARAMS};
@@ -22,7 +26,7 @@ pub enum ParamRequest {
         /// Its name.
         name: String,
         /// The value asked for.
-        value: f32,
+        value: f64,
     },
 }
 
@@ -49,8 +53,23 @@ impl From<&PARAM_SET_DATA> for ParamRequest {
     fn from(m: &PARAM_SET_DATA) -> Self {
         ParamRequest::Set {
             name: param_name(&m.param_id),
-            value: m.param_value,
+            value: decode(m.param_value, m.param_type),
         }
+    }
+}
+
+/// A PARAM value of type `t` as a number: integer types are encoded bytewise in the float's
+/// bytes (MAVLink's PARAM_ENCODE_BYTEWISE, PX4's), REAL32 (and the rest) is the float.
+pub fn decode(value: f32, t: MavParamType) -> f64 {
+    let b = value.to_le_bytes();
+    match t {
+        MavParamType::MAV_PARAM_TYPE_INT32 => i32::from_le_bytes(b) as f64,
+        MavParamType::MAV_PARAM_TYPE_UINT32 => u32::from_le_bytes(b) as f64,
+        MavParamType::MAV_PARAM_TYPE_INT16 => i16::from_le_bytes([b[0], b[1]]) as f64,
+        MavParamType::MAV_PARAM_TYPE_UINT16 => u16::from_le_bytes([b[0], b[1]]) as f64,
+        MavParamType::MAV_PARAM_TYPE_INT8 => b[0] as i8 as f64,
+        MavParamType::MAV_PARAM_TYPE_UINT8 => b[0] as f64,
+        _ => value as f64,
     }
 }
 
@@ -88,8 +107,8 @@ impl Server {
         }
     }
 
-    fn set_param(&mut self, name: &str, value: f32, from: SocketAddr) {
-        match self.vehicle.settings.set(name, value as f64) {
+    fn set_param(&mut self, name: &str, value: f64, from: SocketAddr) {
+        match self.vehicle.settings.set(name, value) {
             Ok(i) => {
                 self.vehicle.apply_settings();
                 tracing::info!("{name} = {value}");
@@ -116,12 +135,54 @@ impl Server {
 
     fn param_value(&self, i: usize) -> MavMessage {
         let p = &PARAMS[i];
+        let (param_value, param_type) = encode(p.name, self.vehicle.settings.get(i).unwrap_or(0.0));
         MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
-            param_value: self.vehicle.settings.get(i).unwrap_or(0.0) as f32,
+            param_value,
             param_count: PARAMS.len() as u16,
             param_index: i as u16,
             param_id: p.name.into(),
-            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+            param_type,
         })
+    }
+}
+
+/// A parameter's value on the wire: INT32 bytewise for PX4's integer parameters, else REAL32.
+pub fn encode(name: &str, value: f64) -> (f32, MavParamType) {
+    if params::is_int(name) {
+        let bits = (value.round() as i32).to_le_bytes();
+        (f32::from_le_bytes(bits), MavParamType::MAV_PARAM_TYPE_INT32)
+    } else {
+        (value as f32, MavParamType::MAV_PARAM_TYPE_REAL32)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integer_parameters_travel_bytewise_and_floats_as_floats() {
+        let (v, t) = encode("COM_LOW_BAT_ACT", 3.0);
+        assert_eq!(t, MavParamType::MAV_PARAM_TYPE_INT32);
+        assert_eq!(v.to_le_bytes(), 3i32.to_le_bytes());
+        assert_eq!(decode(v, t), 3.0);
+        let (v, t) = encode("MPC_XY_CRUISE", 5.5);
+        assert_eq!((v, t), (5.5, MavParamType::MAV_PARAM_TYPE_REAL32));
+        // A client writing 2.0 as REAL32 to an INT32 parameter means 2.
+        assert_eq!(decode(2.0, MavParamType::MAV_PARAM_TYPE_REAL32), 2.0);
+        assert_eq!(
+            decode(
+                f32::from_le_bytes((-7i32).to_le_bytes()),
+                MavParamType::MAV_PARAM_TYPE_INT32
+            ),
+            -7.0
+        );
+        assert_eq!(
+            decode(
+                f32::from_le_bytes([200, 0, 0, 0]),
+                MavParamType::MAV_PARAM_TYPE_UINT8
+            ),
+            200.0
+        );
     }
 }
