@@ -1,9 +1,10 @@
 //! PX4 flight modes and their `custom_mode` encoding: `main << 16 | sub << 24`.
 //!
 //! Main modes: MANUAL 1, ALTCTL 2, POSCTL 3, AUTO 4, ACRO 5, OFFBOARD 6, STABILIZED 7.
-//! AUTO sub-modes: READY 1, TAKEOFF 2, LOITER 3, MISSION 4, RTL 5, LAND 6.
+//! AUTO sub-modes: READY 1, TAKEOFF 2, LOITER 3, MISSION 4, RTL 5, LAND 6, FOLLOW_TARGET 8.
 //! POSCTL sub-modes: POSCTL 0, ORBIT 1.
-//! vehicle-sim flies OFFBOARD, POSCTL, POSCTL.ORBIT and AUTO TAKEOFF, LOITER, MISSION, RTL, LAND.
+//! vehicle-sim flies OFFBOARD, POSCTL, POSCTL.ORBIT and AUTO TAKEOFF, LOITER, MISSION, RTL, LAND,
+//! FOLLOW_TARGET.
 
 use std::fmt;
 
@@ -23,6 +24,8 @@ pub const PX4_SUB_MISSION: u8 = 4;
 pub const PX4_SUB_RTL: u8 = 5;
 /// AUTO sub-mode LAND.
 pub const PX4_SUB_LAND: u8 = 6;
+/// AUTO sub-mode FOLLOW_TARGET (MAVSDK's follow_me).
+pub const PX4_SUB_FOLLOW_TARGET: u8 = 8;
 /// POSCTL sub-mode ORBIT (MAV_CMD_DO_ORBIT).
 pub const PX4_SUB_ORBIT: u8 = 1;
 
@@ -45,11 +48,14 @@ pub enum FlightMode {
     ReturnToLaunch,
     /// POSCTL.ORBIT: circle a centre (MAV_CMD_DO_ORBIT).
     Orbit,
+    /// AUTO.FOLLOW_TARGET: keep at a distance, angle and height from the target that
+    /// FOLLOW_TARGET reports.
+    FollowTarget,
 }
 
 impl FlightMode {
     /// Every mode, in a stable order.
-    pub const ALL: [FlightMode; 8] = [
+    pub const ALL: [FlightMode; 9] = [
         FlightMode::Offboard,
         FlightMode::Takeoff,
         FlightMode::Loiter,
@@ -58,6 +64,7 @@ impl FlightMode {
         FlightMode::Mission,
         FlightMode::ReturnToLaunch,
         FlightMode::Orbit,
+        FlightMode::FollowTarget,
     ];
 
     /// `(main, sub)` in PX4's numbering.
@@ -71,6 +78,7 @@ impl FlightMode {
             FlightMode::Mission => (PX4_MAIN_AUTO, PX4_SUB_MISSION),
             FlightMode::ReturnToLaunch => (PX4_MAIN_AUTO, PX4_SUB_RTL),
             FlightMode::Orbit => (PX4_MAIN_POSCTL, PX4_SUB_ORBIT),
+            FlightMode::FollowTarget => (PX4_MAIN_AUTO, PX4_SUB_FOLLOW_TARGET),
         }
     }
 
@@ -97,6 +105,7 @@ impl FlightMode {
             (PX4_MAIN_AUTO, PX4_SUB_MISSION) => Some(FlightMode::Mission),
             (PX4_MAIN_AUTO, PX4_SUB_RTL) => Some(FlightMode::ReturnToLaunch),
             (PX4_MAIN_POSCTL, PX4_SUB_ORBIT) => Some(FlightMode::Orbit),
+            (PX4_MAIN_AUTO, PX4_SUB_FOLLOW_TARGET) => Some(FlightMode::FollowTarget),
             (PX4_MAIN_POSCTL, _) => Some(FlightMode::Position),
             _ => None,
         }
@@ -113,6 +122,7 @@ impl FlightMode {
             FlightMode::Mission => "MISSION",
             FlightMode::ReturnToLaunch => "RTL",
             FlightMode::Orbit => "ORBIT",
+            FlightMode::FollowTarget => "FOLLOWME",
         }
     }
 }
@@ -142,5 +152,9 @@ mod tests {
         assert_eq!(FlightMode::from_px4(1, 0), None, "MANUAL is not flown");
         assert_eq!(FlightMode::Orbit.custom_mode(), (3 << 16) | (1 << 24));
         assert_eq!(FlightMode::from_px4(3, 0), Some(FlightMode::Position));
+        assert_eq!(
+            FlightMode::FollowTarget.custom_mode(),
+            (4 << 16) | (8 << 24)
+        );
     }
 }

@@ -211,6 +211,29 @@ class Native:
         g = await self.tel.gps_info()
         return (g.num_satellites, g.fix_type.name)
 
+    def _follow(self):
+        from mavsdk.asyncio.plugins.follow_me import FollowMeAsync
+
+        if getattr(self, "follow", None) is None:
+            self.follow = FollowMeAsync(self.system)
+        return self.follow
+
+    async def follow_me_config(self, height, distance, angle_deg):
+        from mavsdk.plugins.follow_me import Config
+
+        await self._follow().set_config(Config(height, distance, 0.1, Config.FollowAltitudeMode.CONSTANT, 5.0, angle_deg))
+
+    async def follow_me_start(self):
+        await self._follow().start()
+
+    async def follow_me_stop(self):
+        await self._follow().stop()
+
+    async def follow_me_target(self, lat, lon, alt, vn, ve):
+        from mavsdk.plugins.follow_me import TargetLocation
+
+        await self._follow().set_target_location(TargetLocation(lat, lon, alt, vn, ve, 0.0))
+
     def _ftp(self):
         """One ftp plugin a connection (a plugin made and dropped a call can hang MAVSDK 4.1's
         teardown)."""
@@ -409,6 +432,22 @@ class Grpc:
     async def gps_fix(self):
         g = await self._first(self.drone.telemetry.gps_info())
         return (g.num_satellites, g.fix_type.name)
+
+    async def follow_me_config(self, height, distance, angle_deg):
+        from mavsdk_grpc.follow_me import Config
+
+        await self.drone.follow_me.set_config(Config(height, distance, 0.1, Config.FollowAltitudeMode.CONSTANT, 5.0, angle_deg))
+
+    async def follow_me_start(self):
+        await self.drone.follow_me.start()
+
+    async def follow_me_stop(self):
+        await self.drone.follow_me.stop()
+
+    async def follow_me_target(self, lat, lon, alt, vn, ve):
+        from mavsdk_grpc.follow_me import TargetLocation
+
+        await self.drone.follow_me.set_target_location(TargetLocation(lat, lon, alt, vn, ve, 0.0))
 
     async def ftp_list(self, path):
         data = await self.drone.ftp.list_directory(path)

@@ -13,7 +13,9 @@ against the real vehicle-sim binary, each with the effect PX4 gives it:
 - `action.do_orbit` (MAV_CMD_DO_ORBIT): the vehicle circles the centre at the radius and speed,
   clockwise for a positive radius, facing the centre;
 - `failure.inject` (MAV_CMD_INJECT_FAILURE): GPS off reported as no fix; refused with
-  SYS_FAILURE_EN 0; the battery forced empty lands the vehicle (COM_LOW_BAT_ACT 3, SITL's)."""
+  SYS_FAILURE_EN 0; the battery forced empty lands the vehicle (COM_LOW_BAT_ACT 3, SITL's);
+- `follow_me` (FOLLOW_TARGET, FLW_TGT_*, AUTO.FOLLOW_TARGET): the vehicle keeps behind a walking
+  target at the distance and height it was given, and holds once the target is silent."""
 
 import asyncio
 import math
@@ -231,3 +233,27 @@ def test_failure_injection_gps_off_an_empty_battery_and_disabled(vehicle, form):
 
 async def _gps_is(d, want):
     return await d.gps_fix() == want
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_follow_me_keeps_behind_a_walking_target(vehicle, form):
+    async def body(d):
+        home = await d.home()
+        await d.follow_me_config(10.0, 6.0, 180.0)  # 10 m up, 6 m behind
+        await d.follow_me_start()
+        await wait_until(lambda: _mode(d, "FOLLOW_ME"), 5, "FOLLOW_ME")
+        # A target walking north at 1.5 m/s from 5 m north of home, reported at 5 Hz.
+        start = asyncio.get_running_loop().time()
+        north = 5.0
+        while north < 50.0:
+            north = 5.0 + 1.5 * (asyncio.get_running_loop().time() - start)
+            lat, lon = offset(home, north, 0.0)
+            await d.follow_me_target(lat, lon, home[2], 1.5, 0.0)
+            await asyncio.sleep(0.2)
+        n, e, down = await d.position_ned()
+        assert abs(north - n - 6.0) < 1.5, f"6 m behind the target at {north:.1f} m: {n, e}"
+        assert abs(e) < 1.0 and abs(-down - 10.0) < 0.5, (n, e, down)
+        await d.follow_me_stop()
+        await wait_until(lambda: _mode(d, "HOLD"), 5, "HOLD after follow_me.stop")
+
+    fly(form, vehicle, body, timeout=150)

@@ -76,11 +76,25 @@ fn forbidden_in(code: &str) -> Option<&'static str> {
 #[test]
 fn the_protocol_state_machines_do_no_io() {
     // The mission transfer and MAVLink FTP are state machines: files, sockets and clocks are
-    // their callers' (FTP reaches files only through its `Files` trait).
+    // their callers' (FTP reaches files only through its `Files` trait). The check catches
+    // what it is for: the FTP folder (`sandbox.rs`) does I/O and is caught.
     let src = root().join("vehicle-sim/src/server");
     for f in ["mission/transfer.rs", "ftp/protocol.rs"] {
-        let code = code_of(&std::fs::read_to_string(src.join(f)).expect("readable"));
-        for io in ["std::fs", "std::net", "tokio", "Instant::now", "SystemTime"] {
+        let text = std::fs::read_to_string(src.join(f)).expect("readable");
+        // The state machine, not its unit tests (which may time themselves).
+        let code = code_of(text.split("#[cfg(test)]").next().unwrap_or(""));
+        // An address is data (the transfer keys its partner by one); a socket is I/O.
+        let io_names = [
+            "std::fs",
+            "UdpSocket",
+            "TcpStream",
+            "TcpListener",
+            "tokio",
+            "Instant::now",
+            "SystemTime::now",
+            "thread::sleep",
+        ];
+        for io in io_names {
             assert!(
                 !code.contains(io),
                 "{f} uses {io}: a state machine does no I/O"

@@ -99,6 +99,8 @@ pub struct Settings {
     pub low_battery_action: f64,
     /// The geofence and where a return goes.
     pub safety: Safety,
+    /// Follow target (FLW_TGT_*).
+    pub follow: crate::vehicle::follow::FollowSettings,
 }
 
 impl Default for Settings {
@@ -112,6 +114,7 @@ impl Default for Settings {
             battery: BatterySettings::default(),
             low_battery_action: 3.0,
             safety: Safety::default(),
+            follow: Default::default(),
         }
     }
 }
@@ -151,7 +154,7 @@ impl Default for Safety {
 
 /// The parameters PX4 types INT32 (the rest are REAL32): they take whole numbers only, and
 /// travel INT32, encoded bytewise as PX4 encodes them.
-pub const INT32: [&str; 7] = [
+pub const INT32: [&str; 8] = [
     "BAT1_N_CELLS",
     "COM_LOW_BAT_ACT",
     "SYS_FAILURE_EN",
@@ -159,6 +162,7 @@ pub const INT32: [&str; 7] = [
     "GF_ACTION",
     "RTL_TYPE",
     "SIM_LOCKSTEP",
+    "FLW_TGT_ALT_M",
 ];
 
 /// Whether parameter `name` is INT32.
@@ -298,6 +302,12 @@ pub static PARAMS: &[ParamDef] = &[
         .emergency_threshold),
     param!("COM_LOW_BAT_ACT", 0.0, 3.0, |s| s.low_battery_action),
     param!("SYS_FAILURE_EN", 0.0, 1.0, |s| s.safety.failure_injection),
+    param!("FLW_TGT_HT", 8.0, 1000.0, |s| s.follow.height),
+    param!("FLW_TGT_DST", 1.0, 1000.0, |s| s.follow.distance),
+    param!("FLW_TGT_FA", -180.0, 180.0, |s| s.follow.angle_deg),
+    param!("FLW_TGT_ALT_M", 0.0, 2.0, |s| s.follow.altitude_mode),
+    param!("FLW_TGT_MAX_VEL", 0.0, 20.0, |s| s.follow.max_velocity),
+    param!("FLW_TGT_RS", 0.0, 1.0, |s| s.follow.responsiveness),
     param!("CA_FAILURE_MODE", 0.0, 2.0, |s| s.safety.motor_failure_mode),
     param!("GF_ACTION", 0.0, 5.0, |s| s.safety.geofence_action),
     param!("GF_MAX_HOR_DIST", 0.0, 10_000.0, |s| s.safety.max_distance),

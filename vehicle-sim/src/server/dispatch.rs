@@ -67,6 +67,49 @@ pub enum Request {
     Ftp(Box<FILE_TRANSFER_PROTOCOL_DATA>),
     /// The mission protocol.
     Mission(MissionRequest),
+    /// FOLLOW_TARGET, validated: where the target is and how it moves.
+    FollowTarget(FollowReport),
+}
+
+/// A FOLLOW_TARGET as PX4 reads it: latitude, longitude (deg), altitude (m AMSL) and the
+/// velocity (m/s NED; zero when it is not finite).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FollowReport {
+    /// deg.
+    pub latitude: f64,
+    /// deg.
+    pub longitude: f64,
+    /// m AMSL.
+    pub altitude: f64,
+    /// m/s, NED.
+    pub velocity_ned: [f64; 3],
+}
+
+impl FollowReport {
+    /// Checks a FOLLOW_TARGET: a position that is none, or a non-finite altitude, is refused
+    /// (the target keeps its last report).
+    pub fn from_mavlink(m: &FOLLOW_TARGET_DATA) -> Result<FollowReport, String> {
+        let (lat, lon) = (m.lat as f64 * 1e-7, m.lon as f64 * 1e-7);
+        if !((-90.0..=90.0).contains(&lat) && (-180.0..=180.0).contains(&lon)) {
+            return Err(format!("FOLLOW_TARGET position {lat}, {lon} invalid"));
+        }
+        if !m.alt.is_finite() {
+            return Err("FOLLOW_TARGET altitude not finite".into());
+        }
+        // PX4 reads the velocity whatever `est_capabilities` says (MAVSDK sends it without the
+        // bit); a NaN one counts as none.
+        let velocity_ned = if m.vel.iter().all(|v| v.is_finite()) {
+            m.vel.map(f64::from)
+        } else {
+            [0.0; 3]
+        };
+        Ok(FollowReport {
+            latitude: lat,
+            longitude: lon,
+            altitude: m.alt as f64,
+            velocity_ned,
+        })
+    }
 }
 
 /// What a received message is to us.
@@ -133,6 +176,14 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
         MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
             for_us(m.target_system, Request::Ftp(Box::new(m.clone())))
         }
+        // FOLLOW_TARGET has no target fields: heard from any peer, as PX4 hears it.
+        MavMessage::FOLLOW_TARGET(m) => match FollowReport::from_mavlink(m) {
+            Ok(r) => Parsed::Request(Request::FollowTarget(r)),
+            Err(e) => {
+                tracing::debug!("{e}");
+                Parsed::Ignored
+            }
+        },
         _ => match MissionRequest::parse(message) {
             Some((request, system, component)) => {
                 addressed(us, system, component, Request::Mission(request))
@@ -210,6 +261,14 @@ impl Server {
                 }
             }
             Request::Mission(m) => self.handle_mission(m, r),
+            Request::FollowTarget(f) => {
+                let (north, east) = self.home.local(f.latitude, f.longitude);
+                let v = protocol::frames::ned_to_enu(&nalgebra::Vector3::from(f.velocity_ned));
+                self.vehicle.follow_target(crate::vehicle::follow::Report {
+                    position: nalgebra::Vector3::new(east, north, f.altitude - self.home.altitude),
+                    velocity: v,
+                });
+            }
         }
     }
 }

@@ -105,6 +105,13 @@ impl Vehicle {
             }
             FlightMode::Takeoff => return self.takeoff(None),
             FlightMode::Orbit => return self.start_orbit(),
+            FlightMode::FollowTarget if !self.armed || self.landed => {
+                return Err(Refusal::NotNow("Follow target denied: not flying".into()))
+            }
+            FlightMode::FollowTarget => {
+                self.follow.restart();
+                self.capture_hold();
+            }
             FlightMode::Mission if self.mission.is_empty() => {
                 return Err(Refusal::Denied(
                     "Mission denied: no mission uploaded".into(),

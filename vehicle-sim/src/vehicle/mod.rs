@@ -12,6 +12,7 @@
 
 mod commander;
 mod failsafe;
+pub mod follow;
 mod navigator;
 pub mod orbit;
 
@@ -82,6 +83,8 @@ pub struct Vehicle {
     pub rally: Vec<[f64; 2]>,
     /// The orbit in force in ORBIT.
     orbit: Option<orbit::Orbit>,
+    /// The target followed in FOLLOW_TARGET (FOLLOW_TARGET reports, heard in any mode).
+    follow: follow::Follow,
     takeoff_altitude: f64,
     touchdown_time: Option<f64>,
     /// Airborne at some time since arming (PX4 disarms on landing only after a flight).
@@ -128,6 +131,7 @@ impl Vehicle {
             fence_breached: false,
             rally: Vec::new(),
             orbit: None,
+            follow: Default::default(),
             takeoff_altitude: 0.0,
             touchdown_time: None,
             flown_since_arming: false,

@@ -80,6 +80,13 @@ impl Vehicle {
         Ok(())
     }
 
+    /// A FOLLOW_TARGET report of the target (ENU, from home), heard in any mode as PX4 hears
+    /// it.
+    pub fn follow_target(&mut self, r: super::follow::Report) {
+        let (now, s) = (self.time(), self.settings.follow);
+        self.follow.observe(r, now, &s);
+    }
+
     /// ORBIT selected as a mode: PX4's default orbit around where the vehicle is.
     pub(super) fn start_orbit(&mut self) -> Result<(), Refusal> {
         if self.mode == FlightMode::Orbit {
@@ -214,6 +221,24 @@ impl Vehicle {
                 Some(o) if !self.landed => Some(o.target(&self.plant.state.position)),
                 _ => (!self.landed).then(|| self.hold_target()),
             },
+            FlightMode::FollowTarget if self.landed => None,
+            FlightMode::FollowTarget => {
+                let s = self.settings.follow;
+                let (p, now) = (self.plant.state.position, self.time());
+                let yaw = self.plant.state.euler().z;
+                let was_following = self.follow.following();
+                match self.follow.target(&s, &p, yaw, now) {
+                    Some(t) => Some(t),
+                    // A lost target: hold where the vehicle is (PX4 holds position).
+                    None => {
+                        if was_following {
+                            self.text(MavSeverity::MAV_SEVERITY_WARNING, "Follow target lost");
+                            self.capture_hold();
+                        }
+                        Some(self.hold_target())
+                    }
+                }
+            }
             FlightMode::Offboard => None,
         }
     }
@@ -443,5 +468,46 @@ mod tests {
         };
         assert!(v.orbit(far).is_err());
         assert_eq!(v.orbit.unwrap().radius, 5.0);
+    }
+
+    #[test]
+    fn follow_target_keeps_behind_a_walking_target_at_its_distance_and_height() {
+        use crate::vehicle::follow::Report;
+        let mut v = hovering();
+        assert!(matches!(
+            Vehicle::new(Settings::default()).set_mode(FlightMode::FollowTarget),
+            Err(Refusal::NotNow(_))
+        ));
+        v.set_mode(FlightMode::FollowTarget).unwrap();
+        // Walking north at 1.5 m/s from 10 m north of home, reported at 1 Hz.
+        let mut t = v.time();
+        let start = t;
+        while t - start < 40.0 {
+            let north = 10.0 + 1.5 * (t - start);
+            v.follow_target(Report {
+                position: nalgebra::Vector3::new(0.0, north, 0.0),
+                velocity: nalgebra::Vector3::new(0.0, 1.5, 0.0),
+            });
+            run(&mut v, 1.0);
+            t = v.time();
+        }
+        let target_north = 10.0 + 1.5 * (t - start);
+        let p = v.plant.state.position;
+        assert!(
+            (target_north - p.y - 8.0).abs() < 0.5,
+            "8 m behind: {p} vs {target_north}"
+        );
+        assert!(p.x.abs() < 0.5 && (p.z - 8.0).abs() < 0.3, "{p}");
+        let yaw = v.plant.state.euler().z;
+        assert!(
+            (yaw - std::f64::consts::FRAC_PI_2).abs() < 0.1,
+            "facing it (north): {yaw}"
+        );
+        // Reports stop: after 3 s the target is lost and the vehicle holds.
+        run(&mut v, 5.0);
+        let held = v.plant.state.position;
+        run(&mut v, 3.0);
+        assert!((v.plant.state.position - held).norm() < 0.3);
+        assert_eq!(v.mode(), FlightMode::FollowTarget);
     }
 }
