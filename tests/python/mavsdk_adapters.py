@@ -211,6 +211,16 @@ class Native:
         g = await self.tel.gps_info()
         return (g.num_satellites, g.fix_type.name)
 
+    async def manual_input(self, x, y, z, r):
+        from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
+
+        if getattr(self, "manual", None) is None:
+            self.manual = ManualControlAsync(self.system)
+        await self.manual.set_manual_control_input(x, y, z, r)
+
+    async def start_position_control(self):
+        await self.manual.start_position_control()
+
     def _follow(self):
         from mavsdk.asyncio.plugins.follow_me import FollowMeAsync
 
@@ -432,6 +442,12 @@ class Grpc:
     async def gps_fix(self):
         g = await self._first(self.drone.telemetry.gps_info())
         return (g.num_satellites, g.fix_type.name)
+
+    async def manual_input(self, x, y, z, r):
+        await self.drone.manual_control.set_manual_control_input(x, y, z, r)
+
+    async def start_position_control(self):
+        await self.drone.manual_control.start_position_control()
 
     async def follow_me_config(self, height, distance, angle_deg):
         from mavsdk_grpc.follow_me import Config

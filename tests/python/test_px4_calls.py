@@ -15,7 +15,9 @@ against the real vehicle-sim binary, each with the effect PX4 gives it:
 - `failure.inject` (MAV_CMD_INJECT_FAILURE): GPS off reported as no fix; refused with
   SYS_FAILURE_EN 0; the battery forced empty lands the vehicle (COM_LOW_BAT_ACT 3, SITL's);
 - `follow_me` (FOLLOW_TARGET, FLW_TGT_*, AUTO.FOLLOW_TARGET): the vehicle keeps behind a walking
-  target at the distance and height it was given, and holds once the target is silent."""
+  target at the distance and height it was given, and holds once the target is silent;
+- `manual_control` in position control: the pitch stick flies along the heading, centred sticks
+  stop and hold."""
 
 import asyncio
 import math
@@ -257,3 +259,40 @@ def test_follow_me_keeps_behind_a_walking_target(vehicle, form):
         await wait_until(lambda: _mode(d, "HOLD"), 5, "HOLD after follow_me.stop")
 
     fly(form, vehicle, body, timeout=150)
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_manual_control_flies_the_sticks_in_position_control(vehicle, form):
+    async def body(d):
+        # The sticks stream at 10 Hz throughout, as MAVSDK's example streams them (PX4 takes
+        # POSCTL only with live manual control).
+        stick = {"x": 0.0}
+
+        async def stream():
+            while True:
+                await d.manual_input(stick["x"], 0.0, 0.5, 0.0)
+                await asyncio.sleep(0.1)
+
+        sender = asyncio.create_task(stream())
+        try:
+            await asyncio.sleep(1.0)
+            await d.start_position_control()
+            await wait_until(lambda: _mode(d, "POSCTL"), 5, "POSCTL")
+            heading = math.radians(await d.heading())
+            n0, e0, _ = await d.position_ned()
+            stick["x"] = 0.5  # half forward
+            await asyncio.sleep(4.0)
+            n1, e1, _ = await d.position_ned()
+            along = (n1 - n0) * math.cos(heading) + (e1 - e0) * math.sin(heading)
+            across = -(n1 - n0) * math.sin(heading) + (e1 - e0) * math.cos(heading)
+            # PX4 SIH: 3.0 m along, 1.4 m across (its acceleration-based mode and estimate).
+            assert along > 2.0 and abs(across) < 1.5, f"along the heading: {along:.1f} m, across {across:.1f} m"
+            stick["x"] = 0.0  # centred: stop
+            await asyncio.sleep(5.0)
+            stopped = await d.position_ned()
+            await asyncio.sleep(2.0)
+            assert await _near(d.position_ned(), stopped, 0.3), "holds where it stopped"
+        finally:
+            sender.cancel()
+
+    fly(form, vehicle, body)

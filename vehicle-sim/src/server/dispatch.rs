@@ -69,6 +69,32 @@ pub enum Request {
     Mission(MissionRequest),
     /// FOLLOW_TARGET, validated: where the target is and how it moves.
     FollowTarget(FollowReport),
+    /// MANUAL_CONTROL, validated: the sticks (flown in POSCTL).
+    ManualControl(crate::vehicle::manual::Sticks),
+}
+
+/// MANUAL_CONTROL's sticks as PX4 reads them: x, y, r in [-1000, 1000], z (throttle) in
+/// [0, 1000]; anything outside is refused.
+pub fn sticks_from_mavlink(
+    m: &MANUAL_CONTROL_DATA,
+) -> Result<crate::vehicle::manual::Sticks, String> {
+    let full = -1000..=1000;
+    if !(full.contains(&m.x)
+        && full.contains(&m.y)
+        && full.contains(&m.r)
+        && (0..=1000).contains(&m.z))
+    {
+        return Err(format!(
+            "MANUAL_CONTROL out of range: x {} y {} z {} r {}",
+            m.x, m.y, m.z, m.r
+        ));
+    }
+    Ok(crate::vehicle::manual::Sticks {
+        x: m.x as f64 / 1000.0,
+        y: m.y as f64 / 1000.0,
+        z: m.z as f64 / 1000.0,
+        r: m.r as f64 / 1000.0,
+    })
 }
 
 /// A FOLLOW_TARGET as PX4 reads it: latitude, longitude (deg), altitude (m AMSL) and the
@@ -176,6 +202,13 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
         MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
             for_us(m.target_system, Request::Ftp(Box::new(m.clone())))
         }
+        MavMessage::MANUAL_CONTROL(m) => match sticks_from_mavlink(m) {
+            Ok(s) => for_us(m.target, Request::ManualControl(s)),
+            Err(e) => {
+                tracing::debug!("{e}");
+                Parsed::Ignored
+            }
+        },
         // FOLLOW_TARGET has no target fields: heard from any peer, as PX4 hears it.
         MavMessage::FOLLOW_TARGET(m) => match FollowReport::from_mavlink(m) {
             Ok(r) => Parsed::Request(Request::FollowTarget(r)),
@@ -261,6 +294,7 @@ impl Server {
                 }
             }
             Request::Mission(m) => self.handle_mission(m, r),
+            Request::ManualControl(s) => self.vehicle.manual_control(s),
             Request::FollowTarget(f) => {
                 let (north, east) = self.home.local(f.latitude, f.longitude);
                 let v = protocol::frames::ned_to_enu(&nalgebra::Vector3::from(f.velocity_ned));

@@ -13,6 +13,7 @@
 mod commander;
 mod failsafe;
 pub mod follow;
+pub mod manual;
 mod navigator;
 pub mod orbit;
 
@@ -85,6 +86,9 @@ pub struct Vehicle {
     orbit: Option<orbit::Orbit>,
     /// The target followed in FOLLOW_TARGET (FOLLOW_TARGET reports, heard in any mode).
     follow: follow::Follow,
+    /// The last MANUAL_CONTROL sticks, when they came (s), and whether they were moving the
+    /// vehicle (POSCTL).
+    sticks: Option<(manual::Sticks, f64, bool)>,
     takeoff_altitude: f64,
     touchdown_time: Option<f64>,
     /// Airborne at some time since arming (PX4 disarms on landing only after a flight).
@@ -132,6 +136,7 @@ impl Vehicle {
             rally: Vec::new(),
             orbit: None,
             follow: Default::default(),
+            sticks: None,
             takeoff_altitude: 0.0,
             touchdown_time: None,
             flown_since_arming: false,

@@ -80,6 +80,48 @@ impl Vehicle {
         Ok(())
     }
 
+    /// MANUAL_CONTROL's sticks (flown in POSCTL).
+    pub fn manual_control(&mut self, sticks: super::manual::Sticks) {
+        let moving = self.sticks.is_some_and(|(_, _, m)| m);
+        self.sticks = Some((sticks, self.time(), moving));
+    }
+
+    /// POSCTL: the sticks' velocities, each axis not asked for held where the vehicle is; the
+    /// position held while they are centred or lost (taken where the vehicle comes to rest
+    /// after they come back to the centre).
+    fn stick_target(&mut self) -> PositionTarget {
+        let now = self.time();
+        let live = self
+            .sticks
+            .filter(|(_, at, _)| now - at < super::manual::STICKS_LOST_AFTER);
+        match live {
+            Some((s, at, _)) if !s.centred() => {
+                self.sticks = Some((s, at, true));
+                self.capture_hold();
+                let g = self.position.gains;
+                let yaw = self.plant.state.euler().z;
+                s.target(yaw, self.hold_target(), g.z_vel_max_up, g.z_vel_max_down)
+            }
+            _ => {
+                if let Some((s, at, true)) = self.sticks {
+                    // Brake first (PX4 holds where the vehicle comes to rest, not where the
+                    // sticks centred): no horizontal velocity until it is below 0.3 m/s.
+                    if self.plant.state.velocity.xy().norm() > 0.3 {
+                        let mut t = self.hold_target();
+                        t.position[0] = None;
+                        t.position[1] = None;
+                        t.velocity[0] = Some(0.0);
+                        t.velocity[1] = Some(0.0);
+                        return t;
+                    }
+                    self.capture_hold();
+                    self.sticks = Some((s, at, false));
+                }
+                self.hold_target()
+            }
+        }
+    }
+
     /// A FOLLOW_TARGET report of the target (ENU, from home), heard in any mode as PX4 hears
     /// it.
     pub fn follow_target(&mut self, r: super::follow::Report) {
@@ -191,7 +233,8 @@ impl Vehicle {
     pub(super) fn navigation_target(&mut self) -> Option<PositionTarget> {
         let z = self.plant.state.position.z;
         match self.mode {
-            FlightMode::Loiter | FlightMode::Position => (!self.landed).then(|| self.hold_target()),
+            FlightMode::Loiter => (!self.landed).then(|| self.hold_target()),
+            FlightMode::Position => (!self.landed).then(|| self.stick_target()),
             FlightMode::Takeoff => {
                 let mut t = self.hold_target();
                 t.position[2] = Some(self.takeoff_altitude);
@@ -509,5 +552,81 @@ mod tests {
         run(&mut v, 3.0);
         assert!((v.plant.state.position - held).norm() < 0.3);
         assert_eq!(v.mode(), FlightMode::FollowTarget);
+    }
+
+    #[test]
+    fn posctl_flies_the_sticks_and_holds_where_they_centre() {
+        use crate::vehicle::manual::Sticks;
+        let mut v = hovering();
+        v.set_mode(FlightMode::Position).unwrap();
+        let yaw = v.plant.state.euler().z;
+        let start = v.plant.state.position;
+        let sticks = |v: &mut Vehicle, s: Sticks, seconds: f64| {
+            for _ in 0..(seconds * 20.0) as usize {
+                v.manual_control(s);
+                run(v, 0.05);
+            }
+        };
+        // Half forward for 4 s: along the heading at 2.3 m/s (the deadzone out, (0.5 - 0.1) /
+        // 0.9 = 0.444, then the expo: 0.4 x 0.444 + 0.6 x 0.444^3 = 0.230 of 10 m/s).
+        sticks(
+            &mut v,
+            Sticks {
+                x: 0.5,
+                y: 0.0,
+                z: 0.5,
+                r: 0.0,
+            },
+            4.0,
+        );
+        let moved = v.plant.state.position - start;
+        let along = moved.x * yaw.cos() + moved.y * yaw.sin();
+        let speed = v.plant.state.velocity.xy().norm();
+        assert!(
+            along > 5.0 && (speed - 2.30).abs() < 0.3,
+            "{moved} at {speed} m/s"
+        );
+        assert!((moved.z).abs() < 0.3, "the height held: {moved}");
+        // Centred: it stops and holds.
+        sticks(
+            &mut v,
+            Sticks {
+                x: 0.0,
+                y: 0.0,
+                z: 0.5,
+                r: 0.0,
+            },
+            4.0,
+        );
+        let stopped = v.plant.state.position;
+        sticks(
+            &mut v,
+            Sticks {
+                x: 0.0,
+                y: 0.0,
+                z: 0.5,
+                r: 0.0,
+            },
+            2.0,
+        );
+        assert!((v.plant.state.position - stopped).norm() < 0.2);
+        // Full throttle climbs at MPC_Z_VEL_MAX_UP; sticks lost (none for 0.5 s): hold.
+        sticks(
+            &mut v,
+            Sticks {
+                x: 0.0,
+                y: 0.0,
+                z: 1.0,
+                r: 0.0,
+            },
+            3.0,
+        );
+        assert!((v.plant.state.velocity.z - v.position.gains.z_vel_max_up).abs() < 0.3);
+        run(&mut v, 4.0);
+        assert!(
+            v.plant.state.velocity.norm() < 0.2,
+            "{}",
+            v.plant.state.velocity
+        );
     }
 }
