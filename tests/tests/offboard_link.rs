@@ -365,3 +365,24 @@ async fn a_scenario_flies_over_the_link_with_its_disturbances_set_on_the_vehicle
     v.stop().await?;
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_scenarios_failure_is_injected_at_its_time_and_the_vehicle_acts_on_it() -> Result<()> {
+    use offboard::scenario::{Override, Source};
+    // The battery forced empty 5 s into the rectangle: COM_LOW_BAT_ACT 3 (SITL's) lands the
+    // vehicle, which leaves OFFBOARD, and the flight ends saying so.
+    let text = "duration = 20.0\n[[failure]]\nat = 5.0\nunit = \"battery\"\ntype = \"off\"\n";
+    let dir = std::env::temp_dir().join(format!("scenario-failure-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join("battery.toml");
+    std::fs::write(&file, text)?;
+    let scenario = Source::read(&file)?.scenario(&[Override::new("duration", 20.0)])?;
+    assert_eq!(scenario.failures.len(), 1);
+    let v = lockstep_vehicle().await?;
+    let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
+    c.apply_scenario(&scenario, true);
+    let e = fly_within(c, 120 * S).await?.unwrap_err();
+    assert!(e.to_string().contains("left OFFBOARD"), "{e}");
+    let _ = std::fs::remove_dir_all(dir);
+    Ok(())
+}
