@@ -186,6 +186,11 @@ impl Airframe {
             .map(|(_, text)| Self::from_toml(text).expect("the embedded airframes are valid"))
     }
 
+    /// Whether `name` is an embedded airframe's (no parsing).
+    pub fn is_named(name: &str) -> bool {
+        NAMED.iter().any(|(n, _)| *n == name)
+    }
+
     /// An embedded airframe if `name_or_path` names one, otherwise the TOML file at that path.
     pub fn named_or_load(name_or_path: &str) -> Result<Self, Error> {
         if let Some(a) = Self::named(name_or_path) {

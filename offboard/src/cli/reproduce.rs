@@ -106,7 +106,7 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
         overrides.push(Override::new("physics_hz", hz));
     }
     if let Some(p) = &args.airframe {
-        if protocol::Airframe::named(p).is_some() {
+        if protocol::Airframe::is_named(p) {
             overrides.push(Override::new("airframe", p.clone()));
         } else {
             // Relative to where the command runs, not to the scenario file.

@@ -95,6 +95,10 @@ impl Sticks {
 mod tests {
     use super::*;
 
+    fn sticks(x: f64, y: f64, z: f64, r: f64) -> Sticks {
+        Sticks { x, y, z, r }
+    }
+
     fn hold() -> PositionTarget {
         PositionTarget {
             position: [Some(1.0), Some(2.0), Some(3.0)],
@@ -109,12 +113,7 @@ mod tests {
 
     #[test]
     fn centred_sticks_hold_and_the_deadzone_is_centred() {
-        let s = Sticks {
-            x: 0.05,
-            y: -0.08,
-            z: 0.52,
-            r: 0.0,
-        };
+        let s = sticks(0.05, -0.08, 0.52, 0.0);
         assert!(s.centred());
         assert_eq!(s.target(0.0, hold(), 3.0, 1.5), hold());
     }
@@ -124,24 +123,12 @@ mod tests {
         // Facing north (yaw pi/2 ENU): full forward is 10 m/s north, full right 10 m/s east
         // (a full stick is full through the deadzone and the expo).
         let north = std::f64::consts::FRAC_PI_2;
-        let f = Sticks {
-            x: 1.0,
-            y: 0.0,
-            z: 0.5,
-            r: 0.0,
-        }
-        .target(north, hold(), 3.0, 1.5);
+        let f = sticks(1.0, 0.0, 0.5, 0.0).target(north, hold(), 3.0, 1.5);
         assert!(
             f.velocity[0].unwrap().abs() < 1e-9 && (f.velocity[1].unwrap() - 10.0).abs() < 1e-9
         );
         assert_eq!(f.position, [None, None, Some(3.0)], "the height still held");
-        let r = Sticks {
-            x: 0.0,
-            y: 1.0,
-            z: 0.5,
-            r: 0.0,
-        }
-        .target(north, hold(), 3.0, 1.5);
+        let r = sticks(0.0, 1.0, 0.5, 0.0).target(north, hold(), 3.0, 1.5);
         assert!(
             (r.velocity[0].unwrap() - 10.0).abs() < 1e-9 && r.velocity[1].unwrap().abs() < 1e-9
         );
@@ -149,29 +136,11 @@ mod tests {
 
     #[test]
     fn throttle_climbs_and_descends_at_the_limits_and_yaw_turns_clockwise() {
-        let up = Sticks {
-            x: 0.0,
-            y: 0.0,
-            z: 1.0,
-            r: 0.0,
-        }
-        .target(0.0, hold(), 3.0, 1.5);
+        let up = sticks(0.0, 0.0, 1.0, 0.0).target(0.0, hold(), 3.0, 1.5);
         assert_eq!((up.position[2], up.velocity[2]), (None, Some(3.0)));
-        let down = Sticks {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            r: 0.0,
-        }
-        .target(0.0, hold(), 3.0, 1.5);
+        let down = sticks(0.0, 0.0, 0.0, 0.0).target(0.0, hold(), 3.0, 1.5);
         assert_eq!(down.velocity[2], Some(-1.5));
-        let turn = Sticks {
-            x: 0.0,
-            y: 0.0,
-            z: 0.5,
-            r: 1.0,
-        }
-        .target(0.0, hold(), 3.0, 1.5);
+        let turn = sticks(0.0, 0.0, 0.5, 1.0).target(0.0, hold(), 3.0, 1.5);
         assert!((turn.yaw_rate.unwrap() + YAW_RATE_MAX).abs() < 1e-12);
     }
 }

@@ -561,6 +561,12 @@ mod tests {
         v.set_mode(FlightMode::Position).unwrap();
         let yaw = v.plant.state.euler().z;
         let start = v.plant.state.position;
+        let centred = Sticks {
+            x: 0.0,
+            y: 0.0,
+            z: 0.5,
+            r: 0.0,
+        };
         let sticks = |v: &mut Vehicle, s: Sticks, seconds: f64| {
             for _ in 0..(seconds * 20.0) as usize {
                 v.manual_control(s);
@@ -569,16 +575,7 @@ mod tests {
         };
         // Half forward for 4 s: along the heading at 2.3 m/s (the deadzone out, (0.5 - 0.1) /
         // 0.9 = 0.444, then the expo: 0.4 x 0.444 + 0.6 x 0.444^3 = 0.230 of 10 m/s).
-        sticks(
-            &mut v,
-            Sticks {
-                x: 0.5,
-                y: 0.0,
-                z: 0.5,
-                r: 0.0,
-            },
-            4.0,
-        );
+        sticks(&mut v, Sticks { x: 0.5, ..centred }, 4.0);
         let moved = v.plant.state.position - start;
         let along = moved.x * yaw.cos() + moved.y * yaw.sin();
         let speed = v.plant.state.velocity.xy().norm();
@@ -588,39 +585,12 @@ mod tests {
         );
         assert!((moved.z).abs() < 0.3, "the height held: {moved}");
         // Centred: it stops and holds.
-        sticks(
-            &mut v,
-            Sticks {
-                x: 0.0,
-                y: 0.0,
-                z: 0.5,
-                r: 0.0,
-            },
-            4.0,
-        );
+        sticks(&mut v, centred, 4.0);
         let stopped = v.plant.state.position;
-        sticks(
-            &mut v,
-            Sticks {
-                x: 0.0,
-                y: 0.0,
-                z: 0.5,
-                r: 0.0,
-            },
-            2.0,
-        );
+        sticks(&mut v, centred, 2.0);
         assert!((v.plant.state.position - stopped).norm() < 0.2);
         // Full throttle climbs at MPC_Z_VEL_MAX_UP; sticks lost (none for 0.5 s): hold.
-        sticks(
-            &mut v,
-            Sticks {
-                x: 0.0,
-                y: 0.0,
-                z: 1.0,
-                r: 0.0,
-            },
-            3.0,
-        );
+        sticks(&mut v, Sticks { z: 1.0, ..centred }, 3.0);
         assert!((v.plant.state.velocity.z - v.position.gains.z_vel_max_up).abs() < 0.3);
         run(&mut v, 4.0);
         assert!(

@@ -62,17 +62,7 @@ fn nak_undecodable(p: &[u8; 251], e: Error) -> Packet {
     let mut clean = *p;
     clean[4] = 0;
     let req = Packet::decode(&clean).expect("a size of 0 fits");
-    let code = match e {
-        Error::InvalidDataSize => 3,
-        _ => 1,
-    };
-    Packet {
-        seq: req.seq.wrapping_add(1),
-        opcode: 129,
-        req_opcode: req.opcode,
-        data: vec![code],
-        ..req
-    }
+    protocol::nak(&req, e)
 }
 
 /// A vehicle with no data folder: nothing to list, read or write.

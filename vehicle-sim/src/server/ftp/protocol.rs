@@ -231,7 +231,7 @@ impl Ftp {
         }
         let replies = match self.carry_out(req, files) {
             Ok(replies) => replies,
-            Err(e) => vec![reply(req, op::NAK, e.bytes())],
+            Err(e) => vec![nak(req, e)],
         };
         self.last = Some((req.seq, req.opcode, replies.clone()));
         replies
@@ -352,6 +352,11 @@ fn file_crc(files: &mut impl Files, path: &str) -> Result<u32, Error> {
         at += chunk.len() as u64;
     }
     Ok(crc)
+}
+
+/// The NAK answering `req` with error `e`.
+pub fn nak(req: &Packet, e: Error) -> Packet {
+    reply(req, op::NAK, e.bytes())
 }
 
 /// A reply to `req`: the next sequence number, the same session and offset.
