@@ -274,6 +274,30 @@ class Native:
     async def ftp_create_directory(self, path):
         await self._ftp().create_directory(path)
 
+    def _logs(self):
+        """One log_files plugin a connection (as `_ftp`)."""
+        from mavsdk.asyncio.plugins.log_files import LogFilesAsync
+
+        if getattr(self, "logs", None) is None:
+            self.logs = LogFilesAsync(self.system)
+        return self.logs
+
+    async def log_entries(self):
+        """The vehicle's logs ([] when it says it has none: NO_LOGFILES)."""
+        try:
+            return list(await self._logs().get_entries())
+        except Exception as e:  # the native form's LogFilesError
+            if "NO_LOGFILES" in str(e).upper().replace(" ", "_"):
+                return []
+            raise
+
+    async def log_download(self, entry, path):
+        async for _ in self._logs().download_log_file(entry, path):
+            pass
+
+    async def log_erase(self):
+        await self._logs().erase_all_log_files()
+
 
 class Grpc:
     """`mavsdk-grpc`: System(port=...).connect(system_address=...), async generators."""
@@ -485,6 +509,23 @@ class Grpc:
 
     async def ftp_create_directory(self, path):
         await self.drone.ftp.create_directory(path)
+
+    async def log_entries(self):
+        from mavsdk_grpc.log_files import LogFilesError
+
+        try:
+            return list(await self.drone.log_files.get_entries())
+        except LogFilesError as e:
+            if e._result.result.name == "NO_LOGFILES":
+                return []
+            raise
+
+    async def log_download(self, entry, path):
+        async for _ in self.drone.log_files.download_log_file(entry, path):
+            pass
+
+    async def log_erase(self):
+        await self.drone.log_files.erase_all_log_files()
 
 
 def rally_items(MissionItem, points):

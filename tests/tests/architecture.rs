@@ -79,7 +79,7 @@ fn the_protocol_state_machines_do_no_io() {
     // their callers' (FTP reaches files only through its `Files` trait). The check catches
     // what it is for: the FTP folder (`sandbox.rs`) does I/O and is caught.
     let src = root().join("vehicle-sim/src/server");
-    for f in ["mission/transfer.rs", "ftp/protocol.rs"] {
+    for f in ["mission/transfer.rs", "ftp/protocol.rs", "logs/protocol.rs"] {
         let text = std::fs::read_to_string(src.join(f)).expect("readable");
         // The state machine, not its unit tests (which may time themselves).
         let code = code_of(text.split("#[cfg(test)]").next().unwrap_or(""));
@@ -116,6 +116,7 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
         "geofence.rs",
         "failure.rs",
         "params.rs",
+        "ulog",
         "view/track.rs",
         "view/plan.rs",
         "view/replay.rs",

@@ -13,6 +13,7 @@
 //!   failsafes).
 //! - [`server`]: the MAVLink endpoint (link, dispatch, commands, streams, real time / lockstep).
 //! - [`swarm`]: several vehicles in one process (`--count`), their ports and one clock.
+//! - [`ulog`]: the flight log (ULog, one file for each arm-to-disarm), without I/O.
 //! - [`view`]: the live view in the browser (`--view`) and `.tlog` replays, served read-only.
 //!
 //! The binary (`main.rs`, feature `cli`) parses arguments and calls [`swarm::run`]; the library
@@ -29,6 +30,7 @@ pub mod plant;
 pub mod server;
 pub mod store;
 pub mod swarm;
+pub mod ulog;
 pub mod vehicle;
 pub mod view;
 

@@ -97,6 +97,10 @@ pub struct Settings {
     /// 1 return to launch, 2 land, 3 return when critical and land at the emergency level (PX4's
     /// values; SITL's default 3).
     pub low_battery_action: f64,
+    /// SDLOG_MODE: when a flight log is written (with a data folder): 0 from arming until
+    /// disarming, 1 from start until the first disarming and then from each arming (PX4 SITL's
+    /// default), 2 from start until shutdown.
+    pub log_mode: f64,
     /// The geofence and where a return goes.
     pub safety: Safety,
     /// Follow target (FLW_TGT_*).
@@ -113,6 +117,7 @@ impl Default for Settings {
             simulation: Simulation::default(),
             battery: BatterySettings::default(),
             low_battery_action: 3.0,
+            log_mode: 1.0,
             safety: Safety::default(),
             follow: Default::default(),
         }
@@ -154,8 +159,9 @@ impl Default for Safety {
 
 /// The parameters PX4 types INT32 (the rest are REAL32): they take whole numbers only, and
 /// travel INT32, encoded bytewise as PX4 encodes them.
-pub const INT32: [&str; 8] = [
+pub const INT32: [&str; 9] = [
     "BAT1_N_CELLS",
+    "SDLOG_MODE",
     "COM_LOW_BAT_ACT",
     "SYS_FAILURE_EN",
     "CA_FAILURE_MODE",
@@ -301,6 +307,7 @@ pub static PARAMS: &[ParamDef] = &[
         .battery
         .emergency_threshold),
     param!("COM_LOW_BAT_ACT", 0.0, 3.0, |s| s.low_battery_action),
+    param!("SDLOG_MODE", 0.0, 2.0, |s| s.log_mode),
     param!("SYS_FAILURE_EN", 0.0, 1.0, |s| s.safety.failure_injection),
     param!("FLW_TGT_HT", 8.0, 1000.0, |s| s.follow.height),
     param!("FLW_TGT_DST", 1.0, 1000.0, |s| s.follow.distance),

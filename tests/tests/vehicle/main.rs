@@ -9,6 +9,7 @@ mod failures;
 mod gps_battery;
 mod identity;
 mod lockstep;
+mod logs;
 mod mission;
 mod params;
 mod setpoints;

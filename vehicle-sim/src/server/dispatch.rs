@@ -4,6 +4,7 @@
 //! Parsing has no side effects, as mini-redis's `Command::from_frame` has none.
 
 use super::commands::RawCommand;
+use super::logs::protocol::Request as LogRequest;
 use super::mission::MissionRequest;
 use super::params::ParamRequest;
 use super::Server;
@@ -65,6 +66,8 @@ pub enum Request {
     },
     /// A MAVLink FTP request.
     Ftp(Box<FILE_TRANSFER_PROTOCOL_DATA>),
+    /// The log protocol.
+    Log(super::logs::protocol::Request),
     /// The mission protocol.
     Mission(MissionRequest),
     /// FOLLOW_TARGET, validated: where the target is and how it moves.
@@ -217,12 +220,15 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
                 Parsed::Ignored
             }
         },
-        _ => match MissionRequest::parse(message) {
-            Some((request, system, component)) => {
+        _ => {
+            if let Some((request, system, component)) = MissionRequest::parse(message) {
                 addressed(us, system, component, Request::Mission(request))
+            } else if let Some((request, system, component)) = LogRequest::parse(message) {
+                addressed(us, system, component, Request::Log(request))
+            } else {
+                Parsed::Ignored
             }
-            None => Parsed::Ignored,
-        },
+        }
     }
 }
 
@@ -294,6 +300,7 @@ impl Server {
                 }
             }
             Request::Mission(m) => self.handle_mission(m, r),
+            Request::Log(l) => self.handle_log(l, r.from),
             Request::ManualControl(s) => self.vehicle.manual_control(s),
             Request::FollowTarget(f) => {
                 let (north, east) = self.home.local(f.latitude, f.longitude);

@@ -13,6 +13,7 @@
 //! | [`streams`] | which messages are due when (SET_MESSAGE_INTERVAL) |
 //! | [`mission`] | the mission protocol (upload, download, clear, set current), MISSION_CURRENT, MISSION_ITEM_REACHED |
 //! | [`ftp`] | MAVLink FTP over the data folder (state machine in `ftp::protocol`, the folder's checks in `ftp::sandbox`) |
+//! | [`logs`] | flight logs: a ULog file for each arm-to-disarm, and the log protocol (listing, download, erase; state machine in `logs::protocol`) |
 //! | [`storage`] | the data folder: loaded at start, written on change, acknowledgments held until on disk |
 //! | [`view`] | the live view: this vehicle's frame and lists published to the board (`--view`) |
 
@@ -20,6 +21,7 @@ mod clock;
 mod commands;
 mod dispatch;
 mod ftp;
+mod logs;
 mod messages;
 mod mission;
 mod params;
@@ -121,6 +123,10 @@ pub struct Server {
     store: Option<crate::store::Store>,
     /// MAVLink FTP over the data folder.
     ftp: ftp::FtpServer,
+    /// The flight logs (written in the data folder's `log/`) and the log protocol.
+    logs: logs::Logs,
+    /// Who is downloading a log.
+    log_client: Option<SocketAddr>,
     /// The settings before anything stored was applied: what "changed" is measured from, and
     /// what PREFLIGHT_STORAGE resets to.
     defaults: crate::params::Settings,
@@ -185,6 +191,7 @@ impl Server {
         );
         let spin = protocol::link::spin::AdaptiveSpin::new(config.lockstep_spin);
         let ftp = ftp::FtpServer::new(config.data_dir.as_deref());
+        let logs = logs::Logs::new(config.data_dir.as_deref());
         Self {
             link,
             vehicle,
@@ -201,6 +208,8 @@ impl Server {
             last_lockstep_stamp: None,
             greet: Vec::new(),
             ftp,
+            logs,
+            log_client: None,
             store,
             defaults,
             fence: Vec::new(),
@@ -292,6 +301,7 @@ impl Server {
             }
         }
         tracing::info!("shutting down at t = {:.3} s", self.vehicle.time());
+        self.logs.close();
         match self.link.close_tlog() {
             Ok(Some(n)) => tracing::info!("tlog: {n} frames written"),
             Ok(None) => {}
@@ -352,6 +362,7 @@ impl Server {
     /// Protocol timers on the wall clock: mission transfers, signing reports.
     fn housekeeping(&mut self) {
         self.mission_tick();
+        self.logs_tick();
         self.report_signing_rejects();
         self.renew_signing_reserve();
     }
@@ -484,6 +495,7 @@ impl Server {
     fn step_physics(&mut self, dt: f64) {
         self.vehicle.step(dt);
         self.counters.physics_steps += 1;
+        self.logs.after_step(&self.vehicle, self.home);
     }
 
     /// Lockstep: one setpoint (from `from`) advances `SIM_LOCKSTEP_DT` and is answered with the
@@ -540,9 +552,17 @@ impl Server {
 
     fn flush_events(&mut self) {
         let mut heartbeat = false;
-        for e in self.vehicle.drain_events() {
+        let events = self.vehicle.drain_events();
+        if !events.is_empty() {
+            // An arming by command starts its log now, so its words are in it.
+            self.logs.after_step(&self.vehicle, self.home);
+        }
+        for e in events {
             match e {
-                Event::Text(severity, text) => self.status_text(severity, &text),
+                Event::Text(severity, text) => {
+                    self.logs.text(severity as u8, self.vehicle.time(), &text);
+                    self.status_text(severity, &text);
+                }
                 Event::StateChanged => heartbeat = true,
                 Event::MissionItemReached(seq) => self.send_item_reached(seq),
                 Event::MissionCurrent => self.send_mission_current(),

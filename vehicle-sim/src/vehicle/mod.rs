@@ -95,6 +95,8 @@ pub struct Vehicle {
     flown_since_arming: bool,
     rotor_command: Vector4<f64>,
     attitude_target: Option<AttitudeTarget>,
+    /// What the position loop flew at the last step (`None`: it did not run).
+    position_target: Option<crate::autopilot::PositionTarget>,
     events: Vec<Event>,
     mission: Mission,
     runner: Runner,
@@ -142,6 +144,7 @@ impl Vehicle {
             flown_since_arming: false,
             rotor_command: Vector4::zeros(),
             attitude_target: None,
+            position_target: None,
             events: Vec::new(),
             mission: Mission::default(),
             runner: Runner::new(settings.navigation.cruise_speed),
@@ -199,6 +202,15 @@ impl Vehicle {
     /// What the attitude loop flew at the last step.
     pub fn attitude_target(&self) -> Option<AttitudeTarget> {
         self.attitude_target
+    }
+    /// What the position loop flew at the last step, ENU (`None`: it did not run).
+    pub fn flown_position_target(&self) -> Option<crate::autopilot::PositionTarget> {
+        self.position_target
+    }
+    /// The body-rate setpoint of the attitude loop at the last step, FLU, rad/s.
+    pub fn rate_setpoint(&self) -> Option<Vector3<f64>> {
+        let t = self.attitude_target?;
+        Some(self.attitude.rate_setpoint(&self.sensed().attitude, &t))
     }
     /// The setpoint in force and its age, s.
     pub fn setpoint(&self) -> Option<(Setpoint, f64)> {
@@ -337,6 +349,7 @@ impl Vehicle {
         let s = self.sensed();
         let a = &self.plant.airframe;
         let (m, g, t_max) = (a.mass, a.gravity, a.max_thrust());
+        self.position_target = None;
         let target = if self.mode == FlightMode::Offboard {
             match self.setpoint {
                 Some(Setpoint::Rotors(r)) => {
@@ -350,6 +363,7 @@ impl Vehicle {
                 },
                 Some(Setpoint::Position(p)) => {
                     let pt = self.position_target(&p);
+                    self.position_target = Some(pt);
                     self.position
                         .update(&s.position, &s.velocity, &pt, m, g, t_max, dt)
                 }
@@ -357,9 +371,11 @@ impl Vehicle {
             }
         } else {
             match self.navigation_target() {
-                Some(t) => self
-                    .position
-                    .update(&s.position, &s.velocity, &t, m, g, t_max, dt),
+                Some(t) => {
+                    self.position_target = Some(t);
+                    self.position
+                        .update(&s.position, &s.velocity, &t, m, g, t_max, dt)
+                }
                 None => return self.ground_idle(),
             }
         };

@@ -1,0 +1,238 @@
+//! Flight logs over the link (issue #17): a ULog file for each arm-to-disarm in the data
+//! folder's `log/`, listed by LOG_REQUEST_LIST, downloaded by LOG_REQUEST_DATA through a lossy
+//! link (each gap asked for again, as MAVSDK does) byte for byte, and erased by LOG_ERASE.
+
+use anyhow::{bail, Result};
+use mavlink::dialects::common::*;
+use protocol::mode::FlightMode;
+use std::path::{Path, PathBuf};
+use tests::impair::{proxy, Impairment};
+use tests::*;
+
+fn list() -> MavMessage {
+    MavMessage::LOG_REQUEST_LIST(LOG_REQUEST_LIST_DATA {
+        start: 0,
+        end: 0xFFFF,
+        target_system: 1,
+        target_component: 1,
+    })
+}
+
+fn data(id: u16, ofs: u32, count: u32) -> MavMessage {
+    MavMessage::LOG_REQUEST_DATA(LOG_REQUEST_DATA_DATA {
+        ofs,
+        count,
+        id,
+        target_system: 1,
+        target_component: 1,
+    })
+}
+
+async fn entries(g: &mut Gcs) -> Result<Vec<LOG_ENTRY_DATA>> {
+    g.send(&list());
+    let first = g
+        .wait_for(2 * S, |m| match m {
+            MavMessage::LOG_ENTRY(e) => Some(e.clone()),
+            _ => None,
+        })
+        .await?;
+    let mut all = vec![first];
+    while all.len() < usize::from(all[0].num_logs) {
+        let e = g
+            .wait_for(2 * S, |m| match m {
+                MavMessage::LOG_ENTRY(e) => Some(e.clone()),
+                _ => None,
+            })
+            .await?;
+        all.push(e);
+    }
+    Ok(all)
+}
+
+/// Every `.ulg` under `dir`.
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for day in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        for f in std::fs::read_dir(day.path())
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            out.push(f.path());
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Downloads log `id` of `size` bytes, asking again for what is missing until it is whole.
+async fn download(g: &mut Gcs, id: u16, size: u32) -> Result<(Vec<u8>, usize)> {
+    let mut got: Vec<Option<u8>> = vec![None; size as usize];
+    let mut requests = 0;
+    while let Some(start) = got.iter().position(Option::is_none) {
+        let len = got[start..].iter().take_while(|b| b.is_none()).count();
+        requests += 1;
+        if requests > 200 {
+            bail!("still missing bytes after 200 requests");
+        }
+        g.send(&data(id, start as u32, len as u32));
+        // Take what comes until the link goes quiet, then ask for the next gap.
+        while let Ok(d) = g
+            .wait_for(S / 2, |m| match m {
+                MavMessage::LOG_DATA(d) => Some(d.clone()),
+                _ => None,
+            })
+            .await
+        {
+            assert_eq!(d.id, id);
+            for k in 0..usize::from(d.count) {
+                got[d.ofs as usize + k] = Some(d.data[k]);
+            }
+            if d.ofs as usize + usize::from(d.count) >= start + len {
+                break;
+            }
+        }
+    }
+    Ok((got.into_iter().map(Option::unwrap).collect(), requests))
+}
+
+/// The ULog's messages: (type, payload) after the 16-byte header.
+fn ulog_messages(b: &[u8]) -> Vec<(u8, &[u8])> {
+    assert_eq!(&b[..7], b"ULog\x01\x12\x35", "ULog magic");
+    let mut out = Vec::new();
+    let mut i = 16;
+    while i + 3 <= b.len() {
+        let n = usize::from(u16::from_le_bytes([b[i], b[i + 1]]));
+        out.push((b[i + 2], &b[i + 3..i + 3 + n]));
+        i += 3 + n;
+    }
+    assert_eq!(i, b.len(), "the file ends on a whole message");
+    out
+}
+
+/// Arms, takes off past 2 m, lands and waits for the disarming.
+async fn fly_up_and_down(g: &mut Gcs) -> Result<()> {
+    g.arm().await?;
+    assert_eq!(g.takeoff(f32::NAN).await?, MavResult::MAV_RESULT_ACCEPTED);
+    g.wait_for(20 * S, |m| match m {
+        MavMessage::LOCAL_POSITION_NED(p) if p.z < -2.0 => Some(()),
+        _ => None,
+    })
+    .await?;
+    assert_eq!(
+        g.set_mode(FlightMode::Land).await?,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    g.wait_for(30 * S, |m| match m {
+        MavMessage::HEARTBEAT(h)
+            if !h
+                .base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED) =>
+        {
+            Some(())
+        }
+        _ => None,
+    })
+    .await?;
+
+    Ok(())
+}
+
+/// The file is a ULog with the topics PX4's tools plot, and samples of them.
+fn check_ulog(got: &[u8]) {
+    let m = ulog_messages(got);
+    assert_eq!(m[0].0, b'B', "flag bits first");
+    let names: Vec<&[u8]> = m
+        .iter()
+        .filter(|(k, _)| *k == b'A')
+        .map(|(_, p)| &p[3..])
+        .collect();
+    for t in [
+        &b"vehicle_local_position"[..],
+        b"vehicle_attitude",
+        b"vehicle_attitude_setpoint",
+        b"actuator_outputs",
+        b"battery_status",
+        b"vehicle_status",
+    ] {
+        assert!(
+            names.contains(&t),
+            "{} subscribed",
+            String::from_utf8_lossy(t)
+        );
+    }
+    let samples = m.iter().filter(|(k, _)| *k == b'D').count();
+    assert!(samples > 500, "{samples} samples in the flight");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_flight_is_logged_listed_downloaded_through_loss_and_erased() -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("vs-ulog-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.clone();
+    let v = spawn_vehicle(move |c| {
+        c.data_dir = Some(d);
+        c.settings.simulation.speed = 4.0;
+        // From arming to disarming (PX4 SITL's default, 1, also logs from start).
+        c.settings.log_mode = 0.0;
+    })
+    .await?;
+    let mut g = Gcs::connect(v.addr).await?;
+    let none = entries(&mut g).await?;
+    assert_eq!((none.len(), none[0].num_logs), (1, 0), "no log yet");
+
+    fly_up_and_down(&mut g).await?;
+
+    // The log closes at the vehicle's next housekeeping (50 ms simulated, 12.5 ms here).
+    tokio::time::sleep(S / 2).await;
+    let on_disk = files(&dir.join("log"));
+    assert_eq!(
+        on_disk.len(),
+        1,
+        "one log for one arm-to-disarm: {on_disk:?}"
+    );
+    let want = std::fs::read(&on_disk[0])?;
+    let listed = entries(&mut g).await?;
+    assert_eq!(listed.len(), 1);
+    assert_eq!(listed[0].size as usize, want.len());
+    assert!(listed[0].time_utc > 1_700_000_000, "a UTC time");
+
+    // An id past the listing gets nothing.
+    g.send(&data(3, 0, 90));
+    assert!(g
+        .wait_for(S / 2, |m| matches!(m, MavMessage::LOG_DATA(_))
+            .then_some(()))
+        .await
+        .is_err());
+
+    // Through a link that loses a fifth of what the vehicle sends.
+    let lossy = Impairment::lossy(0.2, std::time::Duration::ZERO);
+    let p = proxy(v.addr, Impairment::NONE, lossy, 17).await?;
+    let mut lg = Gcs::connect(p.addr).await?;
+    let (got, requests) = download(&mut lg, 0, listed[0].size).await?;
+    assert!(got == want, "the download is the file, byte for byte");
+    assert!(requests > 1, "the loss made gaps to ask for again");
+
+    check_ulog(&got);
+
+    g.send(&MavMessage::LOG_ERASE(LOG_ERASE_DATA {
+        target_system: 1,
+        target_component: 1,
+    }));
+    let after = entries(&mut g).await?;
+    assert_eq!(after[0].num_logs, 0, "erased");
+    assert!(files(&dir.join("log")).is_empty());
+    v.stop().await?;
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_without_a_data_folder_lists_no_log() -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    g.arm().await?;
+    let e = entries(&mut g).await?;
+    assert_eq!((e.len(), e[0].num_logs), (1, 0));
+    v.stop().await?;
+    Ok(())
+}
