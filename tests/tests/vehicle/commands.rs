@@ -164,3 +164,63 @@ async fn every_command_for_us_is_answered_even_one_the_dialect_cannot_decode() -
     assert_eq!(s.counters.commands_unsupported, 4);
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_orbit_reports_its_execution_status_as_px4_does_and_only_while_orbiting() -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    let status = |m: &MavMessage| match m {
+        MavMessage::ORBIT_EXECUTION_STATUS(s) => Some(s.clone()),
+        _ => None,
+    };
+    g.arm().await?;
+    let home = Home::default();
+    g.takeoff(home.altitude as f32 + 3.0).await?;
+    g.wait_for(15 * S, |m| match m {
+        MavMessage::LOCAL_POSITION_NED(p) if p.z < -2.8 => Some(()),
+        _ => None,
+    })
+    .await?;
+    assert!(
+        g.wait_for(S, status).await.is_err(),
+        "no ORBIT_EXECUTION_STATUS before an orbit"
+    );
+    // Radius 4 m, 1.5 m/s counter-clockwise (negative), around where it is, at its altitude.
+    let orbit = [4.0, -1.5, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN];
+    assert_eq!(
+        g.command(MavCmd::MAV_CMD_DO_ORBIT, orbit).await?,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let s = g.wait_for(2 * S, status).await?;
+    assert_eq!(s.radius, -4.0, "signed as DO_ORBIT's velocity");
+    assert_eq!(s.frame, MavFrame::MAV_FRAME_GLOBAL);
+    let (lat, lon) = (f64::from(s.x) / 1e7, f64::from(s.y) / 1e7);
+    let (north, east) = home.local(lat, lon);
+    assert!(
+        north.hypot(east) < 0.5,
+        "centred above home: {north}, {east}"
+    );
+    assert!(
+        (f64::from(s.z) - (home.altitude + 3.0)).abs() < 0.5,
+        "altitude above mean sea level: {}",
+        s.z
+    );
+    // PX4's rate: 5 Hz.
+    let n = g
+        .count(
+            <ORBIT_EXECUTION_STATUS_DATA as mavlink::MessageData>::ID,
+            2.0,
+        )
+        .await;
+    assert!((8..=12).contains(&n), "{n} in 2 s");
+    assert_eq!(
+        g.set_mode(FlightMode::Loiter).await?,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    g.drain().await;
+    assert!(
+        g.wait_for(S, status).await.is_err(),
+        "none once the orbit is over"
+    );
+    v.stop().await?;
+    Ok(())
+}

@@ -97,6 +97,9 @@ pub const BUILDERS: &[(u32, Builder)] = &[
 
 /// Builds message `id`, if this vehicle produces it.
 pub fn build(id: u32, c: &Context) -> Option<MavMessage> {
+    if id == ORBIT_EXECUTION_STATUS_DATA::ID {
+        return orbit_execution_status(c);
+    }
     BUILDERS
         .iter()
         .find(|(i, _)| *i == id)
@@ -105,7 +108,32 @@ pub fn build(id: u32, c: &Context) -> Option<MavMessage> {
 
 /// The ids of every message this vehicle can send.
 pub fn producible() -> impl Iterator<Item = u32> {
-    BUILDERS.iter().map(|(id, _)| *id)
+    BUILDERS
+        .iter()
+        .map(|(id, _)| *id)
+        .chain([ORBIT_EXECUTION_STATUS_DATA::ID])
+}
+
+/// ORBIT_EXECUTION_STATUS, only while orbiting (PX4 sends it while its orbit task runs): the
+/// radius signed as DO_ORBIT's (positive clockwise), the centre in MAV_FRAME_GLOBAL (altitude
+/// above mean sea level), as PX4's orbit task reports it.
+fn orbit_execution_status(c: &Context) -> Option<MavMessage> {
+    let o = c.vehicle.orbiting()?;
+    let (x, y, z) = c.global_int_at(&frames::enu_to_ned(&Vector3::new(
+        o.center[0],
+        o.center[1],
+        o.up,
+    )));
+    Some(MavMessage::ORBIT_EXECUTION_STATUS(
+        ORBIT_EXECUTION_STATUS_DATA {
+            time_usec: c.time_us(),
+            radius: (o.radius.copysign(o.velocity)) as f32,
+            frame: MavFrame::MAV_FRAME_GLOBAL,
+            x,
+            y,
+            z: z as f32 / 1e3,
+        },
+    ))
 }
 
 /// HEARTBEAT in PX4's encoding (also sent at once on every change of mode or arming).
@@ -569,10 +597,14 @@ mod tests {
             system_id: 1,
             link: LinkStats::default(),
         };
-        for id in producible() {
+        for id in producible().filter(|id| *id != ORBIT_EXECUTION_STATUS_DATA::ID) {
             let m = build(id, &c).unwrap_or_else(|| panic!("{id} not built"));
             assert_eq!(m.message_id(), id, "{}", m.message_name());
         }
+        assert!(
+            build(ORBIT_EXECUTION_STATUS_DATA::ID, &c).is_none(),
+            "only while orbiting"
+        );
         for (id, _) in super::super::streams::DEFAULT_RATES {
             assert!(
                 producible().any(|p| p == *id),

@@ -22,6 +22,8 @@ pub const DEFAULT_RATES: &[(u32, f64)] = &[
     (MISSION_CURRENT_DATA::ID, 1.0),
     (GPS_RAW_INT_DATA::ID, 5.0),
     (BATTERY_STATUS_DATA::ID, 1.0),
+    // Sent only while orbiting (PX4's onboard-link rate).
+    (ORBIT_EXECUTION_STATUS_DATA::ID, 5.0),
 ];
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -86,9 +86,10 @@ pub struct Vehicle {
     orbit: Option<orbit::Orbit>,
     /// The target followed in FOLLOW_TARGET (FOLLOW_TARGET reports, heard in any mode).
     follow: follow::Follow,
-    /// The last MANUAL_CONTROL sticks, when they came (s), and whether they were moving the
-    /// vehicle (POSCTL).
-    sticks: Option<(manual::Sticks, f64, bool)>,
+    /// The last MANUAL_CONTROL sticks and when they came (s).
+    sticks: Option<(manual::Sticks, f64)>,
+    /// POSCTL's horizontal stick (PX4's acceleration-based mode).
+    stick_acceleration: manual::StickAcceleration,
     takeoff_altitude: f64,
     touchdown_time: Option<f64>,
     /// Airborne at some time since arming (PX4 disarms on landing only after a flight).
@@ -139,6 +140,7 @@ impl Vehicle {
             orbit: None,
             follow: Default::default(),
             sticks: None,
+            stick_acceleration: manual::StickAcceleration::default(),
             takeoff_altitude: 0.0,
             touchdown_time: None,
             flown_since_arming: false,
@@ -211,6 +213,12 @@ impl Vehicle {
     pub fn rate_setpoint(&self) -> Option<Vector3<f64>> {
         let t = self.attitude_target?;
         Some(self.attitude.rate_setpoint(&self.sensed().attitude, &t))
+    }
+    /// The orbit being flown (ORBIT mode).
+    pub fn orbiting(&self) -> Option<&orbit::Orbit> {
+        self.orbit
+            .as_ref()
+            .filter(|_| self.mode == FlightMode::Orbit)
     }
     /// The setpoint in force and its age, s.
     pub fn setpoint(&self) -> Option<(Setpoint, f64)> {

@@ -52,18 +52,20 @@ impl Vehicle {
             (FlightMode::Orbit, Some(o)) => o,
             _ => Orbit::around(&p, yaw, 0),
         };
-        let mut speed = o.velocity.abs();
+        // PX4's orbit task: the radius's sign is the direction, and the velocity multiplies it
+        // as sent (a negative velocity turns the other way).
+        let (mut clockwise, mut speed) = (o.velocity > 0.0, o.velocity.abs());
         if let Some(radius) = r.radius {
             if !(RADIUS_MIN..=1000.0).contains(&radius.abs()) {
                 return Err(Refusal::Denied("Orbit radius limit exceeded".into()));
             }
             o.radius = radius.abs();
-            o.velocity = speed.copysign(radius);
+            clockwise = radius > 0.0;
         }
         if let Some(v) = r.velocity {
-            speed = v.abs();
+            speed = v;
         }
-        let signed = speed.copysign(o.velocity);
+        let signed = if clockwise { speed } else { -speed };
         o.velocity = Orbit::sanitized_velocity(signed, o.radius, self.position.gains.xy_vel_max);
         match r.yaw_behaviour {
             Some(b) if b < YAW_UNCHANGED => (o.yaw_behaviour, o.initial_yaw) = (b, yaw),
@@ -82,44 +84,46 @@ impl Vehicle {
 
     /// MANUAL_CONTROL's sticks (flown in POSCTL).
     pub fn manual_control(&mut self, sticks: super::manual::Sticks) {
-        let moving = self.sticks.is_some_and(|(_, _, m)| m);
-        self.sticks = Some((sticks, self.time(), moving));
+        self.sticks = Some((sticks, self.time()));
     }
 
-    /// POSCTL: the sticks' velocities, each axis not asked for held where the vehicle is; the
-    /// position held while they are centred or lost (taken where the vehicle comes to rest
-    /// after they come back to the centre).
+    /// POSCTL: the horizontal sticks as PX4's acceleration-based position mode flies them
+    /// (`manual::StickAcceleration`), the position locked where the vehicle comes to rest; the
+    /// throttle and yaw sticks as rates, their axes held while centred. Sticks silent for
+    /// `STICKS_LOST_AFTER` are centred.
     fn stick_target(&mut self) -> PositionTarget {
         let now = self.time();
-        let live = self
+        let centred = super::manual::Sticks {
+            x: 0.0,
+            y: 0.0,
+            z: 0.5,
+            r: 0.0,
+        };
+        let s = self
             .sticks
-            .filter(|(_, at, _)| now - at < super::manual::STICKS_LOST_AFTER);
-        match live {
-            Some((s, at, _)) if !s.centred() => {
-                self.sticks = Some((s, at, true));
-                self.capture_hold();
-                let g = self.position.gains;
-                let yaw = self.plant.state.euler().z;
-                s.target(yaw, self.hold_target(), g.z_vel_max_up, g.z_vel_max_down)
-            }
-            _ => {
-                if let Some((s, at, true)) = self.sticks {
-                    // Brake first (PX4 holds where the vehicle comes to rest, not where the
-                    // sticks centred): no horizontal velocity until it is below 0.3 m/s.
-                    if self.plant.state.velocity.xy().norm() > 0.3 {
-                        let mut t = self.hold_target();
-                        t.position[0] = None;
-                        t.position[1] = None;
-                        t.velocity[0] = Some(0.0);
-                        t.velocity[1] = Some(0.0);
-                        return t;
-                    }
-                    self.capture_hold();
-                    self.sticks = Some((s, at, false));
-                }
-                self.hold_target()
-            }
+            .filter(|(_, at)| now - at < super::manual::STICKS_LOST_AFTER)
+            .map_or(centred, |(s, _)| s);
+        let st = &self.plant.state;
+        let (yaw, velocity) = (st.euler().z, [st.velocity.x, st.velocity.y]);
+        let g = self.position.gains;
+        let (v, a) = self
+            .stick_acceleration
+            .update(&s, yaw, velocity, now, g.tilt_max);
+        let moving = self.stick_acceleration.moving();
+        if moving || !s.centred() {
+            // Where the vehicle is, for the axes whose sticks are centred.
+            self.capture_hold();
         }
+        let mut t = s.target(yaw, self.hold_target(), g.z_vel_max_up, g.z_vel_max_down);
+        if moving {
+            t.position[0] = None;
+            t.position[1] = None;
+            t.velocity[0] = Some(v[0]);
+            t.velocity[1] = Some(v[1]);
+            t.acceleration[0] = Some(a[0]);
+            t.acceleration[1] = Some(a[1]);
+        }
+        t
     }
 
     /// A FOLLOW_TARGET report of the target (ENU, from home), heard in any mode as PX4 hears
@@ -573,8 +577,9 @@ mod tests {
                 run(v, 0.05);
             }
         };
-        // Half forward for 4 s: along the heading at 2.3 m/s (the deadzone out, (0.5 - 0.1) /
-        // 0.9 = 0.444, then the expo: 0.4 x 0.444 + 0.6 x 0.444^3 = 0.230 of 10 m/s).
+        // Half forward for 4 s: along the heading towards 2.3 m/s (the deadzone out, (0.5 -
+        // 0.1) / 0.9 = 0.444, then the expo: 0.4 x 0.444 + 0.6 x 0.444^3 = 0.230 of 10 m/s),
+        // built as an acceleration against the drag (time constant 1.7 s): 2.1 m/s at 4 s.
         sticks(&mut v, Sticks { x: 0.5, ..centred }, 4.0);
         let moved = v.plant.state.position - start;
         let along = moved.x * yaw.cos() + moved.y * yaw.sin();
