@@ -30,6 +30,16 @@ fn free_port() -> u16 {
         .port()
 }
 
+/// A child process killed when dropped: a failing assertion leaves no vehicle-sim running.
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 fn wait_exit(child: &mut std::process::Child, limit: Duration) -> std::process::ExitStatus {
     let t0 = Instant::now();
     loop {
@@ -47,19 +57,21 @@ fn wait_exit(child: &mut std::process::Child, limit: Duration) -> std::process::
 #[test]
 fn two_processes_fly_the_rectangle_in_lockstep() {
     let port = free_port();
-    let mut sim = Command::new(vehicle_sim())
-        .args([
-            "--lockstep",
-            "--bind",
-            &format!("127.0.0.1:{port}"),
-            "--no-default-remotes",
-            "--data-dir",
-            "none",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut sim = KillOnDrop(
+        Command::new(vehicle_sim())
+            .args([
+                "--lockstep",
+                "--bind",
+                &format!("127.0.0.1:{port}"),
+                "--no-default-remotes",
+                "--data-dir",
+                "none",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
     let out = Command::new(offboard())
         .args([
             "fly",
@@ -74,9 +86,9 @@ fn two_processes_fly_the_rectangle_in_lockstep() {
         .output()
         .unwrap();
     let _ = Command::new("kill")
-        .args(["-INT", &sim.id().to_string()])
+        .args(["-INT", &sim.0.id().to_string()])
         .status();
-    let sim_status = wait_exit(&mut sim, Duration::from_secs(5));
+    let sim_status = wait_exit(&mut sim.0, Duration::from_secs(5));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         out.status.success(),
@@ -116,14 +128,16 @@ fn sihs_plant_by_name_flies_both_setpoint_kinds_with_its_drag_lag() {
     // along-track lag on both: c v / (m K1) = 1 N s/m x 2 m/s / (1 kg x 2) = 1.0 m.
     for setpoint in ["rotor-speed", "attitude"] {
         let port = free_port();
-        let mut sim = Command::new(vehicle_sim())
-            .args(["--lockstep", "--airframe", "px4-sih-quadx", "--bind"])
-            .arg(format!("127.0.0.1:{port}"))
-            .args(["--no-default-remotes", "--data-dir", "none"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let sim = KillOnDrop(
+            Command::new(vehicle_sim())
+                .args(["--lockstep", "--airframe", "px4-sih-quadx", "--bind"])
+                .arg(format!("127.0.0.1:{port}"))
+                .args(["--no-default-remotes", "--data-dir", "none"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        );
         let out = Command::new(offboard())
             .args(["fly", "--lockstep", "--duration", "20", "--json"])
             .args(["--setpoint", setpoint, "--connect"])
@@ -131,8 +145,7 @@ fn sihs_plant_by_name_flies_both_setpoint_kinds_with_its_drag_lag() {
             .stderr(Stdio::piped())
             .output()
             .unwrap();
-        let _ = sim.kill();
-        let _ = sim.wait();
+        drop(sim);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{setpoint}: {stderr}");
         assert!(
@@ -408,7 +421,7 @@ fn every_shipped_scenario_loads_and_flies() {
 }
 
 /// `vehicle-sim` in real time on `port`, streaming to `remote` too if given.
-fn real_time_vehicle(port: u16, remote: Option<u16>) -> std::process::Child {
+fn real_time_vehicle(port: u16, remote: Option<u16>) -> KillOnDrop {
     let mut cmd = Command::new(vehicle_sim());
     cmd.args([
         "--bind",
@@ -420,10 +433,12 @@ fn real_time_vehicle(port: u16, remote: Option<u16>) -> std::process::Child {
     if let Some(r) = remote {
         cmd.args(["--remote", &format!("127.0.0.1:{r}")]);
     }
-    cmd.stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap()
+    KillOnDrop(
+        cmd.stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    )
 }
 
 #[test]
@@ -442,11 +457,11 @@ fn a_vehicle_killed_mid_flight_ends_the_flight_with_exit_4_and_a_restarted_one_f
         fly.try_wait().unwrap().is_none(),
         "still flying before the kill"
     );
-    sim.kill().unwrap(); // SIGKILL
+    sim.0.kill().unwrap(); // SIGKILL
     let killed = Instant::now();
     let status = wait_exit(&mut fly, Duration::from_secs(10));
     let took = killed.elapsed();
-    let _ = sim.wait();
+    let _ = sim.0.wait();
     let mut stderr = String::new();
     use std::io::Read;
     fly.stderr
@@ -461,19 +476,21 @@ fn a_vehicle_killed_mid_flight_ends_the_flight_with_exit_4_and_a_restarted_one_f
     );
     assert!(stderr.contains("telemetry lost"), "{stderr}");
     // The same port, a new vehicle, a new flight.
-    let mut again = Command::new(vehicle_sim())
-        .args([
-            "--lockstep",
-            "--bind",
-            &format!("127.0.0.1:{port}"),
-            "--no-default-remotes",
-            "--data-dir",
-            "none",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut again = KillOnDrop(
+        Command::new(vehicle_sim())
+            .args([
+                "--lockstep",
+                "--bind",
+                &format!("127.0.0.1:{port}"),
+                "--no-default-remotes",
+                "--data-dir",
+                "none",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
     let out = Command::new(offboard())
         .args([
             "fly",
@@ -485,8 +502,8 @@ fn a_vehicle_killed_mid_flight_ends_the_flight_with_exit_4_and_a_restarted_one_f
         ])
         .output()
         .unwrap();
-    let _ = again.kill();
-    let _ = again.wait();
+    let _ = again.0.kill();
+    let _ = again.0.wait();
     assert!(
         out.status.success(),
         "{}",
@@ -561,8 +578,8 @@ fn an_offboard_killed_mid_flight_leaves_the_vehicle_loitering_in_the_air() {
                 }
             }
         }
-        let _ = sim.kill();
-        let _ = sim.wait();
+        let _ = sim.0.kill();
+        let _ = sim.0.wait();
         let after = loiter_after.expect("the failsafe switched to LOITER");
         // COM_OF_LOSS_T is 1 s; the last setpoint left at most one period before the kill.
         assert!(
@@ -582,21 +599,23 @@ fn signed_binaries_fly_together_and_a_wrong_key_is_never_heard() {
     );
     let wrong = scenario_file("wrong.hex", &"5a".repeat(32));
     let port = free_port();
-    let mut sim = Command::new(vehicle_sim())
-        .args([
-            "--lockstep",
-            "--bind",
-            &format!("127.0.0.1:{port}"),
-            "--no-default-remotes",
-            "--data-dir",
-            "none",
-            "--signing-key",
-        ])
-        .arg(&key)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut sim = KillOnDrop(
+        Command::new(vehicle_sim())
+            .args([
+                "--lockstep",
+                "--bind",
+                &format!("127.0.0.1:{port}"),
+                "--no-default-remotes",
+                "--data-dir",
+                "none",
+                "--signing-key",
+            ])
+            .arg(&key)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
     let fly = |k: &std::path::Path, extra: &[&str]| {
         Command::new(offboard())
             .args([
@@ -615,8 +634,8 @@ fn signed_binaries_fly_together_and_a_wrong_key_is_never_heard() {
     };
     let ok = fly(&key, &["--json"]);
     let bad = fly(&wrong, &["--heartbeat-timeout", "2"]);
-    let _ = sim.kill();
-    let _ = sim.wait();
+    let _ = sim.0.kill();
+    let _ = sim.0.wait();
     assert!(
         ok.status.success(),
         "{}",

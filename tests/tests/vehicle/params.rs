@@ -107,3 +107,44 @@ async fn parameter_list_read_and_set() -> Result<()> {
     v.stop().await?;
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_extended_parameter_protocol_is_not_served_as_by_px4s_autopilot() -> Result<()> {
+    // PX4's autopilot serves PARAM_EXT_* to no one (MAVSDK's get/set_param_custom time out on
+    // PX4 SIH too): the plain PARAM protocol is the one, and a PARAM_EXT_SET changes nothing.
+    let (v, mut g) = vehicle_and_gcs().await?;
+    let (_, before) = read_the_whole_list(&mut g).await?;
+    let mut id = [0u8; 16];
+    id[..13].copy_from_slice(b"MPC_XY_CRUISE");
+    let mut value = [0u8; 128];
+    value[..4].copy_from_slice(&9.0f32.to_le_bytes());
+    g.send(&MavMessage::PARAM_EXT_SET(PARAM_EXT_SET_DATA {
+        target_system: 1,
+        target_component: 1,
+        param_id: id.into(),
+        param_value: value.into(),
+        param_type: MavParamExtType::MAV_PARAM_EXT_TYPE_REAL32,
+    }));
+    g.send(&MavMessage::PARAM_EXT_REQUEST_READ(
+        PARAM_EXT_REQUEST_READ_DATA {
+            target_system: 1,
+            target_component: 1,
+            param_id: id.into(),
+            param_index: -1,
+        },
+    ));
+    let answer = g
+        .wait_for(S, |m| {
+            matches!(
+                m,
+                MavMessage::PARAM_EXT_VALUE(_) | MavMessage::PARAM_EXT_ACK(_)
+            )
+            .then_some(())
+        })
+        .await;
+    assert!(answer.is_err(), "no PARAM_EXT answer");
+    let (_, after) = read_the_whole_list(&mut g).await?;
+    assert_eq!(before, after, "nothing changed");
+    v.stop().await?;
+    Ok(())
+}
