@@ -1,6 +1,7 @@
 //! Garbage and corrupted frames: counted, never obeyed, never fatal.
 
 use anyhow::Result;
+use mavlink::dialects::common::*;
 use tests::*;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -106,5 +107,50 @@ async fn a_command_hidden_inside_a_bad_checksum_frame_is_never_obeyed() -> Resul
     let carriers_in = s.link.bad_datagrams + s.link.frames_in - g.heartbeats_sent;
     assert_eq!(s.link.rejected_frames, carriers_in, "{:?}", s.link);
     assert!(carriers_in >= 300, "most of the 400 arrived: {:?}", s.link);
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn out_of_range_sticks_and_follow_target_reports_are_rejected_counted_and_reported(
+) -> Result<()> {
+    let (v, mut g) = vehicle_and_gcs().await?;
+    // x = 5000 is past MANUAL_CONTROL's -1000..1000.
+    g.send(&MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
+        x: 5000,
+        y: 0,
+        z: 500,
+        r: 0,
+        buttons: 0,
+        target: 1,
+        ..Default::default()
+    }));
+    let text = g
+        .wait_for(2 * S, |m| match m {
+            MavMessage::STATUSTEXT(t) => {
+                let s = t.text.to_str().unwrap_or("").to_string();
+                s.contains("rejected").then_some(s)
+            }
+            _ => None,
+        })
+        .await?;
+    assert!(text.contains("sticks out of range"), "{text}");
+    // A latitude of 100 deg.
+    g.send(&MavMessage::FOLLOW_TARGET(FOLLOW_TARGET_DATA {
+        lat: 1_000_000_000,
+        lon: 0,
+        ..Default::default()
+    }));
+    // For another system: not ours, not counted.
+    g.send(&MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
+        x: 5000,
+        target: 42,
+        ..Default::default()
+    }));
+    // A command's answer: everything sent before it has been handled.
+    g.request_message(<HEARTBEAT_DATA as mavlink::MessageData>::ID)
+        .await?;
+    let s = v.stop().await?;
+    assert_eq!(s.counters.setpoints_rejected, 2);
+    assert_eq!(s.counters.foreign, 1);
     Ok(())
 }

@@ -74,6 +74,9 @@ pub enum Request {
     FollowTarget(FollowReport),
     /// MANUAL_CONTROL, validated: the sticks (flown in POSCTL).
     ManualControl(crate::vehicle::manual::Sticks),
+    /// An input that does not hold (MANUAL_CONTROL or FOLLOW_TARGET out of range): its name and
+    /// why. Nothing changes; it is counted and reported as a rejected setpoint is.
+    Rejected(&'static str, String),
 }
 
 /// MANUAL_CONTROL's sticks as PX4 reads them: x, y, r in [-1000, 1000], z (throttle) in
@@ -88,7 +91,7 @@ pub fn sticks_from_mavlink(
         && (0..=1000).contains(&m.z))
     {
         return Err(format!(
-            "MANUAL_CONTROL out of range: x {} y {} z {} r {}",
+            "sticks out of range: x {} y {} z {} r {}",
             m.x, m.y, m.z, m.r
         ));
     }
@@ -120,7 +123,7 @@ impl FollowReport {
     pub fn from_mavlink(m: &FOLLOW_TARGET_DATA) -> Result<FollowReport, String> {
         let (lat, lon) = (m.lat as f64 * 1e-7, m.lon as f64 * 1e-7);
         if !((-90.0..=90.0).contains(&lat) && (-180.0..=180.0).contains(&lon)) {
-            return Err(format!("FOLLOW_TARGET position {lat}, {lon} invalid"));
+            return Err(format!("follow target at {lat}, {lon}: invalid"));
         }
         if !m.alt.is_finite() {
             return Err("FOLLOW_TARGET altitude not finite".into());
@@ -207,18 +210,12 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
         }
         MavMessage::MANUAL_CONTROL(m) => match sticks_from_mavlink(m) {
             Ok(s) => for_us(m.target, Request::ManualControl(s)),
-            Err(e) => {
-                tracing::debug!("{e}");
-                Parsed::Ignored
-            }
+            Err(e) => for_us(m.target, Request::Rejected("MANUAL_CONTROL", e)),
         },
         // FOLLOW_TARGET has no target fields: heard from any peer, as PX4 hears it.
         MavMessage::FOLLOW_TARGET(m) => match FollowReport::from_mavlink(m) {
             Ok(r) => Parsed::Request(Request::FollowTarget(r)),
-            Err(e) => {
-                tracing::debug!("{e}");
-                Parsed::Ignored
-            }
+            Err(e) => Parsed::Request(Request::Rejected("FOLLOW_TARGET", e)),
         },
         _ => {
             if let Some((request, system, component)) = MissionRequest::parse(message) {
@@ -302,6 +299,7 @@ impl Server {
             Request::Mission(m) => self.handle_mission(m, r),
             Request::Log(l) => self.handle_log(l, r.from),
             Request::ManualControl(s) => self.vehicle.manual_control(s),
+            Request::Rejected(kind, why) => self.on_rejected(kind, &why),
             Request::FollowTarget(f) => {
                 let (north, east) = self.home.local(f.latitude, f.longitude);
                 let v = protocol::frames::ned_to_enu(&nalgebra::Vector3::from(f.velocity_ned));

@@ -71,16 +71,20 @@ impl Server {
                     self.lockstep_advance(source.0);
                 }
             }
-            Err(e) => {
-                self.counters.setpoints_rejected += 1;
-                tracing::debug!("{kind} rejected: {e}");
-                if let Some(n) = self.rejects.note(Instant::now()) {
-                    self.status_text(
-                        MavSeverity::MAV_SEVERITY_WARNING,
-                        &format!("{n} setpoint(s) rejected: {e}"),
-                    );
-                }
-            }
+            Err(e) => self.on_rejected(kind, &e.to_string()),
+        }
+    }
+
+    /// A setpoint or input of `kind` that does not hold, and why: nothing changes; counted, and
+    /// reported by a STATUSTEXT at most once a second.
+    pub(super) fn on_rejected(&mut self, kind: &'static str, why: &str) {
+        self.counters.setpoints_rejected += 1;
+        tracing::debug!("{kind} rejected: {why}");
+        if let Some(n) = self.rejects.note(Instant::now()) {
+            self.status_text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("{n} setpoint(s) rejected: {why}"),
+            );
         }
     }
 }
