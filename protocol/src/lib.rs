@@ -9,6 +9,7 @@
 //! - `cli` (feature `cli`, for the binaries only): logging, the runtime choice, number lists.
 //! - [`airframe`]: airframe parameters (paper, Table 1) with units; TOML load and validation.
 //! - [`connection`]: `udpin:`/`udpout:`/`tcpout:`/`serial:` addresses and one connection type.
+//! - [`failure`]: MAV_CMD_INJECT_FAILURE's units and types by PX4's names, one table for both sides.
 //! - [`link`]: the UDP socket, MAVLink 2 codec, peer table and bad-input counters.
 //! - [`mode`]: PX4 flight modes and their `custom_mode` encoding.
 //! - [`model`]: the quadrotor model both sides share: `W` of eq. (2), its inverse and
@@ -24,6 +25,7 @@ pub mod airframe;
 #[cfg(feature = "cli")]
 pub mod cli;
 pub mod connection;
+pub mod failure;
 pub mod frames;
 pub mod link;
 pub mod mode;

@@ -41,31 +41,39 @@ pub enum Unit {
 impl Unit {
     /// FAILURE_UNIT's value, `None` for one MAVLink does not define.
     pub fn from_mavlink(v: f32) -> Option<Unit> {
-        Some(match v {
-            0.0 => Unit::Gyro,
-            1.0 => Unit::Accel,
-            2.0 => Unit::Mag,
-            3.0 => Unit::Baro,
-            4.0 => Unit::Gps,
-            100.0 => Unit::Battery,
-            101.0 => Unit::Motor,
-            5.0 | 6.0 | 7.0 | 8.0 | 102.0 | 103.0 | 104.0 | 105.0 => Unit::Other(v as u8),
-            _ => return None,
+        use mavlink::dialects::common::FailureUnit as U;
+        let u = protocol::failure::unit_from_param(v)?;
+        Some(match u {
+            U::FAILURE_UNIT_SENSOR_GYRO => Unit::Gyro,
+            U::FAILURE_UNIT_SENSOR_ACCEL => Unit::Accel,
+            U::FAILURE_UNIT_SENSOR_MAG => Unit::Mag,
+            U::FAILURE_UNIT_SENSOR_BARO => Unit::Baro,
+            U::FAILURE_UNIT_SENSOR_GPS => Unit::Gps,
+            U::FAILURE_UNIT_SYSTEM_BATTERY => Unit::Battery,
+            U::FAILURE_UNIT_SYSTEM_MOTOR => Unit::Motor,
+            other => Unit::Other(other as u8),
         })
     }
 
-    /// The name a scenario and the STATUSTEXT use (`failure` of PX4's shell).
+    /// Its FAILURE_UNIT (`None` for [`Unit::Other`]).
+    pub fn mavlink(self) -> Option<mavlink::dialects::common::FailureUnit> {
+        use mavlink::dialects::common::FailureUnit as U;
+        Some(match self {
+            Unit::Gyro => U::FAILURE_UNIT_SENSOR_GYRO,
+            Unit::Accel => U::FAILURE_UNIT_SENSOR_ACCEL,
+            Unit::Mag => U::FAILURE_UNIT_SENSOR_MAG,
+            Unit::Baro => U::FAILURE_UNIT_SENSOR_BARO,
+            Unit::Gps => U::FAILURE_UNIT_SENSOR_GPS,
+            Unit::Battery => U::FAILURE_UNIT_SYSTEM_BATTERY,
+            Unit::Motor => U::FAILURE_UNIT_SYSTEM_MOTOR,
+            Unit::Other(_) => return None,
+        })
+    }
+
+    /// The name a scenario and the STATUSTEXT use (`failure` of PX4's shell; the one table is
+    /// `protocol::failure`).
     pub fn name(self) -> &'static str {
-        match self {
-            Unit::Gyro => "gyro",
-            Unit::Accel => "accel",
-            Unit::Mag => "mag",
-            Unit::Baro => "baro",
-            Unit::Gps => "gps",
-            Unit::Battery => "battery",
-            Unit::Motor => "motor",
-            Unit::Other(_) => "unit",
-        }
+        self.mavlink().map_or("unit", protocol::failure::unit_name)
     }
 }
 
@@ -93,15 +101,17 @@ pub enum Kind {
 impl Kind {
     /// FAILURE_TYPE's value, `None` for one MAVLink does not define.
     pub fn from_mavlink(v: f32) -> Option<Kind> {
-        Some(match v {
-            0.0 => Kind::Ok,
-            1.0 => Kind::Off,
-            2.0 => Kind::Stuck,
-            3.0 => Kind::Garbage,
-            4.0 => Kind::Wrong,
-            5.0 => Kind::Slow,
-            6.0 => Kind::Delayed,
-            7.0 => Kind::Intermittent,
+        use mavlink::dialects::common::FailureType as T;
+        Some(match protocol::failure::type_from_param(v)? {
+            T::FAILURE_TYPE_OK => Kind::Ok,
+            T::FAILURE_TYPE_OFF => Kind::Off,
+            T::FAILURE_TYPE_STUCK => Kind::Stuck,
+            T::FAILURE_TYPE_GARBAGE => Kind::Garbage,
+            T::FAILURE_TYPE_WRONG => Kind::Wrong,
+            T::FAILURE_TYPE_SLOW => Kind::Slow,
+            T::FAILURE_TYPE_DELAYED => Kind::Delayed,
+            T::FAILURE_TYPE_INTERMITTENT => Kind::Intermittent,
+            // Newer than PX4's failure injection (DRIFT): not in the table, never here.
             _ => return None,
         })
     }

@@ -1,40 +1,11 @@
 //! `[[failure]]`: failures injected at a time of the flight, sent to the vehicle as
 //! MAV_CMD_INJECT_FAILURE (PX4's failure injection; vehicle-sim takes the same command). Names
-//! as PX4's `failure` shell command spells them.
+//! as PX4's `failure` shell command spells them (`protocol::failure`, the table the vehicle
+//! reads too).
 
 use super::keys::{check, Invalid};
+use protocol::failure;
 use serde::Deserialize;
-
-/// FAILURE_UNIT by PX4's names.
-const UNITS: [(&str, u8); 15] = [
-    ("gyro", 0),
-    ("accel", 1),
-    ("mag", 2),
-    ("baro", 3),
-    ("gps", 4),
-    ("optical_flow", 5),
-    ("vio", 6),
-    ("distance_sensor", 7),
-    ("airspeed", 8),
-    ("battery", 100),
-    ("motor", 101),
-    ("servo", 102),
-    ("avoidance", 103),
-    ("rc_signal", 104),
-    ("mavlink_signal", 105),
-];
-
-/// FAILURE_TYPE by PX4's names.
-const TYPES: [(&str, u8); 8] = [
-    ("ok", 0),
-    ("off", 1),
-    ("stuck", 2),
-    ("garbage", 3),
-    ("wrong", 4),
-    ("slow", 5),
-    ("delayed", 6),
-    ("intermittent", 7),
-];
 
 /// One `[[failure]]` as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -80,14 +51,6 @@ impl ScheduledFailure {
     }
 }
 
-fn code(table: &[(&str, u8)], name: &str) -> Option<u8> {
-    table.iter().find(|(n, _)| *n == name).map(|(_, c)| *c)
-}
-
-fn names(table: &[(&str, u8)]) -> String {
-    table.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
-}
-
 impl FailureKey {
     /// Checks one entry (the `i`-th) against the run's `duration` (s).
     pub(super) fn resolve(&self, i: usize, duration: f64) -> Result<ScheduledFailure, Invalid> {
@@ -97,18 +60,26 @@ impl FailureKey {
             &key("at"),
             || format!("must be in [0, {duration}) s, got {}", self.at),
         )?;
-        let unit = code(&UNITS, &self.unit).ok_or_else(|| {
+        let unit = failure::unit_named(&self.unit).ok_or_else(|| {
             (
                 key("unit"),
-                format!("{:?} is none of {}", self.unit, names(&UNITS)),
+                format!(
+                    "{:?} is none of {}",
+                    self.unit,
+                    failure::names(&failure::UNITS)
+                ),
             )
-        })?;
-        let kind = code(&TYPES, &self.kind).ok_or_else(|| {
+        })? as u8;
+        let kind = failure::type_named(&self.kind).ok_or_else(|| {
             (
                 key("type"),
-                format!("{:?} is none of {}", self.kind, names(&TYPES)),
+                format!(
+                    "{:?} is none of {}",
+                    self.kind,
+                    failure::names(&failure::TYPES)
+                ),
             )
-        })?;
+        })? as u8;
         let which = match self.instance {
             0 => String::new(),
             n => format!(" {n}"),
