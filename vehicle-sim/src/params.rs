@@ -3,7 +3,7 @@
 //! Names follow PX4 where PX4 has the concept (COM_OF_LOSS_T, MIS_TAKEOFF_ALT, MPC_*, MC_*),
 //! but the units are this simulator's, all SI (gains of the rate loop are angular
 //! accelerations per rad/s of error, not PX4's normalised torque). Airframe and simulation
-//! settings are `SIM_*`. Values travel as REAL32, and those PX4 types INT32 ([`INT32`]) as INT32.
+//! settings are `SIM_*`. Values travel as REAL32, and those PX4 types INT32 ([`ParamDef::int`]) as INT32.
 
 use crate::autopilot::{AttitudeGains, PositionGains};
 use crate::battery::BatterySettings;
@@ -157,23 +157,9 @@ impl Default for Safety {
     }
 }
 
-/// The parameters PX4 types INT32 (the rest are REAL32): they take whole numbers only, and
-/// travel INT32, encoded bytewise as PX4 encodes them.
-pub const INT32: [&str; 9] = [
-    "BAT1_N_CELLS",
-    "SDLOG_MODE",
-    "COM_LOW_BAT_ACT",
-    "SYS_FAILURE_EN",
-    "CA_FAILURE_MODE",
-    "GF_ACTION",
-    "RTL_TYPE",
-    "SIM_LOCKSTEP",
-    "FLW_TGT_ALT_M",
-];
-
-/// Whether parameter `name` is INT32.
+/// Whether parameter `name` is one PX4 types INT32 ([`ParamDef::int`]).
 pub fn is_int(name: &str) -> bool {
-    INT32.contains(&name)
+    PARAMS.iter().any(|p| p.name == name && p.int)
 }
 
 /// One parameter: its name, range, and how to read and write it.
@@ -186,6 +172,9 @@ pub struct ParamDef {
     pub max: f64,
     /// Cannot be set while running.
     pub read_only: bool,
+    /// PX4 types it INT32 (the rest are REAL32): it takes whole numbers only, and travels
+    /// INT32, encoded bytewise as PX4 encodes it.
+    pub int: bool,
     /// Reads the value.
     pub get: fn(&Settings) -> f64,
     /// Writes the value (already range-checked).
@@ -199,8 +188,15 @@ macro_rules! param {
             min: $min,
             max: $max,
             read_only: false,
+            int: false,
             get: |$s| $field,
             set: |$s, v| $field = v,
+        }
+    };
+    (int $name:literal, $min:expr, $max:expr, |$s:ident| $field:expr) => {
+        ParamDef {
+            int: true,
+            ..param!($name, $min, $max, |$s| $field)
         }
     };
     ($name:literal, $min:expr, $max:expr, deg |$s:ident| $field:expr) => {
@@ -209,6 +205,7 @@ macro_rules! param {
             min: $min,
             max: $max,
             read_only: false,
+            int: false,
             get: |$s| $field.to_degrees(),
             set: |$s, v| $field = v.to_radians(),
         }
@@ -223,6 +220,7 @@ macro_rules! airframe {
             min: $p.min,
             max: $p.max,
             read_only: false,
+            int: false,
             get: |s| ($p.get)(&s.airframe),
             set: |s, v| ($p.set)(&mut s.airframe, v),
         }
@@ -261,6 +259,7 @@ pub static PARAMS: &[ParamDef] = &[
         min: 100.0,
         max: 100_000.0,
         read_only: true,
+        int: false,
         get: |s| s.simulation.physics_hz,
         set: |s, v| s.simulation.physics_hz = v,
     },
@@ -269,6 +268,7 @@ pub static PARAMS: &[ParamDef] = &[
         min: 0.0,
         max: 1.0,
         read_only: true,
+        int: true,
         get: |s| if s.simulation.lockstep { 1.0 } else { 0.0 },
         set: |s, v| s.simulation.lockstep = v > 0.5,
     },
@@ -278,6 +278,7 @@ pub static PARAMS: &[ParamDef] = &[
         min: *protocol::sim_params::SPEED_RANGE.start(),
         max: *protocol::sim_params::SPEED_RANGE.end(),
         read_only: true,
+        int: false,
         get: |s| s.simulation.speed,
         set: |s, v| s.simulation.speed = v,
     },
@@ -297,7 +298,7 @@ pub static PARAMS: &[ParamDef] = &[
     param!("MPC_TKO_SPEED", 0.1, 10.0, |s| s.navigation.takeoff_speed),
     param!("MPC_XY_CRUISE", 0.1, 50.0, |s| s.navigation.cruise_speed),
     param!("BAT1_CAPACITY", 1.0, 1e6, |s| s.battery.capacity_mah),
-    param!("BAT1_N_CELLS", 1.0, 14.0, |s| s.battery.cells),
+    param!(int "BAT1_N_CELLS", 1.0, 14.0, |s| s.battery.cells),
     param!("BAT1_V_CHARGED", 3.0, 5.0, |s| s.battery.v_charged),
     param!("BAT1_V_EMPTY", 2.5, 4.0, |s| s.battery.v_empty),
     param!("BAT1_R_INTERNAL", 0.0, 1.0, |s| s.battery.r_internal),
@@ -306,20 +307,20 @@ pub static PARAMS: &[ParamDef] = &[
     param!("BAT_EMERGEN_THR", 0.0, 0.5, |s| s
         .battery
         .emergency_threshold),
-    param!("COM_LOW_BAT_ACT", 0.0, 3.0, |s| s.low_battery_action),
-    param!("SDLOG_MODE", 0.0, 2.0, |s| s.log_mode),
-    param!("SYS_FAILURE_EN", 0.0, 1.0, |s| s.safety.failure_injection),
+    param!(int "COM_LOW_BAT_ACT", 0.0, 3.0, |s| s.low_battery_action),
+    param!(int "SDLOG_MODE", 0.0, 2.0, |s| s.log_mode),
+    param!(int "SYS_FAILURE_EN", 0.0, 1.0, |s| s.safety.failure_injection),
     param!("FLW_TGT_HT", 8.0, 1000.0, |s| s.follow.height),
     param!("FLW_TGT_DST", 1.0, 1000.0, |s| s.follow.distance),
     param!("FLW_TGT_FA", -180.0, 180.0, |s| s.follow.angle_deg),
-    param!("FLW_TGT_ALT_M", 0.0, 2.0, |s| s.follow.altitude_mode),
+    param!(int "FLW_TGT_ALT_M", 0.0, 2.0, |s| s.follow.altitude_mode),
     param!("FLW_TGT_MAX_VEL", 0.0, 20.0, |s| s.follow.max_velocity),
     param!("FLW_TGT_RS", 0.0, 1.0, |s| s.follow.responsiveness),
-    param!("CA_FAILURE_MODE", 0.0, 2.0, |s| s.safety.motor_failure_mode),
-    param!("GF_ACTION", 0.0, 5.0, |s| s.safety.geofence_action),
+    param!(int "CA_FAILURE_MODE", 0.0, 2.0, |s| s.safety.motor_failure_mode),
+    param!(int "GF_ACTION", 0.0, 5.0, |s| s.safety.geofence_action),
     param!("GF_MAX_HOR_DIST", 0.0, 10_000.0, |s| s.safety.max_distance),
     param!("GF_MAX_VER_DIST", 0.0, 10_000.0, |s| s.safety.max_height),
-    param!("RTL_TYPE", 0.0, 5.0, |s| s.safety.rtl_type),
+    param!(int "RTL_TYPE", 0.0, 5.0, |s| s.safety.rtl_type),
     param!("SIM_BAT_EFF", 0.1, 1.0, |s| s.battery.efficiency),
     param!("SIM_BAT_AVIONICS", 0.0, 10.0, |s| s.battery.avionics_a),
     param!("RTL_RETURN_ALT", 1.0, 500.0, |s| s
@@ -512,4 +513,28 @@ mod tests {
             assert_eq!(s.get(i), Some((p.get)(&s.airframe)), "{}", p.name);
         }
     }
+
+    #[test]
+    fn the_int32_parameters_are_px4s() {
+        let ints: Vec<&str> = PARAMS.iter().filter(|p| p.int).map(|p| p.name).collect();
+        assert_eq!(
+            ints,
+            [
+                "SIM_LOCKSTEP",
+                "BAT1_N_CELLS",
+                "COM_LOW_BAT_ACT",
+                "SDLOG_MODE",
+                "SYS_FAILURE_EN",
+                "FLW_TGT_ALT_M",
+                "CA_FAILURE_MODE",
+                "GF_ACTION",
+                "RTL_TYPE",
+            ]
+        );
+        assert!(is_int("GF_ACTION") && !is_int("MPC_XY_CRUISE") && !is_int("NO_SUCH"));
+        let mut s = Settings::default();
+        assert!(s.set("SDLOG_MODE", 0.5).is_err(), "whole numbers only");
+        assert!(s.set("SDLOG_MODE", 2.0).is_ok());
+    }
+
 }

@@ -1,6 +1,6 @@
 //! The PARAM protocol over the parameter table of [`crate::params`]: PARAM_REQUEST_LIST,
 //! PARAM_REQUEST_READ (by index or name) and PARAM_SET, each answered with PARAM_VALUE: REAL32,
-//! or INT32 for the parameters PX4 types so ([`params::INT32`]), encoded bytewise as PX4 does
+//! or INT32 for the parameters PX4 types so ([`params::ParamDef::int`]), encoded bytewise as PX4 does
 //! (AUTOPILOT_VERSION says PARAM_ENCODE_BYTEWISE). A PARAM_SET is read by its own `param_type`
 //! (an integer type bytewise, REAL32 as a float), so a client that writes 2.0 as REAL32 to an
 //! INT32 parameter is understood too. A refused write is explained by a STATUSTEXT and echoes
