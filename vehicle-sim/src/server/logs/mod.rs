@@ -43,6 +43,11 @@ pub struct Logs {
     /// Armed at the last step, and disarmed at some step since start (SDLOG_MODE 1).
     was_armed: bool,
     disarmed_once: bool,
+    /// A log could not be opened or written: no new one until logging is next not wanted
+    /// (the next flight), so a full disk is one warning, not one a step.
+    broken: bool,
+    /// Logs that could not be opened or written.
+    failures: u32,
 }
 
 impl Logs {
@@ -56,6 +61,8 @@ impl Logs {
             server: LogServer::default(),
             was_armed: false,
             disarmed_once: false,
+            broken: false,
+            failures: 0,
         }
     }
 
@@ -87,8 +94,8 @@ impl Logs {
                     self.write_out();
                 }
             }
-            None if wanted => self.start(&s),
-            None => {}
+            None if wanted && !self.broken => self.start(&s),
+            None => self.broken &= wanted,
         }
     }
 
@@ -99,7 +106,7 @@ impl Logs {
         let now = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .unwrap_or_default();
-        let boot = now.as_micros() as u64 - (s.vehicle.time() * 1e6) as u64;
+        let boot = (now.as_micros() as u64).saturating_sub((s.vehicle.time() * 1e6) as u64);
         let (day, time) = utc_names(now.as_secs());
         let folder = dir.join(day);
         let opened = std::fs::create_dir_all(&folder).and_then(|()| {
@@ -121,7 +128,11 @@ impl Logs {
                 });
                 self.write_out();
             }
-            Err(e) => tracing::warn!("no log: {}: {e}", folder.display()),
+            Err(e) => {
+                tracing::warn!("no log: {}: {e}", folder.display());
+                self.broken = true;
+                self.failures += 1;
+            }
         }
     }
 
@@ -141,6 +152,8 @@ impl Logs {
         if let Err(e) = o.file.write_all(&bytes) {
             tracing::warn!("log {}: {e}; logging stopped", o.path.display());
             self.open = None;
+            self.broken = true;
+            self.failures += 1;
         }
     }
 
@@ -193,18 +206,22 @@ impl Logs {
 impl LogFiles for Logs {
     fn list(&mut self) -> Vec<Entry> {
         self.reading = None;
-        self.listed = self.dir.as_deref().map(ulog_files).unwrap_or_default();
-        self.listed
-            .iter()
+        let found = self.dir.as_deref().map(ulog_files).unwrap_or_default();
+        // Ids index the listing: a file that cannot be read is left out of both.
+        let (listed, entries): (Vec<PathBuf>, Vec<Entry>) = found
+            .into_iter()
             .filter_map(|p| {
-                let m = std::fs::metadata(p).ok()?;
+                let m = std::fs::metadata(&p).ok()?;
                 let time = m.modified().ok()?.duration_since(UNIX_EPOCH).ok()?;
-                Some(Entry {
+                let e = Entry {
                     size: u32::try_from(m.len()).unwrap_or(u32::MAX),
                     time_utc: time.as_secs() as u32,
-                })
+                };
+                Some((p, e))
             })
-            .collect()
+            .unzip();
+        self.listed = listed;
+        entries
     }
 
     fn read(&mut self, id: u16, ofs: u32, buf: &mut [u8]) -> std::io::Result<usize> {
@@ -419,6 +436,31 @@ mod tests {
             assert_eq!(logs.writing().is_some(), mode == 2.0, "SDLOG_MODE {mode}");
             std::fs::remove_dir_all(&d).unwrap();
         }
+    }
+
+    #[test]
+    fn a_log_that_cannot_be_opened_is_one_failure_until_the_next_flight() {
+        let d = std::env::temp_dir().join(format!("vs-nolog-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        // `log` is a file: no folder can be made there.
+        std::fs::write(d.join("log"), b"in the way").unwrap();
+        let mut logs = Logs::new(Some(&d));
+        let mut v = Vehicle::new(crate::params::Settings::default());
+        v.settings.log_mode = 0.0;
+        v.arm().unwrap();
+        run(&mut v, &mut logs, 1.0);
+        assert_eq!(
+            (logs.failures, logs.writing()),
+            (1, None),
+            "tried once, not each step"
+        );
+        v.disarm(false).unwrap();
+        run(&mut v, &mut logs, 0.1);
+        v.arm().unwrap();
+        run(&mut v, &mut logs, 0.1);
+        assert_eq!(logs.failures, 2, "tried again on the next flight");
+        std::fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]
