@@ -536,5 +536,4 @@ mod tests {
         assert!(s.set("SDLOG_MODE", 0.5).is_err(), "whole numbers only");
         assert!(s.set("SDLOG_MODE", 2.0).is_ok());
     }
-
 }

@@ -60,6 +60,16 @@ impl Sticks {
             .all(|v| shaped(*v) == 0.0)
     }
 
+    /// Whether the throttle is out of its centre (a climb or descent asked for).
+    pub fn climbing(&self) -> bool {
+        shaped((self.z - 0.5) * 2.0) != 0.0
+    }
+
+    /// Whether the yaw stick is out (a turn asked for).
+    pub fn turning(&self) -> bool {
+        shaped(self.r) != 0.0
+    }
+
     /// The pitch and roll sticks shaped and turned into the world (ENU east, north) at heading
     /// `yaw`: forward along the yaw, right 90 deg clockwise of it; no longer than 1.
     fn horizontal(&self, yaw: f64) -> [f64; 2] {

@@ -110,10 +110,20 @@ impl Vehicle {
             .stick_acceleration
             .update(&s, yaw, velocity, now, g.tilt_max);
         let moving = self.stick_acceleration.moving();
-        if moving || !s.centred() {
-            // Where the vehicle is, for the axes whose sticks are centred.
-            self.capture_hold();
+        // Each axis is held where it was when its stick last moved it: the horizontal position
+        // where the vehicle comes to rest, the height where the throttle centred, the heading
+        // where the yaw stick did.
+        let p = st.position;
+        if moving {
+            (self.hold.x, self.hold.y) = (p.x, p.y);
         }
+        if s.climbing() {
+            self.hold.z = p.z;
+        }
+        if s.turning() {
+            self.hold_yaw = yaw;
+        }
+        self.hold_speed = None;
         let mut t = s.target(yaw, self.hold_target(), g.z_vel_max_up, g.z_vel_max_down);
         if moving {
             t.position[0] = None;
