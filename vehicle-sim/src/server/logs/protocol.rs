@@ -485,4 +485,43 @@ mod tests {
             .unwrap();
         assert_eq!(e[0].num_logs, 0);
     }
+
+    fn request() -> impl proptest::strategy::Strategy<Value = Request> {
+        use proptest::prelude::*;
+        prop_oneof![
+            (0u16..4, prop_oneof![Just(0xFFFFu16), 0u16..4])
+                .prop_map(|(start, end)| Request::List { start, end }),
+            (0u16..4, 0u32..1200, prop_oneof![Just(u32::MAX), 0u32..1200])
+                .prop_map(|(id, ofs, count)| Request::Data { id, ofs, count }),
+            Just(Request::End),
+            Just(Request::Erase),
+        ]
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 300, ..Default::default() })]
+
+        /// Whatever a client asks, in any order: every LOG_DATA is the file's own bytes at its
+        /// offset, at most 90 of them, inside the file, and a pump keeps its budget.
+        #[test]
+        fn every_log_data_is_the_files_bytes_whatever_is_asked(
+            requests in proptest::collection::vec((request(), 0usize..6), 1..20)
+        ) {
+            let (mut s, mut f) = (LogServer::default(), logs());
+            let original = f.0.clone();
+            for (r, budget) in requests {
+                let erased = f.0.is_empty();
+                let _ = s.handle(r, &mut f);
+                let out = s.pump(&mut f, budget);
+                proptest::prop_assert!(out.len() <= budget);
+                for d in out {
+                    proptest::prop_assert!(!erased);
+                    let file = &original[usize::from(d.id)];
+                    let (ofs, n) = (d.ofs as usize, usize::from(d.count));
+                    proptest::prop_assert!((1..=CHUNK).contains(&n) && ofs + n <= file.len());
+                    proptest::prop_assert_eq!(&d.data[..n], &file[ofs..ofs + n]);
+                }
+            }
+        }
+    }
 }
