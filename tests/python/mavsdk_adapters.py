@@ -298,6 +298,19 @@ class Native:
     async def log_erase(self):
         await self._logs().erase_all_log_files()
 
+    async def log_stream(self, seconds):
+        """Streams the vehicle's log (MAV_CMD_LOGGING_START) for `seconds`: the ULog messages
+        as received, decoded from MAVSDK's base64."""
+        import base64
+
+        from mavsdk.asyncio.plugins.log_streaming import LogStreamingAsync
+
+        if getattr(self, "stream", None) is None:
+            self.stream = LogStreamingAsync(self.system)
+        return await _collect_stream(
+            self.stream.start_log_streaming, self.stream.subscribe_log_streaming_raw,
+            self.stream.stop_log_streaming, seconds, base64)
+
 
 class Grpc:
     """`mavsdk-grpc`: System(port=...).connect(system_address=...), async generators."""
@@ -526,6 +539,30 @@ class Grpc:
 
     async def log_erase(self):
         await self.drone.log_files.erase_all_log_files()
+
+    async def log_stream(self, seconds):
+        import base64
+
+        ls = self.drone.log_streaming
+        return await _collect_stream(ls.start_log_streaming, ls.log_streaming_raw,
+                                     ls.stop_log_streaming, seconds, base64)
+
+
+async def _collect_stream(start, subscribe, stop, seconds, base64):
+    """Subscribes, starts the stream, keeps what comes for `seconds`, stops; the bytes."""
+    parts = []
+
+    async def collect():
+        async for raw in subscribe():
+            parts.append(base64.b64decode(raw.data_base64))
+
+    task = asyncio.create_task(collect())
+    await asyncio.sleep(0.5)
+    await start()
+    await asyncio.sleep(seconds)
+    await stop()
+    task.cancel()
+    return b"".join(parts)
 
 
 def rally_items(MissionItem, points):

@@ -98,3 +98,30 @@ def test_a_flight_leaves_one_ulog_listed_downloaded_and_erased(vehicle, form, tm
 
 async def _no_logs(d):
     return await d.log_entries() == []
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_log_streaming_sends_a_ulog_pyulog_reads(vehicle, form, tmp_path):
+    """MAVSDK's log_streaming (MAV_CMD_LOGGING_START, LOGGING_DATA_ACKED for the definitions,
+    LOGGING_DATA for the samples, LOGGING_STOP): what arrives in 4 s of a hover is a ULog that
+    starts with its header and definitions and holds the flight's samples."""
+    async def body():
+        d = form()
+        try:
+            await d.connect(vehicle.client_port)
+            await d.arm()
+            await d.takeoff()
+            await wait_until(lambda: _above(d, 2.0), 20, "climbed past 2 m")
+            return await d.log_stream(4.0)
+        finally:
+            await d.close()
+
+    data = run(body())
+    assert data[:7] == b"ULog\x01\x12\x35", data[:16]
+    out = tmp_path / "streamed.ulg"
+    out.write_bytes(data)
+    u = ULog(str(out))
+    lp = next(t for t in u.data_list if t.name == "vehicle_local_position").data
+    assert len(lp["timestamp"]) >= 30, "4 s at 10 Hz, less what the start and stop take"
+    assert min(lp["z"]) < -2.0, "streamed while hovering above 2 m"
+    assert u.initial_parameters["MPC_XY_CRUISE"] > 0

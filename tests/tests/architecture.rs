@@ -79,7 +79,12 @@ fn the_protocol_state_machines_do_no_io() {
     // their callers' (FTP reaches files only through its `Files` trait). The check catches
     // what it is for: the FTP folder (`sandbox.rs`) does I/O and is caught.
     let src = root().join("vehicle-sim/src/server");
-    for f in ["mission/transfer.rs", "ftp/protocol.rs", "logs/protocol.rs"] {
+    for f in [
+        "mission/transfer.rs",
+        "ftp/protocol.rs",
+        "logs/protocol.rs",
+        "logs/stream.rs",
+    ] {
         let text = std::fs::read_to_string(src.join(f)).expect("readable");
         // The state machine, not its unit tests (which may time themselves).
         let code = code_of(text.split("#[cfg(test)]").next().unwrap_or(""));

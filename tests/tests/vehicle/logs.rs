@@ -236,3 +236,66 @@ async fn a_vehicle_without_a_data_folder_lists_no_log() -> Result<()> {
     v.stop().await?;
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_log_streamed_through_a_lossy_link_keeps_its_definitions_whole() -> Result<()> {
+    let v = spawn_vehicle(|_| {}).await?;
+    // A fifth of each direction lost: the reliable pieces (and their acks) are sent again.
+    let lossy = Impairment::lossy(0.2, std::time::Duration::ZERO);
+    let p = proxy(v.addr, lossy, lossy, 23).await?;
+    let mut g = Gcs::connect(p.addr).await?;
+    assert_eq!(
+        command_over_loss(&mut g, MavCmd::MAV_CMD_LOGGING_START).await?,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // (sequence, first message offset, bytes) of each reliable piece, acknowledged as MAVSDK does.
+    let mut reliable = std::collections::BTreeMap::new();
+    let mut samples = 0;
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < 4 * S {
+        let Ok(r) = g.next(S / 2).await else { continue };
+        match r.message {
+            MavMessage::LOGGING_DATA_ACKED(a) => {
+                assert_eq!((a.target_system, a.target_component), (255, 190));
+                g.send(&MavMessage::LOGGING_ACK(LOGGING_ACK_DATA {
+                    sequence: a.sequence,
+                    target_system: 1,
+                    target_component: 1,
+                }));
+                reliable.insert(a.sequence, a.data[..usize::from(a.length)].to_vec());
+            }
+            MavMessage::LOGGING_DATA(_) => samples += 1,
+            _ => {}
+        }
+    }
+    // The definitions: consecutive sequences from 0, nothing missing, a whole ULog prefix.
+    let seqs: Vec<u16> = reliable.keys().copied().collect();
+    assert_eq!(
+        seqs,
+        (0..seqs.len() as u16).collect::<Vec<_>>(),
+        "no reliable piece lost"
+    );
+    let defs: Vec<u8> = reliable.into_values().flatten().collect();
+    let m = ulog_messages(&defs);
+    assert_eq!(m[0].0, b'B');
+    assert!(m
+        .iter()
+        .any(|(k, p)| *k == b'A' && p.ends_with(b"vehicle_attitude")));
+    assert!(samples > 20, "{samples} pieces of samples in 4 s");
+    assert_eq!(
+        command_over_loss(&mut g, MavCmd::MAV_CMD_LOGGING_STOP).await?,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    v.stop().await?;
+    Ok(())
+}
+
+/// A command with all-zero parameters, sent again until an answer comes through the loss.
+async fn command_over_loss(g: &mut Gcs, c: MavCmd) -> Result<MavResult> {
+    for _ in 0..10 {
+        if let Ok(r) = g.command(c, [0.0; 7]).await {
+            return Ok(r);
+        }
+    }
+    bail!("no answer to {c:?} in 10 tries")
+}

@@ -164,6 +164,10 @@ pub enum Command {
         /// m AMSL.
         altitude_amsl: Option<f64>,
     },
+    /// LOGGING_START (param1 0: ULog, the only format): stream a log to the sender.
+    LoggingStart,
+    /// LOGGING_STOP.
+    LoggingStop,
 }
 
 /// Outcome of a command other than acceptance, and its COMMAND_ACK result.
@@ -287,6 +291,11 @@ impl Command {
                 }
                 a => return Err(denied(format!("Storage action {a} unknown"))),
             },
+            MavCmd::MAV_CMD_LOGGING_START if p[0] == 0.0 => Command::LoggingStart,
+            MavCmd::MAV_CMD_LOGGING_START => {
+                return Err(denied(format!("Log streaming: format {} unknown", p[0])))
+            }
+            MavCmd::MAV_CMD_LOGGING_STOP => Command::LoggingStop,
             _ => return Err(CommandError::Unsupported),
         })
     }
@@ -383,6 +392,10 @@ impl Server {
                 stored = self.preflight_storage(action)?;
                 Ok(None)
             }
+            Command::LoggingStart => {
+                self.start_log_stream(from, sender);
+                Ok(None)
+            }
             c => self.execute(c),
         });
         let (result, reply, text) = match outcome {
@@ -458,7 +471,8 @@ impl Server {
     /// Carries out a command; `Ok(Some(m))` is a message to send after the ACK.
     fn execute(&mut self, c: Command) -> Result<Option<MavMessage>, CommandError> {
         match c {
-            Command::PreflightStorage(_) => {}
+            Command::PreflightStorage(_) | Command::LoggingStart => {}
+            Command::LoggingStop => self.log_stream = None,
             Command::Arm => self.vehicle.arm()?,
             Command::Disarm { force } => self.vehicle.disarm(force)?,
             Command::SetMode(mode) => self.vehicle.set_mode(mode)?,

@@ -68,6 +68,8 @@ pub enum Request {
     Ftp(Box<FILE_TRANSFER_PROTOCOL_DATA>),
     /// The log protocol.
     Log(super::logs::protocol::Request),
+    /// LOGGING_ACK: a reliable piece of the log stream arrived.
+    LoggingAck(u16),
     /// The mission protocol.
     Mission(MissionRequest),
     /// FOLLOW_TARGET, validated: where the target is and how it moves.
@@ -208,6 +210,12 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
         MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
             for_us(m.target_system, Request::Ftp(Box::new(m.clone())))
         }
+        MavMessage::LOGGING_ACK(m) => addressed(
+            us,
+            m.target_system,
+            m.target_component,
+            Request::LoggingAck(m.sequence),
+        ),
         MavMessage::MANUAL_CONTROL(m) => match sticks_from_mavlink(m) {
             Ok(s) => for_us(m.target, Request::ManualControl(s)),
             Err(e) => for_us(m.target, Request::Rejected("MANUAL_CONTROL", e)),
@@ -298,6 +306,7 @@ impl Server {
             }
             Request::Mission(m) => self.handle_mission(m, r),
             Request::Log(l) => self.handle_log(l, r.from),
+            Request::LoggingAck(sequence) => self.on_logging_ack(sequence),
             Request::ManualControl(s) => self.vehicle.manual_control(s),
             Request::Rejected(kind, why) => self.on_rejected(kind, &why),
             Request::FollowTarget(f) => {

@@ -127,6 +127,8 @@ pub struct Server {
     logs: logs::Logs,
     /// Who is downloading a log.
     log_client: Option<SocketAddr>,
+    /// The log streamed (MAV_CMD_LOGGING_START) and to whom.
+    log_stream: Option<(logs::stream::LogStream, SocketAddr)>,
     /// The settings before anything stored was applied: what "changed" is measured from, and
     /// what PREFLIGHT_STORAGE resets to.
     defaults: crate::params::Settings,
@@ -210,6 +212,7 @@ impl Server {
             ftp,
             logs,
             log_client: None,
+            log_stream: None,
             store,
             defaults,
             fence: Vec::new(),
@@ -496,6 +499,7 @@ impl Server {
         self.vehicle.step(dt);
         self.counters.physics_steps += 1;
         self.logs.after_step(&self.vehicle, self.home);
+        self.sample_log_stream();
     }
 
     /// Lockstep: one setpoint (from `from`) advances `SIM_LOCKSTEP_DT` and is answered with the
@@ -561,6 +565,9 @@ impl Server {
             match e {
                 Event::Text(severity, text) => {
                     self.logs.text(severity as u8, self.vehicle.time(), &text);
+                    if let Some((s, _)) = &mut self.log_stream {
+                        s.text(severity as u8, self.vehicle.time(), &text);
+                    }
                     self.status_text(severity, &text);
                 }
                 Event::StateChanged => heartbeat = true,

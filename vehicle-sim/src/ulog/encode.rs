@@ -108,6 +108,9 @@ pub fn log_level(mav_severity: u8) -> u8 {
 #[derive(Debug, Default)]
 pub struct Encoder {
     out: Vec<u8>,
+    /// Where each message (and the file header) begins in `out` (log streaming cuts the
+    /// bytes into pieces that say where their first message starts).
+    starts: Vec<usize>,
 }
 
 impl Encoder {
@@ -115,6 +118,7 @@ impl Encoder {
     /// first: nothing appended, no incompatible feature.
     pub fn start(t0_us: u64) -> Self {
         let mut e = Self::default();
+        e.starts.push(0);
         e.out.extend_from_slice(&MAGIC);
         e.out.push(VERSION);
         e.out.extend_from_slice(&t0_us.to_le_bytes());
@@ -125,6 +129,7 @@ impl Encoder {
     fn message(&mut self, kind: u8, payload: &[u8]) {
         // A message is at most 65535 bytes; ours are well under (a format, a sample).
         let size = u16::try_from(payload.len()).unwrap_or(u16::MAX);
+        self.starts.push(self.out.len());
         self.out.extend_from_slice(&size.to_le_bytes());
         self.out.push(kind);
         self.out
@@ -200,7 +205,16 @@ impl Encoder {
 
     /// The bytes built since the last call.
     pub fn take(&mut self) -> Vec<u8> {
+        self.starts.clear();
         std::mem::take(&mut self.out)
+    }
+
+    /// The bytes built since the last call, and where in them each message begins.
+    pub fn take_with_starts(&mut self) -> (Vec<u8>, Vec<usize>) {
+        (
+            std::mem::take(&mut self.out),
+            std::mem::take(&mut self.starts),
+        )
     }
 
     /// How many bytes are waiting.
@@ -253,6 +267,18 @@ mod tests {
         assert_eq!(&d.0[20..24], &0.5f32.to_le_bytes());
         assert_eq!(d.0[24], 1);
         assert_eq!(&d.0[25..], &47.25f64.to_le_bytes());
+    }
+
+    #[test]
+    fn the_starts_are_the_header_and_each_message() {
+        let mut e = Encoder::start(0);
+        e.data(1, &[1, 2, 3]);
+        let (b, starts) = e.take_with_starts();
+        // The header (16), the flag bits (3 + 40), then the sample.
+        assert_eq!(starts, [0, 16, 59]);
+        assert_eq!(b[59 + 2], b'D');
+        e.data(1, &[4]);
+        assert_eq!(e.take_with_starts().1, [0], "counted from the last take");
     }
 
     #[test]

@@ -124,6 +124,11 @@ impl FlightLog {
         self.enc.take()
     }
 
+    /// The bytes written since the last call, and where in them each ULog message begins.
+    pub fn take_with_starts(&mut self) -> (Vec<u8>, Vec<usize>) {
+        self.enc.take_with_starts()
+    }
+
     /// Bytes waiting to be taken.
     pub fn pending(&self) -> usize {
         self.enc.pending()

@@ -7,6 +7,7 @@
 //! A vehicle without a data folder logs nothing and lists no log.
 
 pub mod protocol;
+pub mod stream;
 
 use crate::home::Home;
 use crate::ulog::{topics::Snapshot, FlightLog, LogInfo};
@@ -290,13 +291,68 @@ impl super::Server {
         }
     }
 
-    /// Housekeeping: what is logged goes to disk; the download goes on.
+    /// Housekeeping: what is logged goes to disk; the download and the stream go on.
     pub(super) fn logs_tick(&mut self) {
         if self.logs.ending() {
             self.logs.close();
         }
         self.logs.write_out();
         self.send_log_data();
+        self.send_log_stream();
+    }
+
+    /// MAV_CMD_LOGGING_START from `from` (system, component `target`): a new log streamed to it
+    /// (one stream at a time, as PX4 has; a second request takes it over).
+    pub(super) fn start_log_stream(&mut self, from: std::net::SocketAddr, target: (u8, u8)) {
+        let s = Snapshot {
+            vehicle: &self.vehicle,
+            home: self.home,
+        };
+        tracing::info!("log streaming to {from}");
+        self.log_stream = Some((
+            stream::LogStream::start(&s, &LogInfo::default(), target),
+            from,
+        ));
+    }
+
+    /// After a physics step: the stream's samples.
+    pub(super) fn sample_log_stream(&mut self) {
+        if let Some((stream, _)) = &mut self.log_stream {
+            stream.sample(&Snapshot {
+                vehicle: &self.vehicle,
+                home: self.home,
+            });
+        }
+    }
+
+    /// LOGGING_ACK: the next reliable piece goes at once.
+    pub(super) fn on_logging_ack(&mut self, sequence: u16) {
+        if let Some((stream, _)) = &mut self.log_stream {
+            stream.on_ack(sequence);
+        }
+        self.send_log_stream();
+    }
+
+    fn send_log_stream(&mut self) {
+        let now = self.protocol_now();
+        let Some((stream, to)) = &mut self.log_stream else {
+            return;
+        };
+        let to = *to;
+        let pieces = stream.pump(now, LOG_BURST);
+        if stream.failed() {
+            tracing::warn!("log streaming to {to}: no acknowledgment, stopped");
+            self.log_stream = None;
+        }
+        for p in pieces {
+            let m = match p {
+                stream::Piece::Acked(a) => {
+                    mavlink::dialects::common::MavMessage::LOGGING_DATA_ACKED(a)
+                }
+                stream::Piece::Data(d) => mavlink::dialects::common::MavMessage::LOGGING_DATA(d),
+            };
+            self.link.send_to(to, &m);
+        }
     }
 
     fn send_log_data(&mut self) {
