@@ -57,21 +57,7 @@ fn wait_exit(child: &mut std::process::Child, limit: Duration) -> std::process::
 #[test]
 fn two_processes_fly_the_rectangle_in_lockstep() {
     let port = free_port();
-    let mut sim = KillOnDrop(
-        Command::new(vehicle_sim())
-            .args([
-                "--lockstep",
-                "--bind",
-                &format!("127.0.0.1:{port}"),
-                "--no-default-remotes",
-                "--data-dir",
-                "none",
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let mut sim = vehicle(port, ["--lockstep"]);
     let out = Command::new(offboard())
         .args([
             "fly",
@@ -128,16 +114,7 @@ fn sihs_plant_by_name_flies_both_setpoint_kinds_with_its_drag_lag() {
     // along-track lag on both: c v / (m K1) = 1 N s/m x 2 m/s / (1 kg x 2) = 1.0 m.
     for setpoint in ["rotor-speed", "attitude"] {
         let port = free_port();
-        let sim = KillOnDrop(
-            Command::new(vehicle_sim())
-                .args(["--lockstep", "--airframe", "px4-sih-quadx", "--bind"])
-                .arg(format!("127.0.0.1:{port}"))
-                .args(["--no-default-remotes", "--data-dir", "none"])
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .unwrap(),
-        );
+        let sim = vehicle(port, ["--lockstep", "--airframe", "px4-sih-quadx"]);
         let out = Command::new(offboard())
             .args(["fly", "--lockstep", "--duration", "20", "--json"])
             .args(["--setpoint", setpoint, "--connect"])
@@ -420,25 +397,28 @@ fn every_shipped_scenario_loads_and_flies() {
     assert!(n >= 5, "the five scenarios of the README at least: {n}");
 }
 
-/// `vehicle-sim` in real time on `port`, streaming to `remote` too if given.
-fn real_time_vehicle(port: u16, remote: Option<u16>) -> KillOnDrop {
-    let mut cmd = Command::new(vehicle_sim());
-    cmd.args([
-        "--bind",
-        &format!("127.0.0.1:{port}"),
-        "--no-default-remotes",
-        "--data-dir",
-        "none",
-    ]);
-    if let Some(r) = remote {
-        cmd.args(["--remote", &format!("127.0.0.1:{r}")]);
-    }
+/// `vehicle-sim` on `port`, keeping nothing (`--data-dir none`), with `extra` arguments.
+fn vehicle<I, S>(port: u16, extra: I) -> KillOnDrop
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
     KillOnDrop(
-        cmd.stdout(Stdio::null())
+        Command::new(vehicle_sim())
+            .args(["--bind", &format!("127.0.0.1:{port}")])
+            .args(["--no-default-remotes", "--data-dir", "none"])
+            .args(extra)
+            .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
             .unwrap(),
     )
+}
+
+/// `vehicle-sim` in real time on `port`, streaming to `remote` too if given.
+fn real_time_vehicle(port: u16, remote: Option<u16>) -> KillOnDrop {
+    let remote = remote.map(|r| format!("127.0.0.1:{r}"));
+    vehicle(port, remote.iter().flat_map(|r| ["--remote", r.as_str()]))
 }
 
 #[test]
@@ -476,21 +456,7 @@ fn a_vehicle_killed_mid_flight_ends_the_flight_with_exit_4_and_a_restarted_one_f
     );
     assert!(stderr.contains("telemetry lost"), "{stderr}");
     // The same port, a new vehicle, a new flight.
-    let mut again = KillOnDrop(
-        Command::new(vehicle_sim())
-            .args([
-                "--lockstep",
-                "--bind",
-                &format!("127.0.0.1:{port}"),
-                "--no-default-remotes",
-                "--data-dir",
-                "none",
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let mut again = vehicle(port, ["--lockstep"]);
     let out = Command::new(offboard())
         .args([
             "fly",
@@ -599,22 +565,13 @@ fn signed_binaries_fly_together_and_a_wrong_key_is_never_heard() {
     );
     let wrong = scenario_file("wrong.hex", &"5a".repeat(32));
     let port = free_port();
-    let mut sim = KillOnDrop(
-        Command::new(vehicle_sim())
-            .args([
-                "--lockstep",
-                "--bind",
-                &format!("127.0.0.1:{port}"),
-                "--no-default-remotes",
-                "--data-dir",
-                "none",
-                "--signing-key",
-            ])
-            .arg(&key)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
+    let mut sim = vehicle(
+        port,
+        [
+            std::ffi::OsStr::new("--lockstep"),
+            "--signing-key".as_ref(),
+            key.as_os_str(),
+        ],
     );
     let fly = |k: &std::path::Path, extra: &[&str]| {
         Command::new(offboard())

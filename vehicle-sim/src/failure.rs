@@ -41,18 +41,22 @@ pub enum Unit {
 impl Unit {
     /// FAILURE_UNIT's value, `None` for one MAVLink does not define.
     pub fn from_mavlink(v: f32) -> Option<Unit> {
-        use mavlink::dialects::common::FailureUnit as U;
         let u = protocol::failure::unit_from_param(v)?;
-        Some(match u {
-            U::FAILURE_UNIT_SENSOR_GYRO => Unit::Gyro,
-            U::FAILURE_UNIT_SENSOR_ACCEL => Unit::Accel,
-            U::FAILURE_UNIT_SENSOR_MAG => Unit::Mag,
-            U::FAILURE_UNIT_SENSOR_BARO => Unit::Baro,
-            U::FAILURE_UNIT_SENSOR_GPS => Unit::Gps,
-            U::FAILURE_UNIT_SYSTEM_BATTERY => Unit::Battery,
-            U::FAILURE_UNIT_SYSTEM_MOTOR => Unit::Motor,
-            other => Unit::Other(other as u8),
-        })
+        let known = [
+            Unit::Gyro,
+            Unit::Accel,
+            Unit::Mag,
+            Unit::Baro,
+            Unit::Gps,
+            Unit::Battery,
+            Unit::Motor,
+        ];
+        Some(
+            known
+                .into_iter()
+                .find(|k| k.mavlink() == Some(u))
+                .unwrap_or(Unit::Other(u as u8)),
+        )
     }
 
     /// Its FAILURE_UNIT (`None` for [`Unit::Other`]).

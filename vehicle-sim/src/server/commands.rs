@@ -212,29 +212,35 @@ fn denied(text: String) -> CommandError {
     CommandError::Refused(Refusal::Denied(text))
 }
 
+/// COMMAND_INT's frame and position as PX4 02e73e3 takes them.
+fn check_frame(c: &RawCommand) -> Result<(), CommandError> {
+    if let Some((frame, xy)) = c.int {
+        if xy == NAN_AS_INT {
+            return Err(denied(format!("x/y invalid of command {}", c.id as u32)));
+        }
+        // PX4 02e73e3 takes GLOBAL_INT only; MAVLink made GLOBAL its synonym (2024-03), and
+        // MAVSDK 4 sends GLOBAL. MAVSDK 4's do_orbit labels its AMSL altitude
+        // GLOBAL_RELATIVE_ALT, which PX4 refuses: taken here, for DO_ORBIT alone, with z
+        // read as AMSL as MAVSDK means it (README: departures).
+        #[allow(deprecated)]
+        let global = matches!(
+            frame,
+            MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT
+        );
+        let orbit =
+            c.id == MavCmd::MAV_CMD_DO_ORBIT && frame == MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT;
+        if !(global || orbit) {
+            return Err(CommandError::UnsupportedFrame);
+        }
+    }
+    Ok(())
+}
+
 impl Command {
     /// Reads a command's parameters; refuses malformed ones, `Unsupported` for the rest.
     pub(super) fn parse(c: &RawCommand) -> Result<Self, CommandError> {
         let p = c.params;
-        if let Some((frame, xy)) = c.int {
-            if xy == NAN_AS_INT {
-                return Err(denied(format!("x/y invalid of command {}", c.id as u32)));
-            }
-            // PX4 02e73e3 takes GLOBAL_INT only; MAVLink made GLOBAL its synonym (2024-03), and
-            // MAVSDK 4 sends GLOBAL. MAVSDK 4's do_orbit labels its AMSL altitude
-            // GLOBAL_RELATIVE_ALT, which PX4 refuses: taken here, for DO_ORBIT alone, with z
-            // read as AMSL as MAVSDK means it (README: departures).
-            #[allow(deprecated)]
-            let global = matches!(
-                frame,
-                MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT
-            );
-            let orbit = c.id == MavCmd::MAV_CMD_DO_ORBIT
-                && frame == MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT;
-            if !(global || orbit) {
-                return Err(CommandError::UnsupportedFrame);
-            }
-        }
+        check_frame(c)?;
         Ok(match c.id {
             MavCmd::MAV_CMD_DO_REPOSITION => parse_reposition(c)?,
             MavCmd::MAV_CMD_DO_ORBIT => parse_orbit(c)?,
@@ -468,6 +474,21 @@ impl Server {
         }
     }
 
+    /// A command's latitude, longitude (deg) and altitude (m AMSL) as the navigator's (east,
+    /// north) and height above home, m.
+    fn local_target(
+        &self,
+        latitude_longitude: Option<[f64; 2]>,
+        altitude_amsl: Option<f64>,
+    ) -> (Option<[f64; 2]>, Option<f64>) {
+        let home = self.home;
+        let east_north = latitude_longitude.map(|[lat, lon]| {
+            let (north, east) = home.local(lat, lon);
+            [east, north]
+        });
+        (east_north, altitude_amsl.map(|a| a - home.altitude))
+    }
+
     /// Carries out a command; `Ok(Some(m))` is a message to send after the ACK.
     fn execute(&mut self, c: Command) -> Result<Option<MavMessage>, CommandError> {
         match c {
@@ -495,11 +516,10 @@ impl Server {
                 latitude_longitude,
                 altitude_amsl,
             } => {
-                let home = self.home;
-                let north_east = latitude_longitude.map(|[lat, lon]| home.local(lat, lon));
+                let (east_north, up) = self.local_target(latitude_longitude, altitude_amsl);
                 self.vehicle.reposition(Reposition {
-                    east_north: north_east.map(|(n, e)| [e, n]),
-                    up: altitude_amsl.map(|a| a - home.altitude),
+                    east_north,
+                    up,
                     yaw: yaw_ned.map(protocol::frames::yaw_ned_to_enu),
                     speed,
                 })?;
@@ -511,14 +531,13 @@ impl Server {
                 latitude_longitude,
                 altitude_amsl,
             } => {
-                let home = self.home;
-                let north_east = latitude_longitude.map(|[lat, lon]| home.local(lat, lon));
+                let (center, up) = self.local_target(latitude_longitude, altitude_amsl);
                 self.vehicle.orbit(OrbitRequest {
                     radius,
                     velocity,
                     yaw_behaviour,
-                    center: north_east.map(|(n, e)| [e, n]),
-                    up: altitude_amsl.map(|a| a - home.altitude),
+                    center,
+                    up,
                 })?;
             }
             Command::SetMessageInterval { id, interval_us } => {

@@ -95,15 +95,22 @@ pub const BUILDERS: &[(u32, Builder)] = &[
     (BATTERY_STATUS_DATA::ID, battery_status),
 ];
 
-/// Builds message `id`, if this vehicle produces it.
+/// A builder of a message that exists only in some states.
+type WhenBuilder = fn(&Context) -> Option<MavMessage>;
+
+/// The messages sent only in some states (streamed at their rate while they exist).
+pub const WHEN_BUILDERS: &[(u32, WhenBuilder)] =
+    &[(ORBIT_EXECUTION_STATUS_DATA::ID, orbit_execution_status)];
+
+/// Builds message `id`, if this vehicle produces it (and, for [`WHEN_BUILDERS`], now).
 pub fn build(id: u32, c: &Context) -> Option<MavMessage> {
-    if id == ORBIT_EXECUTION_STATUS_DATA::ID {
-        return orbit_execution_status(c);
+    match BUILDERS.iter().find(|(i, _)| *i == id) {
+        Some((_, builder)) => Some(builder(c)),
+        None => WHEN_BUILDERS
+            .iter()
+            .find(|(i, _)| *i == id)
+            .and_then(|(_, builder)| builder(c)),
     }
-    BUILDERS
-        .iter()
-        .find(|(i, _)| *i == id)
-        .map(|(_, builder)| builder(c))
 }
 
 /// The ids of every message this vehicle can send.
@@ -111,7 +118,7 @@ pub fn producible() -> impl Iterator<Item = u32> {
     BUILDERS
         .iter()
         .map(|(id, _)| *id)
-        .chain([ORBIT_EXECUTION_STATUS_DATA::ID])
+        .chain(WHEN_BUILDERS.iter().map(|(id, _)| *id))
 }
 
 /// ORBIT_EXECUTION_STATUS, only while orbiting (PX4 sends it while its orbit task runs): the
@@ -597,7 +604,8 @@ mod tests {
             system_id: 1,
             link: LinkStats::default(),
         };
-        for id in producible().filter(|id| *id != ORBIT_EXECUTION_STATUS_DATA::ID) {
+        for (id, _) in BUILDERS {
+            let id = *id;
             let m = build(id, &c).unwrap_or_else(|| panic!("{id} not built"));
             assert_eq!(m.message_id(), id, "{}", m.message_name());
         }

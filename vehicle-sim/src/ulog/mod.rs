@@ -41,8 +41,6 @@ pub struct FlightLog {
     last: Vec<Option<u64>>,
     /// Arming state and mode last logged (vehicle_status is also logged on a change).
     status: (bool, protocol::mode::FlightMode),
-    /// Samples written.
-    samples: u64,
 }
 
 impl FlightLog {
@@ -81,7 +79,6 @@ impl FlightLog {
             due: vec![0; TOPICS.len()],
             last: vec![None; TOPICS.len()],
             status: (v.armed(), v.mode()),
-            samples: 0,
         };
         log.sample(s);
         log
@@ -109,7 +106,6 @@ impl FlightLog {
             let mut d = DataOf::default();
             (topic.write)(s, &mut d);
             self.enc.data(id as u16, &d.0);
-            self.samples += 1;
         }
     }
 
@@ -132,11 +128,6 @@ impl FlightLog {
     /// Bytes waiting to be taken.
     pub fn pending(&self) -> usize {
         self.enc.pending()
-    }
-
-    /// Samples written so far.
-    pub fn samples(&self) -> u64 {
-        self.samples
     }
 }
 

@@ -267,6 +267,16 @@ mod tests {
         }
     }
 
+    /// Every log.
+    const ALL: Request = Request::List {
+        start: 0,
+        end: 0xFFFF,
+    };
+
+    fn data(id: u16, ofs: u32, count: u32) -> Request {
+        Request::Data { id, ofs, count }
+    }
+
     fn logs() -> Mem {
         Mem(vec![
             (0..1000u32).map(|i| (i % 251) as u8).collect(),
@@ -288,15 +298,7 @@ mod tests {
     #[test]
     fn listing_answers_each_id_in_range_oldest_first() {
         let (mut s, mut f) = (LogServer::default(), logs());
-        let e = s
-            .handle(
-                Request::List {
-                    start: 0,
-                    end: 0xFFFF,
-                },
-                &mut f,
-            )
-            .unwrap();
+        let e = s.handle(ALL, &mut f).unwrap();
         assert_eq!(e.len(), 2);
         assert_eq!(
             (e[0].id, e[0].size, e[0].num_logs, e[0].last_log_num),
@@ -313,15 +315,7 @@ mod tests {
     #[test]
     fn no_log_is_one_entry_with_num_logs_zero() {
         let (mut s, mut f) = (LogServer::default(), Mem(Vec::new()));
-        let e = s
-            .handle(
-                Request::List {
-                    start: 0,
-                    end: 0xFFFF,
-                },
-                &mut f,
-            )
-            .unwrap();
+        let e = s.handle(ALL, &mut f).unwrap();
         assert_eq!(e.len(), 1);
         assert_eq!((e[0].num_logs, e[0].id), (0, 0));
     }
@@ -329,23 +323,8 @@ mod tests {
     #[test]
     fn a_whole_log_comes_in_order_in_90_byte_pieces_with_the_budget_kept() {
         let (mut s, mut f) = (LogServer::default(), logs());
-        s.handle(
-            Request::List {
-                start: 0,
-                end: 0xFFFF,
-            },
-            &mut f,
-        )
-        .unwrap();
-        s.handle(
-            Request::Data {
-                id: 0,
-                ofs: 0,
-                count: u32::MAX,
-            },
-            &mut f,
-        )
-        .unwrap();
+        s.handle(ALL, &mut f).unwrap();
+        s.handle(data(0, 0, u32::MAX), &mut f).unwrap();
         assert_eq!(s.pump(&mut f, 3).len(), 3, "the budget");
         let rest = drain(&mut s, &mut f);
         assert_eq!(rest.len(), 12 - 3, "1000 bytes: 11 of 90 and one of 10");
@@ -358,15 +337,7 @@ mod tests {
     fn a_gap_asked_for_again_is_sent_again_exactly() {
         let (mut s, mut f) = (LogServer::default(), logs());
         let want = f.0[0].clone();
-        s.handle(
-            Request::Data {
-                id: 0,
-                ofs: 0,
-                count: 1000,
-            },
-            &mut f,
-        )
-        .unwrap();
+        s.handle(data(0, 0, 1000), &mut f).unwrap();
         // A lossy link: every third LOG_DATA lost.
         let mut got = vec![None; 1000];
         for (i, d) in drain(&mut s, &mut f).into_iter().enumerate() {
@@ -379,15 +350,7 @@ mod tests {
         // The client asks for each missing range, as MAVSDK does.
         while let Some(start) = got.iter().position(Option::is_none) {
             let len = got[start..].iter().take_while(|b| b.is_none()).count();
-            s.handle(
-                Request::Data {
-                    id: 0,
-                    ofs: start as u32,
-                    count: len as u32,
-                },
-                &mut f,
-            )
-            .unwrap();
+            s.handle(data(0, start as u32, len as u32), &mut f).unwrap();
             let again = drain(&mut s, &mut f);
             assert_eq!(again.len(), len.div_ceil(CHUNK), "only the gap");
             for d in again {
@@ -432,15 +395,7 @@ mod tests {
             })
         );
         assert!(s.pump(&mut f, 10).is_empty());
-        s.handle(
-            Request::Data {
-                id: 1,
-                ofs: 150,
-                count: u32::MAX,
-            },
-            &mut f,
-        )
-        .unwrap();
+        s.handle(data(1, 150, u32::MAX), &mut f).unwrap();
         let d = s.pump(&mut f, 10);
         assert_eq!(
             (d.len(), d[0].ofs, d[0].count),
@@ -452,37 +407,13 @@ mod tests {
     #[test]
     fn end_stops_and_erase_removes_every_log() {
         let (mut s, mut f) = (LogServer::default(), logs());
-        s.handle(
-            Request::Data {
-                id: 0,
-                ofs: 0,
-                count: 1000,
-            },
-            &mut f,
-        )
-        .unwrap();
+        s.handle(data(0, 0, 1000), &mut f).unwrap();
         s.handle(Request::End, &mut f).unwrap();
         assert!(s.pump(&mut f, 10).is_empty());
-        s.handle(
-            Request::Data {
-                id: 0,
-                ofs: 0,
-                count: 1000,
-            },
-            &mut f,
-        )
-        .unwrap();
+        s.handle(data(0, 0, 1000), &mut f).unwrap();
         s.handle(Request::Erase, &mut f).unwrap();
         assert!(s.pump(&mut f, 10).is_empty());
-        let e = s
-            .handle(
-                Request::List {
-                    start: 0,
-                    end: 0xFFFF,
-                },
-                &mut f,
-            )
-            .unwrap();
+        let e = s.handle(ALL, &mut f).unwrap();
         assert_eq!(e[0].num_logs, 0);
     }
 
