@@ -9,8 +9,11 @@
 //! - [`mission`]: missions (items, validation, flying them, RTL); the transfer protocol is the
 //!   server's.
 //! - [`params`]: every tunable and the PARAM-protocol table.
-//! - [`vehicle`]: plant + loops + the mode state machine, without I/O (commander, navigator,
-//!   failsafes).
+//! - [`simulator`]: the plant with its ground, wind, sensors, battery and injected failures:
+//!   rotor commands in, the truth and the measurements out; no modes, no MAVLink.
+//! - [`stack`]: the flight stack that imitates PX4 (commander, navigator, failsafe, loops),
+//!   each part with its own state: measurements in, rotor commands out.
+//! - [`vehicle`]: the simulator flown by the stack, without I/O.
 //! - [`server`]: the MAVLink endpoint (link, dispatch, commands, streams, real time / lockstep).
 //! - [`swarm`]: several vehicles in one process (`--count`), their ports and one clock.
 //! - [`ulog`]: the flight log (ULog, one file for each arm-to-disarm), without I/O.
@@ -28,6 +31,8 @@ pub mod mission;
 pub mod params;
 pub mod plant;
 pub mod server;
+pub mod simulator;
+pub mod stack;
 pub mod store;
 pub mod swarm;
 pub mod ulog;

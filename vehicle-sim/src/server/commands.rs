@@ -349,7 +349,7 @@ fn position_of(c: &RawCommand, what: &str) -> Result<Option<[f64; 2]>, CommandEr
 fn parse_orbit(c: &RawCommand) -> Result<Command, CommandError> {
     let p = c.params;
     let radius = optional(p[0], "Orbit: radius", 1e6)?;
-    if radius.is_some_and(|r| !(1.0..=1000.0).contains(&r.abs())) {
+    if radius.is_some_and(|r| !crate::stack::orbit::radius_allowed(r)) {
         return Err(denied("Orbit radius limit exceeded".into()));
     }
     let yaw_behaviour = match optional(p[2], "Orbit: yaw behaviour", 5.0)? {

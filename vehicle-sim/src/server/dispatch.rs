@@ -270,7 +270,7 @@ impl Server {
                 self.on_setpoint(kind, stamp, s, (r.from, r.sender()));
             }
             Request::BodySetpoint(stamp, b) => {
-                let world = b.in_world(&self.vehicle.plant.state.attitude);
+                let world = b.in_world(&self.vehicle.sim.plant.state.attitude);
                 let s = Ok(Setpoint::Position(world));
                 self.on_setpoint(SET_POSITION_TARGET, stamp, s, (r.from, r.sender()));
             }

@@ -4,7 +4,7 @@
 //!
 //! (What the offboard makes of them is `protocol::state`.)
 
-use crate::failure::{Fault, Reading};
+use crate::failure::Fault;
 use crate::home::Home;
 use crate::vehicle::Vehicle;
 use mavlink::dialects::common::*;
@@ -180,7 +180,7 @@ fn sys_status(c: &Context) -> MavMessage {
         | S::MAV_SYS_STATUS_SENSOR_BATTERY
         | S::MAV_SYS_STATUS_PREARM_CHECK;
     // An injected sensor failure (off or stuck) is unhealthy, as PX4's sensor checks say.
-    let f = &c.vehicle.failures;
+    let f = &c.vehicle.failures();
     let mut health = sensors;
     for (fault, bit) in [
         (f.gyro, S::MAV_SYS_STATUS_SENSOR_3D_GYRO),
@@ -295,7 +295,7 @@ fn global_position_int(c: &Context) -> MavMessage {
 fn gps_raw_int(c: &Context) -> MavMessage {
     let (mut v, (mut lat, mut lon, mut alt)) = (c.velocity_ned(), c.global_int());
     let mut fix = (GpsFixType::GPS_FIX_TYPE_3D_FIX, 12);
-    match c.vehicle.failures.gps {
+    match c.vehicle.failures().gps {
         Fault::Ok => {}
         // No receiver: no fix, no position (PX4 stops publishing; MAVLink's "no GPS").
         Fault::Off => {
@@ -372,7 +372,7 @@ fn battery_status(c: &Context) -> MavMessage {
 
 fn attitude_target(c: &Context) -> MavMessage {
     let v = c.vehicle;
-    let t_max = v.plant.airframe.max_thrust();
+    let t_max = v.sim.plant.airframe.max_thrust();
     let (q, rates, thrust, mask) = match v.attitude_target() {
         Some(t) => {
             let mut mask = AttitudeTargetTypemask::empty();
@@ -408,30 +408,17 @@ fn attitude_target(c: &Context) -> MavMessage {
 }
 
 fn highres_imu(c: &Context) -> MavMessage {
-    let f = &c.vehicle.failures;
-    let now = Reading {
-        state: c.vehicle.measured(),
-        specific_force: c.vehicle.specific_force(),
-    };
+    let f = c.vehicle.failures();
     // Each sensor reads now, or what it read when it stuck; one that is off reads nothing
     // (zeros, and its bits cleared from fields_updated).
-    let read = |fault: Fault| match fault {
-        Fault::Stuck(r) => Some(r),
-        Fault::Off => None,
-        _ => Some(now),
-    };
-    let acc = read(f.accel).map_or(Vector3::zeros(), |r| frames::flu_to_frd(&r.specific_force));
-    let rates = read(f.gyro).map_or(Vector3::zeros(), |r| {
-        frames::flu_to_frd(&r.state.body_rates)
-    });
-    // Earth field (gauss) near Zurich, NED, seen in the body frame.
-    let mag = read(f.mag).map_or(Vector3::zeros(), |r| {
-        frames::attitude_enu_flu_to_ned_frd(&r.state.attitude).inverse()
-            * Vector3::new(0.21, 0.015, 0.42)
-    });
-    let baro = read(f.baro);
-    let alt = c.home.altitude + baro.map_or(0.0, |r| r.state.position.z);
-    let pressure = baro.map_or(0.0, |_| 1013.25 * (1.0f64 - 2.25577e-5 * alt).powf(5.25588));
+    let imu = c.vehicle.sim.imu();
+    let acc = imu.accel.unwrap_or_default();
+    let rates = imu.gyro.unwrap_or_default();
+    let mag = imu.mag.unwrap_or_default();
+    let alt = c.home.altitude + imu.baro_height.unwrap_or(0.0);
+    let pressure = imu
+        .baro_height
+        .map_or(0.0, |_| 1013.25 * (1.0f64 - 2.25577e-5 * alt).powf(5.25588));
     let mut updated = 0x1fff_u16;
     for (fault, bits) in [
         (f.accel, 0x7),
@@ -456,7 +443,7 @@ fn highres_imu(c: &Context) -> MavMessage {
         zmag: mag.z as f32,
         abs_pressure: pressure as f32,
         diff_pressure: 0.0,
-        pressure_alt: baro.map_or(0.0, |_| alt as f32),
+        pressure_alt: imu.baro_height.map_or(0.0, |_| alt as f32),
         temperature: 25.0,
         fields_updated: HighresImuUpdatedFlags::from_bits_truncate(updated),
         id: 0,
@@ -510,8 +497,8 @@ fn extended_sys_state(c: &Context) -> MavMessage {
 }
 
 fn esc_status(c: &Context) -> MavMessage {
-    let w = c.vehicle.plant.state.rotor_speeds;
-    let f = &c.vehicle.failures;
+    let w = c.vehicle.sim.plant.state.rotor_speeds;
+    let f = &c.vehicle.failures();
     let (mut rpm, mut voltage, mut current) = ([0; 4], [16.2; 4], [0.0; 4]);
     for i in 0..4 {
         rpm[i] = rad_s_to_rpm(w[i]);

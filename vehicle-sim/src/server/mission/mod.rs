@@ -314,19 +314,22 @@ impl Server {
         true
     }
 
-    /// Timers of a transfer under way (simulated time in real time, the wall clock in lockstep:
-    /// [`Server::protocol_now`]).
     /// Gives the vehicle the fence to enforce and the rally points a return may land at.
     pub(super) fn enforce_lists(&mut self) {
-        self.vehicle.geofence.zones = crate::geofence::zones(&self.fence, &self.home);
-        self.vehicle.rally = self
+        let fence = crate::geofence::Geofence {
+            zones: crate::geofence::zones(&self.fence, &self.home),
+        };
+        let rally = self
             .rally
             .iter()
             .filter(|i| i.command == MavCmd::MAV_CMD_NAV_RALLY_POINT)
             .filter_map(|i| self.home.place(i))
             .collect();
+        self.vehicle.set_fence_and_rally(fence, rally);
     }
 
+    /// Timers of a transfer under way (simulated time in real time, the wall clock in lockstep:
+    /// [`Server::protocol_now`]).
     pub(super) fn mission_tick(&mut self) {
         if let Some(partner) = self.transfer.partner() {
             let outs = self.transfer.tick(self.protocol_now());

@@ -8,6 +8,8 @@ use nalgebra::Vector3;
 
 /// PX4's smallest orbit radius, m (`FlightTaskOrbit::_radius_min`).
 pub const RADIUS_MIN: f64 = 1.0;
+/// PX4's largest orbit radius, m (`FlightTaskOrbit::_radius_max`).
+pub const RADIUS_MAX: f64 = 1000.0;
 /// PX4's largest centripetal acceleration of an orbit, m/s^2 (`_acceleration_max`): a faster
 /// request is slowed to `sqrt(a r)`.
 pub const ACCELERATION_MAX: f64 = 2.0;
@@ -30,6 +32,12 @@ pub struct Orbit {
     pub yaw_behaviour: u8,
     /// The heading when the orbit began, rad ENU.
     pub initial_yaw: f64,
+}
+
+/// Whether PX4 flies an orbit of this radius (m, signed: its sign is the direction); outside
+/// it is PX4's "Orbit radius limit exceeded".
+pub fn radius_allowed(radius: f64) -> bool {
+    (RADIUS_MIN..=RADIUS_MAX).contains(&radius.abs())
 }
 
 impl Orbit {
