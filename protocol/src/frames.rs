@@ -20,6 +20,12 @@
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 use std::f64::consts::{FRAC_PI_2, PI};
 
+/// A local horizontal offset given north and east (NED's order, m) as the paper's ENU
+/// `[east, north]`, m: how a latitude and longitude placed from home enter the ENU world.
+pub fn north_east_to_enu(north: f64, east: f64) -> [f64; 2] {
+    [east, north]
+}
+
 /// World vector ENU -> NED: `(e, n, u) -> (n, e, -u)`. Positions in m, velocities in m/s, ...
 #[inline]
 pub fn enu_to_ned(v: &Vector3<f64>) -> Vector3<f64> {
@@ -418,5 +424,14 @@ mod tests {
             prop_assert!((eb.x - r).abs() < 1e-9 && (eb.y - p).abs() < 1e-9);
             prop_assert!(wrap_pi(eb.z - y).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn north_of_home_is_plus_y_and_east_plus_x_in_enu() {
+        assert_eq!(north_east_to_enu(3.0, 0.0), [0.0, 3.0]);
+        assert_eq!(north_east_to_enu(0.0, -2.0), [-2.0, 0.0]);
+        // The same axes as a full NED vector converted.
+        let v = ned_to_enu(&Vector3::new(3.0, -2.0, 0.0));
+        assert_eq!(north_east_to_enu(3.0, -2.0), [v.x, v.y]);
     }
 }

@@ -48,14 +48,21 @@ impl Home {
         (north, east)
     }
 
+    /// The local ENU offset `[east, north]`, m, of a latitude and longitude (deg), through
+    /// `protocol::frames`.
+    pub fn enu(&self, latitude: f64, longitude: f64) -> [f64; 2] {
+        let (north, east) = self.local(latitude, longitude);
+        protocol::frames::north_east_to_enu(north, east)
+    }
+
     /// (east, north), m, of a mission, fence or rally item, if it has a finite, non-zero
     /// position in a global frame.
     pub fn place(&self, item: &MISSION_ITEM_INT_DATA) -> Option<[f64; 2]> {
         if !is_global(item.frame) || (item.x == 0 && item.y == 0) {
             return None;
         }
-        let (north, east) = self.local(item.x as f64 * 1e-7, item.y as f64 * 1e-7);
-        (north.is_finite() && east.is_finite()).then_some([east, north])
+        let p = self.enu(item.x as f64 * 1e-7, item.y as f64 * 1e-7);
+        p.iter().all(|x| x.is_finite()).then_some(p)
     }
 }
 

@@ -482,10 +482,7 @@ impl Server {
         altitude_amsl: Option<f64>,
     ) -> (Option<[f64; 2]>, Option<f64>) {
         let home = self.home;
-        let east_north = latitude_longitude.map(|[lat, lon]| {
-            let (north, east) = home.local(lat, lon);
-            [east, north]
-        });
+        let east_north = latitude_longitude.map(|[lat, lon]| home.enu(lat, lon));
         (east_north, altitude_amsl.map(|a| a - home.altitude))
     }
 

@@ -310,7 +310,7 @@ impl Server {
             Request::ManualControl(s) => self.vehicle.manual_control(s),
             Request::Rejected(kind, why) => self.on_rejected(kind, &why),
             Request::FollowTarget(f) => {
-                let (north, east) = self.home.local(f.latitude, f.longitude);
+                let [east, north] = self.home.enu(f.latitude, f.longitude);
                 let v = protocol::frames::ned_to_enu(&nalgebra::Vector3::from(f.velocity_ned));
                 self.vehicle.follow_target(crate::vehicle::follow::Report {
                     position: nalgebra::Vector3::new(east, north, f.altitude - self.home.altitude),

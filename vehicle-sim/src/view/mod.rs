@@ -113,7 +113,7 @@ impl Board {
 
     /// The publisher of vehicle `index` (system id `id`, home `home`).
     pub fn publisher(self: &Arc<Self>, index: usize, id: u8, home: Home) -> Publisher {
-        let (north, east) = self.origin.local(home.latitude, home.longitude);
+        let [east, north] = self.origin.enu(home.latitude, home.longitude);
         Publisher {
             board: Arc::clone(self),
             index,

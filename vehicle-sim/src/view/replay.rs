@@ -290,7 +290,7 @@ impl Builder {
         };
         let Some(home) = v.home else { return };
         if let Some(origin) = self.origin {
-            let (n, e) = origin.local(home.latitude, home.longitude);
+            let [e, n] = origin.enu(home.latitude, home.longitude);
             v.track.set_home([e as f32, n as f32]);
         }
         let mut plan = PlanView {
