@@ -5,8 +5,12 @@
 //!   `tokio`: no I/O, no clock, no wire endpoint;
 //! - `offboard` without its `sim` feature links no simulator, and the libraries built without
 //!   their `cli` feature compile no clap;
-//! - no source file over 600 lines outside its `#[cfg(test)]` module, and the `offboard` binary
-//!   under 80 lines (functions over 80 lines are clippy's `too_many_lines`, denied in CI).
+//! - no source file over 600 lines outside its `#[cfg(test)] mod tests { ... }` body, and the
+//!   `offboard` binary under 80 lines (functions over 80 lines are clippy's `too_many_lines`,
+//!   denied in CI);
+//! - every file under `*/src` is named in ARCHITECTURE.md's code map;
+//! - no file swaps Home's (north, east) into an ENU pair by hand, and the flight stack reads
+//!   the simulator only through its measurements.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -116,6 +120,8 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
         "autopilot",
         "mission",
         "vehicle",
+        "stack",
+        "simulator.rs",
         "battery.rs",
         "home.rs",
         "geofence.rs",
@@ -136,7 +142,7 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
             checked += 1;
         }
     }
-    assert!(checked >= 18, "only {checked} domain files found: moved?");
+    assert!(checked >= 30, "only {checked} domain files found: moved?");
     // The check itself catches what it is for.
     assert_eq!(
         forbidden_in("use crate::server::Home;"),
@@ -220,17 +226,43 @@ fn offboard_without_sim_links_no_simulator_and_libraries_compile_no_clap() {
     );
 }
 
-/// Lines of `text` before its `#[cfg(test)]` module (the tests sit at the end of a file).
+/// Lines of `text` outside the bodies of its inline `#[cfg(test)] mod NAME { ... }` modules: a
+/// `#[cfg(test)] mod properties;` in another file counts as the one line it is, and code after a
+/// test module counts too.
 fn lines_outside_tests(text: &str) -> usize {
     let lines: Vec<&str> = text.lines().collect();
-    lines
-        .windows(2)
-        .position(|w| {
-            w[0].trim() == "#[cfg(test)]"
-                && !w[0].starts_with(' ')
-                && (w[1].starts_with("mod ") || w[1].contains(" mod "))
-        })
-        .unwrap_or(lines.len())
+    let (mut counted, mut i) = (0, 0);
+    while i < lines.len() {
+        let opens_test_module = lines[i].trim() == "#[cfg(test)]"
+            && !lines[i].starts_with(' ')
+            && lines.get(i + 1).is_some_and(|l| {
+                let l = l.trim_start_matches("pub ");
+                l.starts_with("mod ") && l.trim_end().ends_with('{')
+            });
+        if !opens_test_module {
+            counted += 1;
+            i += 1;
+            continue;
+        }
+        // Skip to the line that closes the module's brace.
+        let mut depth = 0i64;
+        let mut j = i + 1;
+        while j < lines.len() {
+            for c in code_of(lines[j]).chars() {
+                match c {
+                    '{' => depth += 1,
+                    '}' => depth -= 1,
+                    _ => {}
+                }
+            }
+            j += 1;
+            if depth <= 0 {
+                break;
+            }
+        }
+        i = j;
+    }
+    counted
 }
 
 #[test]
@@ -251,4 +283,110 @@ fn no_source_file_over_600_lines_and_the_offboard_binary_is_thin() {
     assert!(main.lines().count() < 80, "offboard/src/main.rs grew");
     assert_eq!(lines_outside_tests("a\n#[cfg(test)]\nmod tests {\n}\n"), 1);
     assert_eq!(lines_outside_tests("a\nb\n"), 2);
+    // A test module declared in another file is one line; code after an inline one counts.
+    assert_eq!(
+        lines_outside_tests("#[cfg(test)]\nmod properties;\nfn a() {}\n"),
+        3
+    );
+    let after = "x\n#[cfg(test)]\nmod tests {\n    fn t() {\n    }\n}\nfn b() {}\nfn c() {}\n";
+    assert_eq!(lines_outside_tests(after), 3);
+}
+
+/// Every `.rs` file under the crates' `src/` folders, as a path from the workspace root (test
+/// modules in their own `tests.rs` files left out: they are their module's).
+fn modules() -> Vec<String> {
+    let mut out = Vec::new();
+    for krate in ["protocol", "vehicle-sim", "offboard", "tests"] {
+        for f in rust_files(&root().join(krate).join("src")) {
+            if f.file_name().is_some_and(|n| n == "tests.rs") {
+                continue;
+            }
+            let rel = f.strip_prefix(root()).expect("inside the workspace");
+            out.push(rel.to_string_lossy().replace('\\', "/"));
+        }
+    }
+    out
+}
+
+/// The modules `map` does not name (as `` `path` ``).
+fn missing_from<'a>(map: &str, modules: &'a [String]) -> Vec<&'a str> {
+    modules
+        .iter()
+        .filter(|m| !map.contains(&format!("`{m}`")))
+        .map(String::as_str)
+        .collect()
+}
+
+#[test]
+fn every_module_is_in_the_map() {
+    let map = std::fs::read_to_string(root().join("ARCHITECTURE.md")).expect("readable");
+    let all = modules();
+    assert!(all.len() > 100, "only {} modules found: moved?", all.len());
+    let missing = missing_from(&map, &all);
+    assert!(
+        missing.is_empty(),
+        "ARCHITECTURE.md's code map does not name {missing:?}"
+    );
+    // The check catches what it is for: a module left out is named.
+    let left_out = map.replace("`vehicle-sim/src/stack/loops.rs`", "");
+    assert_eq!(
+        missing_from(&left_out, &all),
+        vec!["vehicle-sim/src/stack/loops.rs"]
+    );
+}
+
+/// Whether `code` takes Home's `(north, east)` and builds an ENU pair from it by hand.
+fn swaps_by_hand(code: &str) -> bool {
+    let flat: String = code.split_whitespace().collect();
+    let takes_ned = ["let(north,east)=", "let(n,e)="]
+        .iter()
+        .any(|p| flat.contains(p));
+    let builds_enu = [
+        "[east,north]",
+        "[e,n]",
+        "[easteasf32,northasf32]",
+        "[easf32,nasf32]",
+        "new(east,north",
+        "new(e,n",
+    ]
+    .iter()
+    .any(|p| flat.contains(p));
+    takes_ned && builds_enu
+}
+
+#[test]
+fn no_file_swaps_north_and_east_by_hand_and_the_stack_reads_only_measurements() {
+    let frames = root().join("protocol/src/frames.rs");
+    for krate in ["protocol", "vehicle-sim", "offboard"] {
+        for f in rust_files(&root().join(krate).join("src")) {
+            if f == frames {
+                continue;
+            }
+            let text = std::fs::read_to_string(&f).expect("readable");
+            assert!(
+                !swaps_by_hand(&code_of(&text)),
+                "{}: north and east swapped by hand; use Home::enu or protocol::frames",
+                f.display()
+            );
+        }
+    }
+    assert!(swaps_by_hand(
+        "let (north, east) = home.local(a, b);\n[east, north]"
+    ));
+    assert!(!swaps_by_hand("let [east, north] = home.enu(a, b);"));
+    // The stack names no plant and no simulator: it flies what it measures.
+    for f in rust_files(&root().join("vehicle-sim/src/stack")) {
+        let text = std::fs::read_to_string(&f).expect("readable");
+        let code = code_of(&text);
+        let words: Vec<&str> = code
+            .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+            .collect();
+        for w in ["Plant", "Simulator", "simulator"] {
+            assert!(
+                !words.contains(&w),
+                "{} names {w}: the stack reads only Measurements",
+                f.display()
+            );
+        }
+    }
 }
