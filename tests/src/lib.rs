@@ -292,6 +292,32 @@ impl Gcs {
         items: &[MISSION_ITEM_INT_DATA],
     ) -> Result<MavMissionResult> {
         self.send(&mission_count(items.len() as u16));
+        self.answer_upload(items).await
+    }
+
+    /// Uploads `items` as the list `kind` (mission, fence, rally) and returns the vehicle's
+    /// MISSION_ACK result.
+    pub async fn upload_list(
+        &mut self,
+        kind: MavMissionType,
+        items: &[MISSION_ITEM_INT_DATA],
+    ) -> Result<MavMissionResult> {
+        self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: kind,
+            opaque_id: 0,
+        }));
+        self.answer_upload(items).await
+    }
+
+    /// Answers each MISSION_REQUEST_INT of an upload under way with its item of `items`, until
+    /// the vehicle's MISSION_ACK, whose result it returns.
+    pub async fn answer_upload(
+        &mut self,
+        items: &[MISSION_ITEM_INT_DATA],
+    ) -> Result<MavMissionResult> {
         loop {
             let reply = self
                 .wait_for(2 * S, |m| match m {

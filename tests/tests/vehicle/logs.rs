@@ -1,8 +1,9 @@
-//! Flight logs over the link (issue #17): a ULog file for each arm-to-disarm in the data
+//! Flight logs over the link: a ULog file for each arm-to-disarm in the data
 //! folder's `log/`, listed by LOG_REQUEST_LIST, downloaded by LOG_REQUEST_DATA through a lossy
-//! link (each gap asked for again, as MAVSDK does) byte for byte, and erased by LOG_ERASE.
+//! link (each gap asked for again, as MAVSDK does) byte for byte, and erased by LOG_ERASE; two stations downloading at once each get the
+//! file.
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use mavlink::dialects::common::*;
 use protocol::mode::FlightMode;
 use std::path::{Path, PathBuf};
@@ -222,6 +223,77 @@ async fn a_flight_is_logged_listed_downloaded_through_loss_and_erased() -> Resul
     let after = entries(&mut g).await?;
     assert_eq!(after[0].num_logs, 0, "erased");
     assert!(files(&dir.join("log")).is_empty());
+    v.stop().await?;
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
+/// What one request for the whole of log `id` brings, until the link goes quiet: the bytes
+/// received (`None` where a datagram was lost).
+async fn one_request(g: &mut Gcs, id: u16, size: u32) -> Vec<Option<u8>> {
+    let mut got = vec![None; size as usize];
+    while let Ok(d) = g
+        .wait_for(S / 2, |m| match m {
+            MavMessage::LOG_DATA(d) => Some(d.clone()),
+            _ => None,
+        })
+        .await
+    {
+        assert_eq!(d.id, id);
+        for k in 0..usize::from(d.count) {
+            got[d.ofs as usize + k] = Some(d.data[k]);
+        }
+        if got.iter().all(Option::is_some) {
+            break;
+        }
+    }
+    got
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_stations_download_the_same_log_at_once_each_byte_for_byte() -> Result<()> {
+    // PX4 keeps a log download for each MAVLink link: a second station asking for the log does
+    // not take the first one's transfer.
+    let dir = std::env::temp_dir().join(format!("vs-ulog2-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.clone();
+    let v = spawn_vehicle(move |c| {
+        c.data_dir = Some(d);
+        c.settings.simulation.speed = 4.0;
+        c.settings.log_mode = 0.0;
+    })
+    .await?;
+    let mut a = Gcs::connect(v.addr).await?;
+    fly_up_and_down(&mut a).await?;
+    tokio::time::sleep(S / 2).await;
+    // The second station comes now (a socket left unread through the flight would be full).
+    let mut b = Gcs::connect(v.addr).await?;
+    let want = std::fs::read(&files(&dir.join("log"))[0])?;
+    let size = entries(&mut a).await.context("the first lists")?[0].size;
+    let listed = entries(&mut b).await.context("the second lists")?;
+    assert_eq!(listed[0].size, size);
+    assert_eq!(size as usize, want.len());
+    // Several bursts long, so that one transfer taking the other's would show.
+    let burst = 256 * 90;
+    assert!(want.len() > 2 * burst, "a log of {} bytes", want.len());
+    a.send(&data(0, 0, size));
+    b.send(&data(0, 0, size));
+    let (got_a, got_b) = tokio::join!(one_request(&mut a, 0, size), one_request(&mut b, 0, size));
+    for (who, got) in [("first", &got_a), ("second", &got_b)] {
+        let have = got.iter().filter(|x| x.is_some()).count();
+        // A lost datagram or two on a busy machine is asked for again below; a transfer taken
+        // by the other station would leave this one with its first burst alone.
+        assert!(
+            have * 10 >= want.len() * 9,
+            "the {who} station had {have} of {} bytes from its one request",
+            want.len()
+        );
+    }
+    // What was lost, asked for again: each has the file byte for byte.
+    for g in [&mut a, &mut b] {
+        let (got, _) = download(g, 0, size).await?;
+        assert!(got == want, "the download is the file, byte for byte");
+    }
     v.stop().await?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())

@@ -437,3 +437,70 @@ async fn return_to_launch_climbs_flies_home_lands_and_disarms() -> Result<()> {
     v.stop().await?;
     Ok(())
 }
+
+/// The fence list the vehicle serves (MISSION_REQUEST_LIST of MAV_MISSION_TYPE_FENCE), counted.
+async fn fence_count(g: &mut Gcs) -> Result<u16> {
+    g.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+        },
+    ));
+    g.wait_for(2 * S, |m| match m {
+        MavMessage::MISSION_COUNT(c)
+            if c.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE =>
+        {
+            Some(c.count)
+        }
+        _ => None,
+    })
+    .await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_and_a_fence_uploaded_at_once_by_two_stations_both_succeed() -> Result<()> {
+    // PX4 keeps a transfer for each MAVLink link: one station's mission upload under way does
+    // not stop another's fence upload.
+    let (v, mut a) = vehicle_and_gcs().await?;
+    let mut b = Gcs::connect(v.addr).await?;
+    let mission = mavsdk_mission();
+    a.send(&mission_count(mission.len() as u16));
+    let first = a
+        .wait_for(2 * S, |m| match m {
+            MavMessage::MISSION_REQUEST_INT(r) => Some(r.seq),
+            _ => None,
+        })
+        .await?;
+    assert_eq!(first, 0);
+    // With the mission upload half begun, the other station uploads a fence whole.
+    let mut circle = mission_item(
+        0,
+        MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        [50.0, 0.0, 0.0, 0.0],
+        0.0,
+        0.0,
+        0.0,
+    );
+    circle.mission_type = MavMissionType::MAV_MISSION_TYPE_FENCE;
+    let fence = b
+        .upload_list(MavMissionType::MAV_MISSION_TYPE_FENCE, &[circle])
+        .await?;
+    assert_eq!(fence, MavMissionResult::MAV_MISSION_ACCEPTED, "the fence");
+    // The first station goes on where it was.
+    a.send(&MavMessage::MISSION_ITEM_INT(mission[0].clone()));
+    let result = a.answer_upload(&mission).await?;
+    assert_eq!(
+        result,
+        MavMissionResult::MAV_MISSION_ACCEPTED,
+        "the mission"
+    );
+    let back = b.download_mission().await?;
+    assert_eq!(back.len(), mission.len());
+    for (x, y) in mission.iter().zip(&back) {
+        assert!(same(x, y), "{x:?} vs {y:?}");
+    }
+    assert_eq!(fence_count(&mut a).await?, 1, "the fence kept");
+    v.stop().await?;
+    Ok(())
+}

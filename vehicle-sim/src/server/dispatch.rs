@@ -298,8 +298,7 @@ impl Server {
                 self.link.send_to(r.from, &MavMessage::TIMESYNC(reply));
             }
             Request::Ftp(m) => {
-                let (system, component) = r.sender();
-                for reply in self.ftp.handle(&m, system, component) {
+                for reply in self.ftp.handle(&m, r.from, r.sender()) {
                     self.link
                         .send_to(r.from, &MavMessage::FILE_TRANSFER_PROTOCOL(reply));
                 }

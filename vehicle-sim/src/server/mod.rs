@@ -27,6 +27,7 @@ mod mission;
 mod params;
 #[cfg(test)]
 mod properties;
+mod sessions;
 mod setpoints;
 mod storage;
 mod streams;
@@ -113,7 +114,8 @@ pub struct Server {
     sim_epoch: Instant,
     /// Frames of the last wake-up (reused: receiving allocates nothing).
     inbox: Vec<protocol::link::Received>,
-    transfer: Transfer,
+    /// Mission, fence and rally transfers, one a peer.
+    transfers: sessions::PerPeer<Transfer>,
     /// The kind, timestamp and sender of the last lockstep setpoint (a repeat is answered, not
     /// run).
     last_lockstep_stamp: Option<setpoints::LastStep>,
@@ -125,8 +127,6 @@ pub struct Server {
     ftp: ftp::FtpServer,
     /// The flight logs (written in the data folder's `log/`) and the log protocol.
     logs: logs::Logs,
-    /// Who is downloading a log.
-    log_client: Option<SocketAddr>,
     /// The log streamed (MAV_CMD_LOGGING_START) and to whom.
     log_stream: Option<(logs::stream::LogStream, SocketAddr)>,
     /// The settings before anything stored was applied: what "changed" is measured from, and
@@ -206,12 +206,11 @@ impl Server {
             inbox: Vec::new(),
             housekept: None,
             sim_epoch: Instant::now(),
-            transfer: Transfer::default(),
+            transfers: Default::default(),
             last_lockstep_stamp: None,
             greet: Vec::new(),
             ftp,
             logs,
-            log_client: None,
             log_stream: None,
             store,
             defaults,

@@ -10,10 +10,10 @@ pub mod sandbox;
 use mavlink::dialects::common::FILE_TRANSFER_PROTOCOL_DATA;
 use protocol::{Error, Files, Ftp, Packet};
 
-/// The FTP server of one vehicle: its session and its folder.
+/// The FTP server of one vehicle: a session a peer, and its folder.
 #[derive(Debug)]
 pub struct FtpServer {
-    ftp: Ftp,
+    sessions: super::sessions::PerPeer<Ftp>,
     files: Option<sandbox::Sandbox>,
 }
 
@@ -28,21 +28,23 @@ impl FtpServer {
             }
         });
         Self {
-            ftp: Ftp::new(),
+            sessions: Default::default(),
             files,
         }
     }
 
-    /// The replies to one request, addressed to its sender.
+    /// The replies to one request from `from`, in that peer's session, addressed to its
+    /// sender.
     pub fn handle(
         &mut self,
         m: &FILE_TRANSFER_PROTOCOL_DATA,
-        target_system: u8,
-        target_component: u8,
+        from: std::net::SocketAddr,
+        (target_system, target_component): (u8, u8),
     ) -> Vec<FILE_TRANSFER_PROTOCOL_DATA> {
+        let ftp = self.sessions.get_or(from, Ftp::new);
         let replies = match (Packet::decode(&m.payload), &mut self.files) {
-            (Ok(req), Some(files)) => self.ftp.handle(&req, files),
-            (Ok(req), None) => self.ftp.handle(&req, &mut NoFiles),
+            (Ok(req), Some(files)) => ftp.handle(&req, files),
+            (Ok(req), None) => ftp.handle(&req, &mut NoFiles),
             (Err(e), _) => vec![nak_undecodable(&m.payload, e)],
         };
         replies
@@ -108,6 +110,9 @@ impl Files for NoFiles {
 mod tests {
     use super::*;
 
+    const PEER: std::net::SocketAddr =
+        std::net::SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), 14550);
+
     fn request(seq: u16, opcode: u8, data: &[u8]) -> FILE_TRANSFER_PROTOCOL_DATA {
         let p = Packet {
             seq,
@@ -129,14 +134,14 @@ mod tests {
     #[test]
     fn without_a_folder_every_request_gets_a_nak_with_the_next_sequence() {
         let mut s = FtpServer::new(None);
-        let r = s.handle(&request(41, 3, b"/"), 255, 190);
+        let r = s.handle(&request(41, 3, b"/"), PEER, (255, 190));
         let p = Packet::decode(&r[0].payload).unwrap();
         assert_eq!(
             (p.seq, p.opcode, p.req_opcode, p.data.as_slice()),
             (42, 129, 3, &[1u8][..])
         );
         assert_eq!((r[0].target_system, r[0].target_component), (255, 190));
-        let r = s.handle(&request(42, 4, b"/params.txt"), 255, 190);
+        let r = s.handle(&request(42, 4, b"/params.txt"), PEER, (255, 190));
         assert_eq!(Packet::decode(&r[0].payload).unwrap().data, [10]);
     }
 
@@ -145,7 +150,7 @@ mod tests {
         let mut s = FtpServer::new(None);
         let mut m = request(7, 5, &[]);
         m.payload[4] = 250;
-        let r = s.handle(&m, 1, 1);
+        let r = s.handle(&m, PEER, (1, 1));
         let p = Packet::decode(&r[0].payload).unwrap();
         assert_eq!((p.seq, p.opcode, p.data.as_slice()), (8, 129, &[3u8][..]));
     }

@@ -40,7 +40,8 @@ pub struct Logs {
     /// The listing the protocol's ids index, and the file last read.
     listed: Vec<PathBuf>,
     reading: Option<(u16, File)>,
-    server: LogServer,
+    /// The log protocol's downloads, one a peer.
+    servers: super::sessions::PerPeer<LogServer>,
     /// Armed at the last step, and disarmed at some step since start (SDLOG_MODE 1).
     was_armed: bool,
     disarmed_once: bool,
@@ -59,7 +60,7 @@ impl Logs {
             open: None,
             listed: Vec::new(),
             reading: None,
-            server: LogServer::default(),
+            servers: Default::default(),
             was_armed: false,
             disarmed_once: false,
             broken: false,
@@ -179,27 +180,37 @@ impl Logs {
         self.open.as_ref().map(|o| o.path.as_path())
     }
 
-    /// A log-protocol request: the LOG_ENTRYs to send, or why it was dropped.
+    /// A log-protocol request from `from` (in that peer's session): the LOG_ENTRYs to send,
+    /// or why it was dropped.
     pub fn handle(
         &mut self,
         request: Request,
+        from: std::net::SocketAddr,
     ) -> Result<Vec<mavlink::dialects::common::LOG_ENTRY_DATA>, Refused> {
         // What is written so far is what a listing sees.
         self.write_out();
-        let mut server = std::mem::take(&mut self.server);
+        let mut server = std::mem::take(self.servers.of(from));
         let r = server.handle(request, self);
-        self.server = server;
+        *self.servers.of(from) = server;
         r
     }
 
-    /// Up to `budget` LOG_DATA of the download in progress.
-    pub fn pump(&mut self, budget: usize) -> Vec<mavlink::dialects::common::LOG_DATA_DATA> {
-        if !self.server.sending() {
-            return Vec::new();
+    /// Up to `budget` LOG_DATA of each peer's download in progress, with the peer it goes to.
+    pub fn pump(
+        &mut self,
+        budget: usize,
+    ) -> Vec<(
+        std::net::SocketAddr,
+        mavlink::dialects::common::LOG_DATA_DATA,
+    )> {
+        let mut out = Vec::new();
+        let mut servers = std::mem::take(&mut self.servers);
+        for (peer, server) in servers.iter_mut() {
+            if server.sending() {
+                out.extend(server.pump(self, budget).into_iter().map(|d| (peer, d)));
+            }
         }
-        let mut server = std::mem::take(&mut self.server);
-        let out = server.pump(self, budget);
-        self.server = server;
+        self.servers = servers;
         out
     }
 }
@@ -276,14 +287,13 @@ impl super::Server {
     /// A log-protocol request from `from`: the listing's LOG_ENTRYs at once, a download's first
     /// burst at once.
     pub(super) fn handle_log(&mut self, request: Request, from: std::net::SocketAddr) {
-        match self.logs.handle(request) {
+        match self.logs.handle(request, from) {
             Ok(entries) => {
                 for e in entries {
                     self.link
                         .send_to(from, &mavlink::dialects::common::MavMessage::LOG_ENTRY(e));
                 }
                 if matches!(request, Request::Data { .. }) {
-                    self.log_client = Some(from);
                     self.send_log_data();
                 }
             }
@@ -356,10 +366,7 @@ impl super::Server {
     }
 
     fn send_log_data(&mut self) {
-        let Some(to) = self.log_client else {
-            return;
-        };
-        for d in self.logs.pump(LOG_BURST) {
+        for (to, d) in self.logs.pump(LOG_BURST) {
             self.link
                 .send_to(to, &mavlink::dialects::common::MavMessage::LOG_DATA(d));
         }

@@ -190,40 +190,37 @@ impl Server {
         let partner = partner_of(r);
         let now = self.protocol_now();
         let home = self.home;
+        let transfer = self.transfers.of(partner.addr);
         let outs = match request {
             MissionRequest::Count {
                 count,
                 mission_type,
-            } => self.transfer.count(partner, count, mission_type, now),
+            } => transfer.count(partner, count, mission_type, now),
             MissionRequest::Item(item) => {
-                self.transfer.use_int(true);
+                transfer.use_int(true);
                 let kind = item.mission_type;
-                self.transfer
-                    .item(partner, &item, now, |i| validate(kind, i, &home))
+                transfer.item(partner, &item, now, |i| validate(kind, i, &home))
             }
             MissionRequest::LegacyItem(m) => {
-                self.transfer.use_int(false);
+                transfer.use_int(false);
                 #[allow(deprecated)]
                 let kind = m.mission_type;
                 match legacy::item_int(&m) {
-                    Ok(item) => self
-                        .transfer
-                        .item(partner, &item, now, |i| validate(kind, i, &home)),
-                    Err(result) => self.transfer.refuse_item(partner, kind, result),
+                    Ok(item) => transfer.item(partner, &item, now, |i| validate(kind, i, &home)),
+                    Err(result) => transfer.refuse_item(partner, kind, result),
                 }
             }
             MissionRequest::RequestList { mission_type } => {
                 let items = list(&self.vehicle, &self.fence, &self.rally, mission_type);
-                self.transfer
-                    .request_list(partner, mission_type, items, now)
+                transfer.request_list(partner, mission_type, items, now)
             }
             MissionRequest::Request { seq, int } => {
-                self.transfer.use_int(int);
-                let kind = self.transfer.sending();
+                transfer.use_int(int);
+                let kind = transfer.sending();
                 let items = list(&self.vehicle, &self.fence, &self.rally, kind);
-                self.transfer.request(partner, seq, kind, items, now)
+                transfer.request(partner, seq, kind, items, now)
             }
-            MissionRequest::Ack { result } => self.transfer.partner_ack(partner, result, now),
+            MissionRequest::Ack { result } => transfer.partner_ack(partner, result, now),
             MissionRequest::ClearAll { mission_type } => self.clear_all(partner, mission_type),
             MissionRequest::SetCurrent { seq } => {
                 if let Err(e) = self.vehicle.set_mission_current(seq as usize) {
@@ -331,8 +328,14 @@ impl Server {
     /// Timers of a transfer under way (simulated time in real time, the wall clock in lockstep:
     /// [`Server::protocol_now`]).
     pub(super) fn mission_tick(&mut self) {
-        if let Some(partner) = self.transfer.partner() {
-            let outs = self.transfer.tick(self.protocol_now());
+        let now = self.protocol_now();
+        let mut due = Vec::new();
+        for (_, t) in self.transfers.iter_mut() {
+            if let Some(partner) = t.partner() {
+                due.push((partner, t.tick(now)));
+            }
+        }
+        for (partner, outs) in due {
             self.carry_out(partner, outs);
         }
     }
