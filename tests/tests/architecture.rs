@@ -126,7 +126,7 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
         "home.rs",
         "geofence.rs",
         "failure.rs",
-        "params.rs",
+        "params",
         "ulog",
         "view/track.rs",
         "view/plan.rs",
