@@ -69,6 +69,51 @@ pub fn lockstep_steps(lockstep_dt: f64, physics_hz: f64) -> u64 {
     (lockstep_dt * physics_hz).round().max(1.0) as u64
 }
 
+/// The endpoint's clocks: simulated time 0 as an instant, when the protocol timers last ran,
+/// and how long lockstep polls awake.
+#[derive(Debug)]
+pub struct Clocks {
+    /// Simulated time 0 as an instant: the protocol timers' clock in real time.
+    sim_epoch: Instant,
+    /// Real time: when the protocol timers last ran (on [`Clocks::protocol_now`]'s clock).
+    housekept: Option<Instant>,
+    /// Lockstep: how long to poll awake for the next setpoint, adapted.
+    pub spin: protocol::link::spin::AdaptiveSpin,
+}
+
+impl Clocks {
+    /// Clocks starting now, lockstep polling awake at most `spin`.
+    pub fn new(spin: std::time::Duration) -> Self {
+        Self {
+            sim_epoch: Instant::now(),
+            housekept: None,
+            spin: protocol::link::spin::AdaptiveSpin::new(spin),
+        }
+    }
+
+    /// The protocol timers' clock (mission-transfer retries and timeouts, housekeeping) at
+    /// simulated time `sim` (s): in real time simulated time as an instant, so at `--speed N`
+    /// they run N times as fast as everything else simulated; in `lockstep` the wall clock
+    /// (simulated time may stand still while a ground station waits for an answer).
+    pub fn protocol_now(&self, lockstep: bool, sim: f64) -> Instant {
+        if lockstep {
+            Instant::now()
+        } else {
+            self.sim_epoch + std::time::Duration::from_secs_f64(sim)
+        }
+    }
+
+    /// Real time: whether the protocol timers are due at `at` (every `period`), noting that
+    /// they run.
+    pub fn housekeeping_due(&mut self, at: Instant, period: std::time::Duration) -> bool {
+        let due = self.housekept.is_none_or(|t| at < t || at - t >= period);
+        if due {
+            self.housekept = Some(at);
+        }
+        due
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,7 +7,8 @@ use super::commands::RawCommand;
 use super::logs::protocol::Request as LogRequest;
 use super::mission::MissionRequest;
 use super::params::ParamRequest;
-use super::Server;
+use super::setpoints::Taken;
+use super::{io, Io, Server};
 use mavlink::dialects::common::*;
 use protocol::link::Received;
 use protocol::mode::FlightMode;
@@ -263,30 +264,29 @@ impl Server {
         }
     }
 
-    /// Carries out a request from the sender of `r`, through the module of its concern.
+    /// Carries out a request from the sender of `r`, through the handler of its concern; then
+    /// what the vehicle has to tell.
     fn apply(&mut self, request: Request, r: &Received) {
+        let source = (r.from, r.sender());
         match request {
-            Request::Setpoint(kind, stamp, s) => {
-                self.on_setpoint(kind, stamp, s, (r.from, r.sender()));
-            }
+            Request::Setpoint(kind, stamp, s) => self.on_setpoint((kind, stamp, s), source),
             Request::BodySetpoint(stamp, b) => {
-                let world = b.in_world(&self.vehicle.sim.plant.state.attitude);
+                // Turned into the world by the attitude the vehicle estimates, as PX4 does.
+                let world = b.in_world(&self.vehicle.measured().attitude);
                 let s = Ok(Setpoint::Position(world));
-                self.on_setpoint(SET_POSITION_TARGET, stamp, s, (r.from, r.sender()));
+                self.on_setpoint((SET_POSITION_TARGET, stamp, s), source);
             }
             Request::Command(c) => self.handle_command(c, r.from, r.sender()),
-            Request::SetMode { custom_mode } => match FlightMode::from_custom_mode(custom_mode) {
-                Some(mode) => {
-                    if let Err(e) = self.vehicle.set_mode(mode) {
-                        self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &e.to_string());
-                    }
+            Request::SetMode { custom_mode } => {
+                let refused = match FlightMode::from_custom_mode(custom_mode) {
+                    Some(mode) => self.vehicle.set_mode(mode).err().map(|e| e.to_string()),
+                    None => Some("SET_MODE: mode not supported".to_string()),
+                };
+                if let Some(why) = refused {
+                    super::say(&mut self.link, MavSeverity::MAV_SEVERITY_WARNING, &why);
                 }
-                None => self.status_text(
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    "SET_MODE: mode not supported",
-                ),
-            },
-            Request::Param(p) => self.handle_param(p, r.from),
+            }
+            Request::Param(p) => super::params::handle(p, r.from, &mut io!(self)),
             Request::TimeSync { ts1 } => {
                 let (target_system, target_component) = r.sender();
                 let reply = TIMESYNC_DATA {
@@ -303,19 +303,55 @@ impl Server {
                         .send_to(r.from, &MavMessage::FILE_TRANSFER_PROTOCOL(reply));
                 }
             }
-            Request::Mission(m) => self.handle_mission(m, r),
-            Request::Log(l) => self.handle_log(l, r.from),
-            Request::LoggingAck(sequence) => self.on_logging_ack(sequence),
+            Request::Mission(m) => {
+                let now = self.protocol_now();
+                if self.missions.handle(m, r, now, &mut io!(self)) {
+                    self.view.lists(&self.missions, &self.vehicle);
+                }
+            }
+            Request::Log(l) => self.logs.handle_request(l, r.from, &mut self.link),
+            Request::LoggingAck(sequence) => {
+                let now = self.protocol_now();
+                self.logs.on_ack(sequence, now, &mut self.link);
+            }
             Request::ManualControl(s) => self.vehicle.manual_control(s),
-            Request::Rejected(kind, why) => self.on_rejected(kind, &why),
+            Request::Rejected(kind, why) => {
+                self.intake
+                    .rejected(kind, &why, &mut self.counters, &mut self.link);
+            }
             Request::FollowTarget(f) => {
-                let [east, north] = self.home.enu(f.latitude, f.longitude);
+                let home = self.config.home;
+                let [east, north] = home.enu(f.latitude, f.longitude);
                 let v = protocol::frames::ned_to_enu(&nalgebra::Vector3::from(f.velocity_ned));
                 self.vehicle.follow_target(crate::vehicle::follow::Report {
-                    position: nalgebra::Vector3::new(east, north, f.altitude - self.home.altitude),
+                    position: nalgebra::Vector3::new(east, north, f.altitude - home.altitude),
                     velocity: v,
                 });
             }
+        }
+        self.flush_events();
+    }
+
+    /// A setpoint from `source` into the intake; in lockstep an accepted one advances time one
+    /// period and is answered, a repeat is only answered again.
+    fn on_setpoint(
+        &mut self,
+        incoming: super::setpoints::Incoming,
+        source: super::setpoints::Source,
+    ) {
+        let lockstep = self.config.lockstep;
+        let taken = self.intake.setpoint(
+            incoming,
+            source,
+            lockstep,
+            &mut self.vehicle,
+            &mut self.counters,
+            &mut self.link,
+        );
+        match taken {
+            Taken::Accepted if lockstep => self.lockstep_advance(source.0),
+            Taken::Repeat => self.lockstep_answer(source.0),
+            _ => {}
         }
     }
 }

@@ -1,19 +1,22 @@
 //! The MAVLink endpoint: owns the link and the vehicle, runs the clock (real time or lockstep)
 //! and the telemetry streams, and hands every received frame to [`dispatch`], which parses it
-//! into a typed request and applies it through the module of its protocol concern.
+//! into a typed request and applies it through the handler of its protocol concern. Each
+//! handler owns its state and is handed what else it needs ([`Io`]: the vehicle, the link, the
+//! data folder), as mini-redis's `apply(db, dst)` is.
 //!
 //! | module | concern |
 //! |---|---|
 //! | [`dispatch`] | frame -> typed request (target filtering), request -> handler |
-//! | [`commands`] | COMMAND_LONG / COMMAND_INT -> typed command -> one COMMAND_ACK |
+//! | [`commands`] | COMMAND_LONG / COMMAND_INT -> typed command (`parse`) -> outcome (`execute`) -> one COMMAND_ACK |
 //! | [`params`] | the PARAM protocol over [`crate::params`] |
-//! | [`setpoints`] | setpoint intake, rejection counting and rate-limited reports |
-//! | [`clock`] | real-time catch-up without drift; lockstep steps |
+//! | [`setpoints`] | setpoint intake ([`setpoints::Intake`]), rejection counting and rate-limited reports |
+//! | [`clock`] | real-time catch-up without drift; lockstep steps; the protocol timers' clock |
 //! | [`messages`] | what the vehicle sends: one builder per message, chosen by a table |
-//! | [`streams`] | which messages are due when (SET_MESSAGE_INTERVAL) |
-//! | [`mission`] | the mission protocol (upload, download, clear, set current), MISSION_CURRENT, MISSION_ITEM_REACHED |
+//! | [`streams`] | which messages are due when (SET_MESSAGE_INTERVAL), and greetings |
+//! | [`mission`] | the mission, fence and rally protocol ([`mission::Missions`]), MISSION_CURRENT, MISSION_ITEM_REACHED |
+//! | [`sessions`] | one transfer a peer |
 //! | [`ftp`] | MAVLink FTP over the data folder (state machine in `ftp::protocol`, the folder's checks in `ftp::sandbox`) |
-//! | [`logs`] | flight logs: a ULog file for each arm-to-disarm, and the log protocol (listing, download, erase; state machine in `logs::protocol`) |
+//! | [`logs`] | flight logs: the ULog files, the log protocol and log streaming |
 //! | [`storage`] | the data folder: loaded at start, written on change, acknowledgments held until on disk |
 //! | [`view`] | the live view: this vehicle's frame and lists published to the board (`--view`) |
 
@@ -33,22 +36,23 @@ mod storage;
 mod streams;
 mod view;
 
+use crate::home::Home;
 use crate::vehicle::{Event, Vehicle};
 use crate::{Config, Error};
-use clock::RealTime;
+use clock::{Clocks, RealTime};
 use dispatch::Identity;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use messages::Context;
-use mission::transfer::Transfer;
+use mission::Missions;
 use protocol::link::{Link, LinkConfig, LinkStats};
-use setpoints::RejectReports;
+use setpoints::Intake;
 use std::future::Future;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
-use streams::Streams;
-
-use crate::home::Home;
+use storage::Storage;
+use streams::Telemetry;
+use view::ViewLink;
 
 /// Period of the wall-clock protocol timers, s.
 const HOUSEKEEPING: Duration = Duration::from_millis(50);
@@ -102,50 +106,91 @@ pub struct Summary {
 pub struct Server {
     link: Link,
     vehicle: Vehicle,
-    streams: Streams,
-    home: Home,
     config: Config,
     counters: Counters,
-    rejects: RejectReports,
-    due: Vec<u32>,
-    /// Real time: when the protocol timers last ran (on [`Self::protocol_now`]'s clock).
-    housekept: Option<Instant>,
-    /// Simulated time 0 as an instant: the protocol timers' clock in real time.
-    sim_epoch: Instant,
-    /// Frames of the last wake-up (reused: receiving allocates nothing).
-    inbox: Vec<protocol::link::Received>,
-    /// Mission, fence and rally transfers, one a peer.
-    transfers: sessions::PerPeer<Transfer>,
-    /// The kind, timestamp and sender of the last lockstep setpoint (a repeat is answered, not
-    /// run).
-    last_lockstep_stamp: Option<setpoints::LastStep>,
-    /// Newcomers to greet (reused).
-    greet: Vec<SocketAddr>,
-    /// The data folder's writer (`None`: keep nothing).
-    store: Option<crate::store::Store>,
-    /// MAVLink FTP over the data folder.
+    /// The endpoint's clocks (the protocol timers', lockstep's polling).
+    clock: Clocks,
+    /// What goes out on the clock.
+    telemetry: Telemetry,
+    /// Setpoint intake.
+    intake: Intake,
+    /// The mission, fence and rally lists and their transfers.
+    missions: Missions,
+    /// MAVLink FTP over the data folder, a session a peer.
     ftp: ftp::FtpServer,
-    /// The flight logs (written in the data folder's `log/`) and the log protocol.
+    /// The flight logs (written in the data folder's `log/`), downloads and streaming.
     logs: logs::Logs,
-    /// The log streamed (MAV_CMD_LOGGING_START) and to whom.
-    log_stream: Option<(logs::stream::LogStream, SocketAddr)>,
-    /// The settings before anything stored was applied: what "changed" is measured from, and
-    /// what PREFLIGHT_STORAGE resets to.
-    defaults: crate::params::Settings,
-    /// The geofence and the rally points (stored and served; not enforced).
-    fence: Vec<MISSION_ITEM_INT_DATA>,
-    rally: Vec<MISSION_ITEM_INT_DATA>,
-    /// Acknowledgments waiting for their write.
-    held: Vec<storage::Held>,
-    /// The signing timestamp on disk.
-    signing_reserved: u64,
-    /// Signing rejections reported so far, and when.
-    signing_reported: protocol::signing::RejectReports,
+    /// The data folder.
+    storage: Storage,
     /// The live view's publisher (`--view`), if any.
-    view: Option<crate::view::Publisher>,
-    /// Lockstep: how long to poll awake for the next setpoint, adapted (at most
-    /// `config.lockstep_spin`).
-    spin: protocol::link::spin::AdaptiveSpin,
+    view: ViewLink,
+}
+
+/// What a protocol handler is handed besides its own state: the vehicle it acts on, the link
+/// it answers on, the data folder that keeps what changes, and who the vehicle is.
+pub(crate) struct Io<'a> {
+    /// The vehicle.
+    pub vehicle: &'a mut Vehicle,
+    /// The link.
+    pub link: &'a mut Link,
+    /// The data folder.
+    pub storage: &'a mut Storage,
+    /// Home (the local origin).
+    pub home: Home,
+    /// Our system id.
+    pub system_id: u8,
+}
+
+impl Io<'_> {
+    /// A STATUSTEXT to everyone.
+    pub fn say(&mut self, severity: MavSeverity, text: &str) {
+        say(self.link, severity, text);
+    }
+
+    /// Message `id` of the vehicle now, if it produces it.
+    pub fn build(&self, id: u32) -> Option<MavMessage> {
+        messages::build(
+            id,
+            &Context {
+                vehicle: self.vehicle,
+                home: self.home,
+                system_id: self.system_id,
+                link: self.link.stats(),
+            },
+        )
+    }
+}
+
+/// A STATUSTEXT to everyone on `link`.
+fn say(link: &mut Link, severity: MavSeverity, text: &str) {
+    link.send(&messages::statustext(severity, text));
+}
+
+/// The [`Io`] of a server, its fields borrowed one by one (so a handler field can be borrowed
+/// beside it).
+macro_rules! io {
+    ($s:ident) => {
+        Io {
+            vehicle: &mut $s.vehicle,
+            link: &mut $s.link,
+            storage: &mut $s.storage,
+            home: $s.config.home,
+            system_id: $s.config.system_id,
+        }
+    };
+}
+pub(crate) use io;
+
+/// The [`Context`] the message builders read, of a server's fields one by one.
+macro_rules! context {
+    ($s:ident) => {
+        Context {
+            vehicle: &$s.vehicle,
+            home: $s.config.home,
+            system_id: $s.config.system_id,
+            link: $s.link.stats(),
+        }
+    };
 }
 
 impl Server {
@@ -170,16 +215,8 @@ impl Server {
         link.set_batching(config.batch);
         let mut settings = config.settings.clone();
         settings.simulation.lockstep = config.lockstep;
-        let defaults = settings.clone();
-        let vehicle = Vehicle::new(settings);
-        let (store, loaded) = match &config.data_dir {
-            Some(dir) => {
-                let loaded = storage::load(dir, &defaults, &config.home, config.reset_bad_data)?;
-                let store = crate::store::Store::open_slow(dir, config.data_write_delay)?;
-                (Some(store), loaded)
-            }
-            None => (None, storage::Loaded::default()),
-        };
+        let vehicle = Vehicle::new(settings.clone());
+        let (storage, loaded) = Storage::open(&config, settings)?;
         tracing::info!(
             "vehicle-sim system {} on {} ({}), streaming to {:?}",
             config.system_id,
@@ -191,45 +228,39 @@ impl Server {
             },
             config.remotes
         );
-        let spin = protocol::link::spin::AdaptiveSpin::new(config.lockstep_spin);
-        let ftp = ftp::FtpServer::new(config.data_dir.as_deref());
-        let logs = logs::Logs::new(config.data_dir.as_deref());
-        Self {
+        let server = Self {
             link,
             vehicle,
-            streams: Streams::default(),
-            home: config.home,
-            config,
             counters: Counters::default(),
-            rejects: RejectReports::default(),
-            due: Vec::new(),
-            inbox: Vec::new(),
-            housekept: None,
-            sim_epoch: Instant::now(),
-            transfers: Default::default(),
-            last_lockstep_stamp: None,
-            greet: Vec::new(),
-            ftp,
-            logs,
-            log_stream: None,
-            store,
-            defaults,
-            fence: Vec::new(),
-            rally: Vec::new(),
-            held: Vec::new(),
-            signing_reserved: 0,
-            signing_reported: Default::default(),
-            view: None,
-            spin,
-        }
-        .loaded(loaded)
+            clock: Clocks::new(config.lockstep_spin),
+            telemetry: Telemetry::default(),
+            intake: Intake::default(),
+            missions: Missions::default(),
+            ftp: ftp::FtpServer::new(config.data_dir.as_deref()),
+            logs: logs::Logs::new(config.data_dir.as_deref()),
+            storage,
+            view: ViewLink::default(),
+            config,
+        };
+        server.loaded(loaded)
     }
 
     /// The server with what the data folder held applied.
     fn loaded(mut self, loaded: storage::Loaded) -> Result<Self, Error> {
-        let kept = loaded.signing;
-        self.apply_loaded(loaded);
-        self.start_signing_store(kept)?;
+        let home = self.config.home;
+        if let Some(s) = loaded.settings {
+            self.vehicle.settings = s;
+            self.vehicle.apply_settings();
+        }
+        if !loaded.mission.is_empty() {
+            match crate::mission::Mission::from_items(loaded.mission, &home) {
+                Ok(m) => self.vehicle.set_mission(m),
+                Err(e) => tracing::warn!("stored mission refused: {e:?}"),
+            }
+        }
+        self.missions
+            .restore(loaded.fence, loaded.rally, &mut self.vehicle, &home);
+        self.storage.start_signing(&mut self.link, loaded.signing)?;
         Ok(self)
     }
 
@@ -264,9 +295,10 @@ impl Server {
         // Real time: one timer, re-armed for the next stream message due (no 1 kHz wake-up).
         let wake = tokio::time::sleep_until(epoch.into());
         tokio::pin!(wake);
-        let mut inbox = std::mem::take(&mut self.inbox);
+        // Frames of the last wake-up (reused: receiving allocates nothing).
+        let mut inbox = Vec::new();
         // Announce ourselves at once (MAVSDK never speaks first).
-        self.send_due();
+        self.send_due(None);
         loop {
             let mut received = false;
             tokio::select! {
@@ -287,12 +319,12 @@ impl Server {
                     self.link.send(&hb);
                 }
                 _ = housekeeping.tick(), if lockstep => self.housekeeping(),
-                (generation, error) = storage::next_saved(&mut self.store) => {
-                    self.on_saved(generation, error);
+                (generation, error) = self.storage.next_saved() => {
+                    self.storage.on_saved(generation, error, &mut self.link);
                 }
             }
             self.flush_events();
-            self.publish_view();
+            self.view.publish(&context!(self));
             self.link.flush();
             if lockstep && received && !self.config.lockstep_spin.is_zero() {
                 self.spin_for_setpoints(&mut inbox);
@@ -322,22 +354,8 @@ impl Server {
             self.handle(r);
         }
         self.answer_unknown_commands();
-        self.greet_newcomers();
-    }
-
-    /// One HEARTBEAT to each newcomer the peer table says to greet, to it alone (in lockstep,
-    /// time and every stream stand still until its first setpoint; and a young peer is sent no
-    /// broadcast: `protocol::link::PeerTable`'s policy, no amplifier of spoofed sources).
-    fn greet_newcomers(&mut self) {
-        let mut greet = std::mem::take(&mut self.greet);
-        self.link.take_greetings(&mut greet);
-        if !greet.is_empty() {
-            let hb = messages::heartbeat(&self.vehicle);
-            for &addr in &greet {
-                self.link.send_to(addr, &hb);
-            }
-        }
-        self.greet = greet;
+        self.telemetry
+            .greet_newcomers(&self.vehicle, &mut self.link);
     }
 
     /// Lockstep: the next setpoint usually follows an answer within microseconds, so wait for
@@ -346,39 +364,36 @@ impl Server {
     fn spin_for_setpoints(&mut self, inbox: &mut Vec<protocol::link::Received>) {
         for _ in 0..LOCKSTEP_SPIN_ROUNDS {
             // Adapted to what spinning wins: nothing on a machine whose cores are busy.
-            let budget = self.spin.budget();
+            let budget = self.clock.spin.budget();
             if budget.is_zero() {
                 return;
             }
             if !self.link.spin_recv_into(inbox, budget) {
-                self.spin.lost();
+                self.clock.spin.lost();
                 return;
             }
-            self.spin.won();
+            self.clock.spin.won();
             self.on_frames(inbox);
             self.flush_events();
             self.link.flush();
         }
     }
 
-    /// Protocol timers on the wall clock: mission transfers, signing reports.
+    /// Protocol timers on the wall clock: mission transfers, logs, signing reports.
     fn housekeeping(&mut self) {
-        self.mission_tick();
-        self.logs_tick();
+        let now = self.protocol_now();
+        if self.missions.tick(now, &mut io!(self)) {
+            self.view.lists(&self.missions, &self.vehicle);
+        }
+        self.logs.tick(now, &mut self.link);
         self.report_signing_rejects();
-        self.renew_signing_reserve();
+        self.storage.renew_signing_reserve(&self.link);
     }
 
-    /// The protocol timers' clock (mission-transfer retries and timeouts, housekeeping): in
-    /// real time simulated time as an instant, so at `--speed N` they run N times as fast as
-    /// everything else simulated; in lockstep the wall clock (simulated time may stand still
-    /// while a ground station waits for an answer).
+    /// The protocol timers' clock now ([`Clocks::protocol_now`]).
     fn protocol_now(&self) -> Instant {
-        if self.config.lockstep {
-            Instant::now()
-        } else {
-            self.sim_epoch + Duration::from_secs_f64(self.vehicle.time())
-        }
+        self.clock
+            .protocol_now(self.config.lockstep, self.vehicle.time())
     }
 
     /// The simulated time of the next real-time wake-up: the next stream message due, but no
@@ -391,7 +406,8 @@ impl Server {
         // what a client sees per simulated second is what it sees at N = 1.
         let soonest = t + self.config.tick.as_secs_f64().max(step);
         let latest = t + MAX_WAKE.max(soonest - t);
-        self.streams
+        self.telemetry
+            .streams
             .next_due()
             .map_or(latest, |due| due.clamp(soonest, latest))
     }
@@ -401,14 +417,14 @@ impl Server {
         let Some(stats) = self.link.signing_stats() else {
             return;
         };
-        if let Some(new) = self.signing_reported.due(stats, Instant::now()) {
+        if let Some(new) = self.intake.signing_reported.due(stats, Instant::now()) {
             // Within STATUSTEXT's 50 characters.
             let text = format!(
                 "Signing: rejected {} unsigned, {} bad or replayed",
                 new.unsigned, new.bad
             );
             tracing::warn!("{text}");
-            self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &text);
+            say(&mut self.link, MavSeverity::MAV_SEVERITY_WARNING, &text);
         }
     }
 
@@ -441,7 +457,8 @@ impl Server {
             self.handle(r);
         }
         self.answer_unknown_commands();
-        self.greet_newcomers();
+        self.telemetry
+            .greet_newcomers(&self.vehicle, &mut self.link);
         let dt = 1.0 / self.vehicle.settings.simulation.physics_hz;
         for _ in 0..steps {
             self.step_physics(dt);
@@ -450,9 +467,22 @@ impl Server {
         self.link.flush();
     }
 
+    /// Publishes to the view's board (`--view`): this vehicle's slot, and its lists now.
+    pub fn attach_view(&mut self, publisher: crate::view::Publisher) {
+        self.view.attach(publisher);
+        self.view.lists(&self.missions, &self.vehicle);
+        self.view.publish(&context!(self));
+    }
+
+    /// Publishes this vehicle's frame now, due or not (what the run loop does when one is due;
+    /// public for the view's benchmark).
+    pub fn publish_view_now(&mut self) {
+        self.view.publish_now(&context!(self));
+    }
+
     /// Its home (the local origin).
     pub fn home(&self) -> Home {
-        self.home
+        self.config.home
     }
 
     /// Its MAVLink system id.
@@ -475,11 +505,7 @@ impl Server {
     fn real_time_tick(&mut self, clock: &mut RealTime, dt: f64) {
         // The protocol timers ride on the plant's wake-ups (no wake-up of their own).
         let at = self.protocol_now();
-        if self
-            .housekept
-            .is_none_or(|t| at < t || at - t >= HOUSEKEEPING)
-        {
-            self.housekept = Some(at);
+        if self.clock.housekeeping_due(at, HOUSEKEEPING) {
             self.housekeeping();
         }
         let catch = clock.catch_up(Instant::now(), self.vehicle.time());
@@ -490,15 +516,16 @@ impl Server {
         // Each step's messages carry its own simulated time, however many steps a wake-up runs.
         for _ in 0..catch.steps {
             self.step_physics(dt);
-            self.send_due();
+            self.send_due(None);
         }
     }
 
     fn step_physics(&mut self, dt: f64) {
         self.vehicle.step(dt);
         self.counters.physics_steps += 1;
-        self.logs.after_step(&self.vehicle, self.home);
-        self.sample_log_stream();
+        let home = self.config.home;
+        self.logs.after_step(&self.vehicle, home);
+        self.logs.sample_stream(&self.vehicle, home);
     }
 
     /// Lockstep: one setpoint (from `from`) advances `SIM_LOCKSTEP_DT` and is answered with the
@@ -508,7 +535,7 @@ impl Server {
         let dt = 1.0 / s.physics_hz;
         for _ in 0..clock::lockstep_steps(s.lockstep_dt, s.physics_hz) {
             self.step_physics(dt);
-            self.send_due_except(Some(ODOMETRY_DATA::ID));
+            self.send_due(Some(ODOMETRY_DATA::ID));
         }
         self.lockstep_answer(from);
         self.flush_events();
@@ -522,67 +549,40 @@ impl Server {
         }
     }
 
-    fn context(&self) -> Context<'_> {
-        Context {
-            vehicle: &self.vehicle,
-            home: self.home,
-            system_id: self.config.system_id,
-            link: self.link.stats(),
-        }
-    }
-
     fn build(&self, id: u32) -> Option<MavMessage> {
-        messages::build(id, &self.context())
+        messages::build(id, &context!(self))
     }
 
-    fn send_due(&mut self) {
-        self.send_due_except(None);
+    /// Sends every stream message due at the current simulated time, but `skip`.
+    fn send_due(&mut self, skip: Option<u32>) {
+        self.telemetry
+            .send_due(skip, &context!(self), &mut self.link);
     }
 
-    /// Sends every stream message due at the current simulated time, but `skip` (lockstep
-    /// answers each step with its own ODOMETRY).
-    fn send_due_except(&mut self, skip: Option<u32>) {
-        let mut due = std::mem::take(&mut self.due);
-        due.clear();
-        self.streams.due(self.vehicle.time(), &mut due);
-        for &id in due.iter().filter(|id| Some(**id) != skip) {
-            if let Some(m) = self.build(id) {
-                self.link.send(&m);
-            }
-        }
-        self.due = due;
-    }
-
+    /// What the vehicle has to tell since the last time: STATUSTEXTs (logged too), a HEARTBEAT
+    /// on a change of mode or arming, the mission's progress.
     fn flush_events(&mut self) {
         let mut heartbeat = false;
         let events = self.vehicle.drain_events();
         if !events.is_empty() {
             // An arming by command starts its log now, so its words are in it.
-            self.logs.after_step(&self.vehicle, self.home);
+            self.logs.after_step(&self.vehicle, self.config.home);
         }
         for e in events {
             match e {
                 Event::Text(severity, text) => {
-                    self.logs.text(severity as u8, self.vehicle.time(), &text);
-                    if let Some((s, _)) = &mut self.log_stream {
-                        s.text(severity as u8, self.vehicle.time(), &text);
-                    }
-                    self.status_text(severity, &text);
+                    self.logs.said(severity as u8, self.vehicle.time(), &text);
+                    say(&mut self.link, severity, &text);
                 }
                 Event::StateChanged => heartbeat = true,
-                Event::MissionItemReached(seq) => self.send_item_reached(seq),
-                Event::MissionCurrent => self.send_mission_current(),
+                Event::MissionItemReached(seq) => mission::send_item_reached(&mut self.link, seq),
+                Event::MissionCurrent => mission::send_mission_current(&mut io!(self)),
             }
         }
         if heartbeat {
             let hb = messages::heartbeat(&self.vehicle);
             self.link.send(&hb);
         }
-    }
-
-    fn status_text(&mut self, severity: MavSeverity, text: &str) {
-        let m = messages::statustext(severity, text);
-        self.link.send(&m);
     }
 
     fn identity(&self) -> Identity {

@@ -6,7 +6,8 @@
 //! INT32 parameter is understood too. A refused write is explained by a STATUSTEXT and echoes
 //! the old value.
 
-use super::Server;
+use super::Io;
+use crate::params::Settings;
 use crate::params::{self, PARAMS};
 use mavlink::dialects::common::{
     MavMessage, MavParamType, MavSeverity, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA,
@@ -80,70 +81,70 @@ pub fn param_name(id: &mavlink::types::CharArray<16>) -> String {
     String::from_utf8_lossy(&bytes[..end]).into_owned()
 }
 
-impl Server {
-    /// Answers a PARAM protocol request from `from`.
-    pub(super) fn handle_param(&mut self, request: ParamRequest, from: SocketAddr) {
-        match request {
-            ParamRequest::List => {
-                for i in 0..PARAMS.len() {
-                    let v = self.param_value(i);
-                    self.link.send_to(from, &v);
-                }
-            }
-            ParamRequest::Read(r) => {
-                let index = match &r {
-                    ParamRef::Index(i) => Some(*i).filter(|i| *i < PARAMS.len()),
-                    ParamRef::Name(name) => params::index_of(name),
-                };
-                match index {
-                    Some(i) => {
-                        let v = self.param_value(i);
-                        self.link.send_to(from, &v);
-                    }
-                    None => tracing::debug!("PARAM_REQUEST_READ for unknown {r:?}"),
-                }
-            }
-            ParamRequest::Set { name, value } => self.set_param(&name, value, from),
-        }
-    }
-
-    fn set_param(&mut self, name: &str, value: f64, from: SocketAddr) {
-        match self.vehicle.settings.set(name, value) {
-            Ok(i) => {
-                self.vehicle.apply_settings();
-                tracing::info!("{name} = {value}");
-                // Everyone hears a changed value (PX4 broadcasts it), once it is on disk.
-                let v = self.param_value(i);
-                match self.save_params() {
-                    Some(generation) => self.after_saved(generation, None, v),
-                    None => self.link.send(&v),
-                }
-            }
-            Err(e) => {
-                self.status_text(
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("Param refused: {e}"),
-                );
-                // Echo the old value so the sender knows it did not take.
-                if let Some(i) = params::index_of(name) {
-                    let v = self.param_value(i);
-                    self.link.send_to(from, &v);
-                }
+/// Answers a PARAM protocol request from `from`: reads from `io`'s vehicle, writes to it (each
+/// change kept in the data folder, its PARAM_VALUE sent to everyone once on disk).
+pub fn handle(request: ParamRequest, from: SocketAddr, io: &mut Io) {
+    match request {
+        ParamRequest::List => {
+            for i in 0..PARAMS.len() {
+                let v = value(&io.vehicle.settings, i);
+                io.link.send_to(from, &v);
             }
         }
+        ParamRequest::Read(r) => {
+            let index = match &r {
+                ParamRef::Index(i) => Some(*i).filter(|i| *i < PARAMS.len()),
+                ParamRef::Name(name) => params::index_of(name),
+            };
+            match index {
+                Some(i) => {
+                    let v = value(&io.vehicle.settings, i);
+                    io.link.send_to(from, &v);
+                }
+                None => tracing::debug!("PARAM_REQUEST_READ for unknown {r:?}"),
+            }
+        }
+        ParamRequest::Set { name, value } => set(&name, value, from, io),
     }
+}
 
-    fn param_value(&self, i: usize) -> MavMessage {
-        let p = &PARAMS[i];
-        let (param_value, param_type) = encode(p.name, self.vehicle.settings.get(i).unwrap_or(0.0));
-        MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
-            param_value,
-            param_count: PARAMS.len() as u16,
-            param_index: i as u16,
-            param_id: p.name.into(),
-            param_type,
-        })
+fn set(name: &str, new: f64, from: SocketAddr, io: &mut Io) {
+    match io.vehicle.settings.set(name, new) {
+        Ok(i) => {
+            io.vehicle.apply_settings();
+            tracing::info!("{name} = {new}");
+            // Everyone hears a changed value (PX4 broadcasts it), once it is on disk.
+            let v = value(&io.vehicle.settings, i);
+            match io.storage.save_params(&io.vehicle.settings) {
+                Some(generation) => io.storage.after_saved(generation, None, v, io.link),
+                None => io.link.send(&v),
+            }
+        }
+        Err(e) => {
+            io.say(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Param refused: {e}"),
+            );
+            // Echo the old value so the sender knows it did not take.
+            if let Some(i) = params::index_of(name) {
+                let v = value(&io.vehicle.settings, i);
+                io.link.send_to(from, &v);
+            }
+        }
     }
+}
+
+/// PARAM_VALUE of parameter `i` of `settings`.
+fn value(settings: &Settings, i: usize) -> MavMessage {
+    let p = &PARAMS[i];
+    let (param_value, param_type) = encode(p.name, settings.get(i).unwrap_or(0.0));
+    MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+        param_value,
+        param_count: PARAMS.len() as u16,
+        param_index: i as u16,
+        param_id: p.name.into(),
+        param_type,
+    })
 }
 
 /// A parameter's value on the wire: INT32 bytewise for PX4's integer parameters, else REAL32.

@@ -2,8 +2,10 @@
 //! time one step); a rejected one changes nothing, is counted, and is reported by a STATUSTEXT
 //! at most once a second (with how many were rejected since the last report).
 
-use super::Server;
+use super::Counters;
+use crate::vehicle::Vehicle;
 use mavlink::dialects::common::MavSeverity;
+use protocol::link::Link;
 use protocol::setpoint::{Setpoint, SetpointError};
 use std::net::SocketAddr;
 use std::time::Instant;
@@ -39,49 +41,85 @@ impl RejectReports {
     }
 }
 
-impl Server {
+/// A setpoint as parsed: its message's name, its timestamp (µs; 0 none) and the setpoint or why
+/// it does not hold.
+pub type Incoming = (&'static str, u64, Result<Setpoint, SetpointError>);
+
+/// What became of a setpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Taken {
+    /// In force now (in lockstep: time advances one period).
+    Accepted,
+    /// A lockstep repeat: answered again, time not advanced.
+    Repeat,
+    /// Refused: nothing changed (counted, and reported at most once a second).
+    Rejected,
+}
+
+/// The setpoint intake's state: the rejections' rate limit and, in lockstep, the last setpoint
+/// run.
+#[derive(Debug, Clone, Default)]
+pub struct Intake {
+    rejects: RejectReports,
+    /// The kind, timestamp and sender of the last lockstep setpoint (a repeat is answered, not
+    /// run).
+    last_step: Option<LastStep>,
+    /// Signing rejections reported so far, and when.
+    pub signing_reported: protocol::signing::RejectReports,
+}
+
+impl Intake {
     /// A setpoint message from `source`, validated by `protocol::setpoint` (`kind` names it in
-    /// the logs). In lockstep each one advances the vehicle one period and is answered with the
-    /// new ODOMETRY, except a repeat: a setpoint of the same kind from the same sender whose
-    /// non-zero timestamp is not newer than the last one run, by less than [`REPEAT_WINDOW_US`]
-    /// (a client resending because an answer was lost, or a resend overtaken by its successor).
-    /// A repeat does not advance time again; it only has the answer sent again. Another sender
-    /// (a new client), a timestamp further back (a client starting its stamps again) and 0 ("no
-    /// timestamp") are run.
-    pub(super) fn on_setpoint(
+    /// the logs), into `vehicle`. In lockstep each one advances the vehicle one period and is
+    /// answered with the new ODOMETRY (the caller's, on [`Taken::Accepted`]), except a repeat:
+    /// a setpoint of the same kind from the same sender whose non-zero timestamp is not newer
+    /// than the last one run, by less than [`REPEAT_WINDOW_US`] (a client resending because an
+    /// answer was lost, or a resend overtaken by its successor). A repeat does not advance time
+    /// again; it only has the answer sent again. Another sender (a new client), a timestamp
+    /// further back (a client starting its stamps again) and 0 ("no timestamp") are run.
+    pub fn setpoint(
         &mut self,
-        kind: &'static str,
-        stamp: u64,
-        s: Result<Setpoint, SetpointError>,
+        (kind, stamp, s): Incoming,
         source: Source,
-    ) {
+        lockstep: bool,
+        vehicle: &mut Vehicle,
+        counters: &mut Counters,
+        link: &mut Link,
+    ) -> Taken {
         match s {
             Ok(s) => {
-                if self.config.lockstep {
-                    if is_repeat(self.last_lockstep_stamp, kind, stamp, source) {
-                        self.counters.lockstep_repeats += 1;
-                        self.lockstep_answer(source.0);
-                        return;
+                if lockstep {
+                    if is_repeat(self.last_step, kind, stamp, source) {
+                        counters.lockstep_repeats += 1;
+                        return Taken::Repeat;
                     }
-                    self.last_lockstep_stamp = Some((kind, stamp, source));
+                    self.last_step = Some((kind, stamp, source));
                 }
-                self.counters.setpoints_accepted += 1;
-                self.vehicle.accept_setpoint(s);
-                if self.config.lockstep {
-                    self.lockstep_advance(source.0);
-                }
+                counters.setpoints_accepted += 1;
+                vehicle.accept_setpoint(s);
+                Taken::Accepted
             }
-            Err(e) => self.on_rejected(kind, &e.to_string()),
+            Err(e) => {
+                self.rejected(kind, &e.to_string(), counters, link);
+                Taken::Rejected
+            }
         }
     }
 
     /// A setpoint or input of `kind` that does not hold, and why: nothing changes; counted, and
     /// reported by a STATUSTEXT at most once a second.
-    pub(super) fn on_rejected(&mut self, kind: &'static str, why: &str) {
-        self.counters.setpoints_rejected += 1;
+    pub fn rejected(
+        &mut self,
+        kind: &'static str,
+        why: &str,
+        counters: &mut Counters,
+        link: &mut Link,
+    ) {
+        counters.setpoints_rejected += 1;
         tracing::debug!("{kind} rejected: {why}");
         if let Some(n) = self.rejects.note(Instant::now()) {
-            self.status_text(
+            super::say(
+                link,
                 MavSeverity::MAV_SEVERITY_WARNING,
                 &format!("{n} setpoint(s) rejected: {why}"),
             );

@@ -1,11 +1,10 @@
 //! The data folder on the link's side ([`crate::store`]): what is loaded at start, what is
 //! written when it changes, and the acknowledgments held until their write is on disk.
 
-use super::Server;
-use crate::mission::Mission;
 use crate::params::{Settings, PARAMS};
 use crate::store::{self, format, Store, StoreError};
 use mavlink::dialects::common::{MavMessage, MavMissionType, MISSION_ITEM_INT_DATA};
+use protocol::link::Link;
 use std::net::SocketAddr;
 use std::path::Path;
 
@@ -113,43 +112,69 @@ pub fn signing_text(timestamp: u64) -> String {
     format!("# No signed frame of this vehicle is stamped at or below this after a restart (10 us since 2015).\ntimestamp = {timestamp}\n")
 }
 
-impl Server {
-    /// Applies what was loaded to a new server.
-    pub(super) fn apply_loaded(&mut self, loaded: Loaded) {
-        if let Some(s) = loaded.settings {
-            self.vehicle.settings = s;
-            self.vehicle.apply_settings();
-        }
-        if !loaded.mission.is_empty() {
-            match Mission::from_items(loaded.mission, &self.home) {
-                Ok(m) => self.vehicle.set_mission(m),
-                Err(e) => tracing::warn!("stored mission refused: {e:?}"),
+/// The data folder's writer, the defaults, and the acknowledgments held until on disk.
+#[derive(Debug)]
+pub struct Storage {
+    /// The data folder's writer (`None`: keep nothing).
+    store: Option<Store>,
+    /// The settings before anything stored was applied: what "changed" is measured from, and
+    /// what PREFLIGHT_STORAGE resets to.
+    defaults: Settings,
+    /// Acknowledgments waiting for their write.
+    held: Vec<Held>,
+    /// The signing timestamp on disk.
+    signing_reserved: u64,
+}
+
+impl Storage {
+    /// The data folder of `config` opened (none: nothing kept), and what it held, checked
+    /// against `defaults`.
+    pub fn open(config: &crate::Config, defaults: Settings) -> Result<(Self, Loaded), StoreError> {
+        let (store, loaded) = match &config.data_dir {
+            Some(dir) => {
+                let loaded = load(dir, &defaults, &config.home, config.reset_bad_data)?;
+                let store = Store::open_slow(dir, config.data_write_delay)?;
+                (Some(store), loaded)
             }
-        }
-        self.fence = loaded.fence;
-        self.rally = loaded.rally;
-        self.enforce_lists();
-        self.view_lists();
+            None => (None, Loaded::default()),
+        };
+        let storage = Self {
+            store,
+            defaults,
+            held: Vec::new(),
+            signing_reserved: 0,
+        };
+        Ok((storage, loaded))
+    }
+
+    /// The settings before anything stored was applied.
+    pub fn defaults(&self) -> &Settings {
+        &self.defaults
+    }
+
+    /// The data folder, if there is one.
+    pub fn dir(&self) -> Option<&Path> {
+        self.store.as_ref().map(|s| s.dir())
     }
 
     /// Signing with a data folder: our timestamps continue after the kept one, and a new one,
     /// [`SIGNING_RESERVE`] ahead, is on disk before the first frame goes out.
-    pub(super) fn start_signing_store(&mut self, kept: Option<u64>) -> Result<(), StoreError> {
-        let (Some(store), Some(_)) = (&self.store, self.link.signing_last_sent()) else {
+    pub fn start_signing(&mut self, link: &mut Link, kept: Option<u64>) -> Result<(), StoreError> {
+        let (Some(store), Some(_)) = (&self.store, link.signing_last_sent()) else {
             return Ok(());
         };
         let kept = kept.unwrap_or(0);
-        self.link.restore_signing(kept);
+        link.restore_signing(kept);
         let reserved = kept.max(protocol::signing::wall_timestamp()) + SIGNING_RESERVE;
         store::write_atomic(store.dir(), store::SIGNING, &signing_text(reserved))?;
         self.signing_reserved = reserved;
         Ok(())
     }
 
-    /// Keeps the stored signing timestamp [`SIGNING_RESERVE`] ahead of our last one (half of it
-    /// used: a new one written, long before it is reached).
-    pub(super) fn renew_signing_reserve(&mut self) {
-        let Some(last) = self.link.signing_last_sent() else {
+    /// Keeps the stored signing timestamp [`SIGNING_RESERVE`] ahead of `link`'s last one (half
+    /// of it used: a new one written, long before it is reached).
+    pub fn renew_signing_reserve(&mut self, link: &Link) {
+        let Some(last) = link.signing_last_sent() else {
             return;
         };
         if last + SIGNING_RESERVE / 2 < self.signing_reserved {
@@ -161,53 +186,57 @@ impl Server {
         }
     }
 
-    /// Writes the parameters that differ from the defaults; the generation to wait for.
-    pub(super) fn save_params(&mut self) -> Option<u64> {
+    /// Writes the parameters of `settings` that differ from the defaults; the generation to
+    /// wait for.
+    pub fn save_params(&mut self, settings: &Settings) -> Option<u64> {
         let store = self.store.as_mut()?;
         let changed: Vec<(&str, f64)> = PARAMS
             .iter()
             .enumerate()
             .filter_map(|(i, p)| {
-                let v = self.vehicle.settings.get(i)?;
+                let v = settings.get(i)?;
                 (self.defaults.get(i) != Some(v)).then_some((p.name, v))
             })
             .collect();
         Some(store.write(store::PARAMS, format::params_text(&changed)))
     }
 
-    /// Writes the list of `kind` (mission, fence or rally); the generation to wait for.
-    pub(super) fn save_list(&mut self, kind: MavMissionType) -> Option<u64> {
-        let (name, items) = match kind {
-            MavMissionType::MAV_MISSION_TYPE_MISSION => {
-                (store::MISSION, &self.vehicle.mission().items)
-            }
-            MavMissionType::MAV_MISSION_TYPE_FENCE => (store::FENCE, &self.fence),
-            MavMissionType::MAV_MISSION_TYPE_RALLY => (store::RALLY, &self.rally),
+    /// Writes `items` as the list of `kind` (mission, fence or rally); the generation to wait
+    /// for.
+    pub fn save_list(
+        &mut self,
+        kind: MavMissionType,
+        items: &[MISSION_ITEM_INT_DATA],
+    ) -> Option<u64> {
+        let name = match kind {
+            MavMissionType::MAV_MISSION_TYPE_MISSION => store::MISSION,
+            MavMissionType::MAV_MISSION_TYPE_FENCE => store::FENCE,
+            MavMissionType::MAV_MISSION_TYPE_RALLY => store::RALLY,
             _ => return None,
         };
         let text = format::plan_text(items);
         Some(self.store.as_mut()?.write(name, text))
     }
 
-    /// Sends `m` (to `to`, or everyone) once generation `generation` is on disk: now if it is.
-    pub(super) fn after_saved(&mut self, generation: u64, to: Option<SocketAddr>, m: MavMessage) {
+    /// Sends `m` on `link` (to `to`, or everyone) once generation `generation` is on disk: now
+    /// if it is.
+    pub fn after_saved(
+        &mut self,
+        generation: u64,
+        to: Option<SocketAddr>,
+        m: MavMessage,
+        link: &mut Link,
+    ) {
         if self.store.as_ref().is_none_or(|s| s.is_durable(generation)) {
-            self.send_held(to, &m);
+            send_held(link, to, &m);
         } else {
             self.held.push((generation, to, m));
         }
     }
 
-    fn send_held(&mut self, to: Option<SocketAddr>, m: &MavMessage) {
-        match to {
-            Some(a) => self.link.send_to(a, m),
-            None => self.link.send(m),
-        }
-    }
-
     /// The writer reported `generation` on disk (or failed: `error`): the acknowledgments it
     /// held go out (after a failure, with a warning: the change holds until the restart).
-    pub(super) fn on_saved(&mut self, generation: u64, error: Option<String>) {
+    pub fn on_saved(&mut self, generation: u64, error: Option<String>, link: &mut Link) {
         let Some(store) = &mut self.store else {
             return;
         };
@@ -215,7 +244,8 @@ impl Server {
         if let Some(e) = error {
             let text = format!("Storage: {e}");
             let text: String = text.chars().take(50).collect();
-            self.status_text(
+            super::say(
+                link,
                 mavlink::dialects::common::MavSeverity::MAV_SEVERITY_ERROR,
                 &text,
             );
@@ -223,21 +253,28 @@ impl Server {
         let held = std::mem::take(&mut self.held);
         for (g, to, m) in held {
             if g <= durable {
-                self.send_held(to, &m);
+                send_held(link, to, &m);
             } else {
                 self.held.push((g, to, m));
             }
         }
     }
+
+    /// The next report of the writer thread (never, without a store or once it is gone).
+    pub async fn next_saved(&mut self) -> (u64, Option<String>) {
+        match &mut self.store {
+            Some(s) => match s.saved.recv().await {
+                Some(r) => r,
+                None => std::future::pending().await,
+            },
+            None => std::future::pending().await,
+        }
+    }
 }
 
-/// The next report of the writer thread (never, without a store or once it is gone).
-pub async fn next_saved(store: &mut Option<Store>) -> (u64, Option<String>) {
-    match store {
-        Some(s) => match s.saved.recv().await {
-            Some(r) => r,
-            None => std::future::pending().await,
-        },
-        None => std::future::pending().await,
+fn send_held(link: &mut Link, to: Option<SocketAddr>, m: &MavMessage) {
+    match to {
+        Some(a) => link.send_to(a, m),
+        None => link.send(m),
     }
 }

@@ -1,9 +1,12 @@
 //! The telemetry scheduler: default rates from the contract, changeable with
 //! SET_MESSAGE_INTERVAL, paced by simulated time.
 
-use super::messages::producible;
+use super::messages::{build, heartbeat, producible, Context};
+use crate::vehicle::Vehicle;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
+use protocol::link::Link;
+use std::net::SocketAddr;
 
 /// Default rates (Hz) of the contract's streams (DESIGN.md, "Messages").
 pub const DEFAULT_RATES: &[(u32, f64)] = &[
@@ -131,6 +134,45 @@ impl Streams {
                 if s.next_due <= now {
                     s.next_due = now + interval;
                 }
+            }
+        }
+    }
+}
+
+/// What goes out on the clock: the streams, and the greeting of newcomers (buffers reused, so
+/// sending allocates nothing).
+#[derive(Debug, Default)]
+pub struct Telemetry {
+    /// The streams' intervals and due times.
+    pub streams: Streams,
+    due: Vec<u32>,
+    greet: Vec<SocketAddr>,
+}
+
+impl Telemetry {
+    /// Sends every stream message due at the vehicle's simulated time, but `skip` (lockstep
+    /// answers each step with its own ODOMETRY).
+    pub fn send_due(&mut self, skip: Option<u32>, c: &Context, link: &mut Link) {
+        self.due.clear();
+        self.streams.due(c.vehicle.time(), &mut self.due);
+        for &id in self.due.iter().filter(|id| Some(**id) != skip) {
+            if let Some(m) = build(id, c) {
+                link.send(&m);
+            }
+        }
+    }
+
+    /// One HEARTBEAT of `vehicle` to each newcomer the peer table says to greet, to it alone (in
+    /// lockstep, time and every stream stand still until its first setpoint; and a young peer is
+    /// sent no broadcast: `protocol::link::PeerTable`'s policy, no amplifier of spoofed
+    /// sources).
+    pub fn greet_newcomers(&mut self, vehicle: &Vehicle, link: &mut Link) {
+        self.greet.clear();
+        link.take_greetings(&mut self.greet);
+        if !self.greet.is_empty() {
+            let hb = heartbeat(vehicle);
+            for &addr in &self.greet {
+                link.send_to(addr, &hb);
             }
         }
     }

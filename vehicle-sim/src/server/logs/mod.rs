@@ -12,11 +12,14 @@ pub mod stream;
 use crate::home::Home;
 use crate::ulog::{topics::Snapshot, FlightLog, LogInfo};
 use crate::vehicle::Vehicle;
+use ::protocol::link::Link;
+use mavlink::dialects::common::MavMessage;
 use protocol::{Entry, LogFiles, LogServer, Refused, Request};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 /// Pending log bytes written out once they reach this, bytes (and at each housekeeping).
 const WRITE_AT: usize = 64 * 1024;
@@ -50,6 +53,8 @@ pub struct Logs {
     broken: bool,
     /// Logs that could not be opened or written.
     failures: u32,
+    /// The log streamed (MAV_CMD_LOGGING_START) and to whom.
+    stream: Option<(stream::LogStream, SocketAddr)>,
 }
 
 impl Logs {
@@ -65,6 +70,7 @@ impl Logs {
             disarmed_once: false,
             broken: false,
             failures: 0,
+            stream: None,
         }
     }
 
@@ -185,7 +191,7 @@ impl Logs {
     pub fn handle(
         &mut self,
         request: Request,
-        from: std::net::SocketAddr,
+        from: SocketAddr,
     ) -> Result<Vec<mavlink::dialects::common::LOG_ENTRY_DATA>, Refused> {
         // What is written so far is what a listing sees.
         self.write_out();
@@ -283,92 +289,101 @@ impl LogFiles for Logs {
 /// about 460 kB/s: MAVSDK's chunk of 512 in two ticks.
 pub const LOG_BURST: usize = 256;
 
-impl super::Server {
+impl Logs {
     /// A log-protocol request from `from`: the listing's LOG_ENTRYs at once, a download's first
     /// burst at once.
-    pub(super) fn handle_log(&mut self, request: Request, from: std::net::SocketAddr) {
-        match self.logs.handle(request, from) {
+    pub fn handle_request(&mut self, request: Request, from: SocketAddr, link: &mut Link) {
+        match self.handle(request, from) {
             Ok(entries) => {
                 for e in entries {
-                    self.link
-                        .send_to(from, &mavlink::dialects::common::MavMessage::LOG_ENTRY(e));
+                    link.send_to(from, &MavMessage::LOG_ENTRY(e));
                 }
                 if matches!(request, Request::Data { .. }) {
-                    self.send_log_data();
+                    self.send_data(link);
                 }
             }
             Err(e) => tracing::info!("log request from {from} dropped: {e}"),
         }
     }
 
-    /// Housekeeping: what is logged goes to disk; the download and the stream go on.
-    pub(super) fn logs_tick(&mut self) {
-        if self.logs.ending() {
-            self.logs.close();
+    /// Housekeeping at `now` (the protocol timers' clock): what is logged goes to disk; the
+    /// downloads and the stream go on.
+    pub fn tick(&mut self, now: Instant, link: &mut Link) {
+        if self.ending() {
+            self.close();
         }
-        self.logs.write_out();
-        self.send_log_data();
-        self.send_log_stream();
+        self.write_out();
+        self.send_data(link);
+        self.send_stream(now, link);
     }
 
-    /// MAV_CMD_LOGGING_START from `from` (system, component `target`): a new log streamed to it
-    /// (one stream at a time, as PX4 has; a second request takes it over).
-    pub(super) fn start_log_stream(&mut self, from: std::net::SocketAddr, target: (u8, u8)) {
-        let s = Snapshot {
-            vehicle: &self.vehicle,
-            home: self.home,
-        };
+    /// MAV_CMD_LOGGING_START from `from` (system, component `target`): a new log of `vehicle`
+    /// streamed to it (one stream at a time, as PX4 has; a second request takes it over).
+    pub fn start_stream(
+        &mut self,
+        from: SocketAddr,
+        target: (u8, u8),
+        vehicle: &Vehicle,
+        home: Home,
+    ) {
+        let s = Snapshot { vehicle, home };
         tracing::info!("log streaming to {from}");
-        self.log_stream = Some((
+        self.stream = Some((
             stream::LogStream::start(&s, &LogInfo::default(), target),
             from,
         ));
     }
 
+    /// MAV_CMD_LOGGING_STOP.
+    pub fn stop_stream(&mut self) {
+        self.stream = None;
+    }
+
     /// After a physics step: the stream's samples.
-    pub(super) fn sample_log_stream(&mut self) {
-        if let Some((stream, _)) = &mut self.log_stream {
-            stream.sample(&Snapshot {
-                vehicle: &self.vehicle,
-                home: self.home,
-            });
+    pub fn sample_stream(&mut self, vehicle: &Vehicle, home: Home) {
+        if let Some((stream, _)) = &mut self.stream {
+            stream.sample(&Snapshot { vehicle, home });
         }
     }
 
-    /// LOGGING_ACK: the next reliable piece goes at once.
-    pub(super) fn on_logging_ack(&mut self, sequence: u16) {
-        if let Some((stream, _)) = &mut self.log_stream {
+    /// A STATUSTEXT at `t` (s), in the log being written and the one streamed.
+    pub fn said(&mut self, severity: u8, t: f64, text: &str) {
+        self.text(severity, t, text);
+        if let Some((s, _)) = &mut self.stream {
+            s.text(severity, t, text);
+        }
+    }
+
+    /// LOGGING_ACK at `now`: the next reliable piece goes at once.
+    pub fn on_ack(&mut self, sequence: u16, now: Instant, link: &mut Link) {
+        if let Some((stream, _)) = &mut self.stream {
             stream.on_ack(sequence);
         }
-        self.send_log_stream();
+        self.send_stream(now, link);
     }
 
-    fn send_log_stream(&mut self) {
-        let now = self.protocol_now();
-        let Some((stream, to)) = &mut self.log_stream else {
+    fn send_stream(&mut self, now: Instant, link: &mut Link) {
+        let Some((stream, to)) = &mut self.stream else {
             return;
         };
         let to = *to;
         let pieces = stream.pump(now, LOG_BURST);
         if stream.failed() {
             tracing::warn!("log streaming to {to}: no acknowledgment, stopped");
-            self.log_stream = None;
+            self.stream = None;
         }
         for p in pieces {
             let m = match p {
-                stream::Piece::Acked(a) => {
-                    mavlink::dialects::common::MavMessage::LOGGING_DATA_ACKED(a)
-                }
-                stream::Piece::Data(d) => mavlink::dialects::common::MavMessage::LOGGING_DATA(d),
+                stream::Piece::Acked(a) => MavMessage::LOGGING_DATA_ACKED(a),
+                stream::Piece::Data(d) => MavMessage::LOGGING_DATA(d),
             };
-            self.link.send_to(to, &m);
+            link.send_to(to, &m);
         }
     }
 
-    fn send_log_data(&mut self) {
-        for (to, d) in self.logs.pump(LOG_BURST) {
-            self.link
-                .send_to(to, &mavlink::dialects::common::MavMessage::LOG_DATA(d));
+    fn send_data(&mut self, link: &mut Link) {
+        for (to, d) in self.pump(LOG_BURST) {
+            link.send_to(to, &MavMessage::LOG_DATA(d));
         }
     }
 }

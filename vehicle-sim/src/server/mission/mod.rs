@@ -2,15 +2,20 @@
 //! through [`transfer`], and the vehicle's mission replaced when an upload
 //! completes. Also MISSION_CURRENT and MISSION_ITEM_REACHED.
 
-use super::Server;
+use super::sessions::PerPeer;
+use super::Io;
 pub mod legacy;
 pub mod transfer;
 
+use crate::home::Home;
 use crate::mission::{step_of, Mission};
+use crate::vehicle::Vehicle;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
+use protocol::link::Link;
 use protocol::link::Received;
-use transfer::{ack, Out, Partner};
+use std::time::Instant;
+use transfer::{ack, Out, Partner, Transfer};
 
 /// A mission-protocol message addressed to us.
 #[derive(Debug, Clone, PartialEq)]
@@ -159,22 +164,6 @@ pub(super) fn validate(
     }
 }
 
-/// The stored items of `kind` (mission, fence, rally; none for another type), borrowed field
-/// by field so the transfer can be borrowed beside them.
-pub(super) fn list<'a>(
-    vehicle: &'a crate::vehicle::Vehicle,
-    fence: &'a [MISSION_ITEM_INT_DATA],
-    rally: &'a [MISSION_ITEM_INT_DATA],
-    kind: MavMissionType,
-) -> &'a [MISSION_ITEM_INT_DATA] {
-    match kind {
-        MavMissionType::MAV_MISSION_TYPE_MISSION => &vehicle.mission().items,
-        MavMissionType::MAV_MISSION_TYPE_FENCE => fence,
-        MavMissionType::MAV_MISSION_TYPE_RALLY => rally,
-        _ => &[],
-    }
-}
-
 fn partner_of(r: &Received) -> Partner {
     let (system_id, component_id) = r.sender();
     Partner {
@@ -184,13 +173,53 @@ fn partner_of(r: &Received) -> Partner {
     }
 }
 
-impl Server {
-    /// Carries out a mission request from the sender of `r`.
-    pub(super) fn handle_mission(&mut self, request: MissionRequest, r: &Received) {
+/// The three lists the protocol serves (the mission's own items are the vehicle's) and the
+/// transfers under way, one a peer.
+#[derive(Debug, Default)]
+pub struct Missions {
+    /// Mission, fence and rally transfers, one a peer.
+    transfers: PerPeer<Transfer>,
+    /// The geofence's items, as uploaded (enforced by the vehicle's failsafe).
+    fence: Vec<MISSION_ITEM_INT_DATA>,
+    /// The rally points' items, as uploaded.
+    rally: Vec<MISSION_ITEM_INT_DATA>,
+}
+
+impl Missions {
+    /// The stored items of `kind` (mission, fence, rally; none for another type).
+    pub fn list<'a>(
+        &'a self,
+        vehicle: &'a Vehicle,
+        kind: MavMissionType,
+    ) -> &'a [MISSION_ITEM_INT_DATA] {
+        list(vehicle, &self.fence, &self.rally, kind)
+    }
+
+    /// The fence and rally items loaded from the data folder, given to `vehicle` to enforce.
+    pub fn restore(
+        &mut self,
+        fence: Vec<MISSION_ITEM_INT_DATA>,
+        rally: Vec<MISSION_ITEM_INT_DATA>,
+        vehicle: &mut Vehicle,
+        home: &Home,
+    ) {
+        (self.fence, self.rally) = (fence, rally);
+        self.enforce(vehicle, home);
+    }
+
+    /// Carries out a mission request from the sender of `r` at `now` (the protocol timers'
+    /// clock). `true` when a list changed.
+    pub fn handle(
+        &mut self,
+        request: MissionRequest,
+        r: &Received,
+        now: Instant,
+        io: &mut Io,
+    ) -> bool {
         let partner = partner_of(r);
-        let now = self.protocol_now();
-        let home = self.home;
+        let home = io.home;
         let transfer = self.transfers.of(partner.addr);
+        let items = |kind| list(io.vehicle, &self.fence, &self.rally, kind);
         let outs = match request {
             MissionRequest::Count {
                 count,
@@ -211,78 +240,64 @@ impl Server {
                 }
             }
             MissionRequest::RequestList { mission_type } => {
-                let items = list(&self.vehicle, &self.fence, &self.rally, mission_type);
-                transfer.request_list(partner, mission_type, items, now)
+                transfer.request_list(partner, mission_type, items(mission_type), now)
             }
             MissionRequest::Request { seq, int } => {
                 transfer.use_int(int);
                 let kind = transfer.sending();
-                let items = list(&self.vehicle, &self.fence, &self.rally, kind);
-                transfer.request(partner, seq, kind, items, now)
+                transfer.request(partner, seq, kind, items(kind), now)
             }
             MissionRequest::Ack { result } => transfer.partner_ack(partner, result, now),
-            MissionRequest::ClearAll { mission_type } => self.clear_all(partner, mission_type),
+            MissionRequest::ClearAll { mission_type } => clear_all(partner, mission_type),
             MissionRequest::SetCurrent { seq } => {
-                if let Err(e) = self.vehicle.set_mission_current(seq as usize) {
-                    self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &e.to_string());
+                if let Err(e) = io.vehicle.set_mission_current(seq as usize) {
+                    io.say(MavSeverity::MAV_SEVERITY_WARNING, &e.to_string());
                 }
-                self.send_mission_current();
+                send_mission_current(io);
                 Vec::new()
             }
         };
-        self.carry_out(partner, outs);
-        self.flush_events();
-    }
-
-    fn clear_all(&mut self, partner: Partner, mission_type: MavMissionType) -> Vec<Out> {
-        use MavMissionType::*;
-        let all = mission_type == MAV_MISSION_TYPE_ALL;
-        let mut outs = Vec::new();
-        for kind in [
-            MAV_MISSION_TYPE_MISSION,
-            MAV_MISSION_TYPE_FENCE,
-            MAV_MISSION_TYPE_RALLY,
-        ] {
-            if all || kind == mission_type {
-                outs.push(Out::Upload(kind, Vec::new()));
-            }
-        }
-        outs.push(ack(
-            &partner,
-            MavMissionResult::MAV_MISSION_ACCEPTED,
-            mission_type,
-        ));
-        outs
+        self.carry_out(partner, outs, io)
     }
 
     /// Sends the replies; makes a completed upload the list of its type, stored: the
-    /// MISSION_ACK of a stored change goes out once it is on disk ([`crate::store`]).
-    pub(super) fn carry_out(&mut self, partner: Partner, outs: Vec<Out>) {
-        let mut stored = None;
+    /// MISSION_ACK of a stored change goes out once it is on disk ([`crate::store`]). `true`
+    /// when a list changed.
+    fn carry_out(&mut self, partner: Partner, outs: Vec<Out>, io: &mut Io) -> bool {
+        let (mut stored, mut changed) = (None, false);
         for out in outs {
             match out {
                 Out::Reply(m) => match (stored, &m) {
                     (Some(generation), MavMessage::MISSION_ACK(_)) => {
-                        self.after_saved(generation, Some(partner.addr), m);
+                        io.storage
+                            .after_saved(generation, Some(partner.addr), m, io.link);
                     }
-                    _ => self.link.send_to(partner.addr, &m),
+                    _ => io.link.send_to(partner.addr, &m),
                 },
                 Out::Upload(kind, items) => {
-                    if self.replace_list(kind, items) {
-                        stored = self.save_list(kind);
+                    if self.replace_list(kind, items, io) {
+                        changed = true;
+                        let items = list(io.vehicle, &self.fence, &self.rally, kind);
+                        stored = io.storage.save_list(kind, items);
                     }
                 }
             }
         }
+        changed
     }
 
     /// Makes `items` the list of `kind`; false if refused (the list stays).
-    fn replace_list(&mut self, kind: MavMissionType, items: Vec<MISSION_ITEM_INT_DATA>) -> bool {
+    fn replace_list(
+        &mut self,
+        kind: MavMissionType,
+        items: Vec<MISSION_ITEM_INT_DATA>,
+        io: &mut Io,
+    ) -> bool {
         let n = items.len();
         match kind {
             MavMissionType::MAV_MISSION_TYPE_MISSION => {
-                match Mission::from_items(items, &self.home) {
-                    Ok(mission) => self.vehicle.set_mission(mission),
+                match Mission::from_items(items, &io.home) {
+                    Ok(mission) => io.vehicle.set_mission(mission),
                     // Each item was validated as it came; this cannot fail, but if it did the
                     // previous mission would stay.
                     Err(e) => {
@@ -295,15 +310,14 @@ impl Server {
             MavMissionType::MAV_MISSION_TYPE_RALLY => self.rally = items,
             _ => return false,
         }
-        self.enforce_lists();
-        self.view_lists();
+        self.enforce(io.vehicle, &io.home);
         if n > 0 {
             let what = match kind {
                 MavMissionType::MAV_MISSION_TYPE_MISSION => "Mission",
                 MavMissionType::MAV_MISSION_TYPE_FENCE => "Geofence",
                 _ => "Rally points",
             };
-            self.status_text(
+            io.say(
                 MavSeverity::MAV_SEVERITY_INFO,
                 &format!("{what} uploaded: {n} items"),
             );
@@ -311,46 +325,84 @@ impl Server {
         true
     }
 
-    /// Gives the vehicle the fence to enforce and the rally points a return may land at.
-    pub(super) fn enforce_lists(&mut self) {
+    /// Gives `vehicle` the fence to enforce and the rally points a return may land at.
+    fn enforce(&self, vehicle: &mut Vehicle, home: &Home) {
         let fence = crate::geofence::Geofence {
-            zones: crate::geofence::zones(&self.fence, &self.home),
+            zones: crate::geofence::zones(&self.fence, home),
         };
         let rally = self
             .rally
             .iter()
             .filter(|i| i.command == MavCmd::MAV_CMD_NAV_RALLY_POINT)
-            .filter_map(|i| self.home.place(i))
+            .filter_map(|i| home.place(i))
             .collect();
-        self.vehicle.set_fence_and_rally(fence, rally);
+        vehicle.set_fence_and_rally(fence, rally);
     }
 
-    /// Timers of a transfer under way (simulated time in real time, the wall clock in lockstep:
-    /// [`Server::protocol_now`]).
-    pub(super) fn mission_tick(&mut self) {
-        let now = self.protocol_now();
+    /// Timers of the transfers under way at `now` (simulated time in real time, the wall clock
+    /// in lockstep). `true` when a list changed.
+    pub fn tick(&mut self, now: Instant, io: &mut Io) -> bool {
         let mut due = Vec::new();
         for (_, t) in self.transfers.iter_mut() {
             if let Some(partner) = t.partner() {
                 due.push((partner, t.tick(now)));
             }
         }
+        let mut changed = false;
         for (partner, outs) in due {
-            self.carry_out(partner, outs);
+            changed |= self.carry_out(partner, outs, io);
+        }
+        changed
+    }
+}
+
+/// The stored items of `kind`, borrowed field by field so a transfer can be borrowed beside
+/// them.
+fn list<'a>(
+    vehicle: &'a Vehicle,
+    fence: &'a [MISSION_ITEM_INT_DATA],
+    rally: &'a [MISSION_ITEM_INT_DATA],
+    kind: MavMissionType,
+) -> &'a [MISSION_ITEM_INT_DATA] {
+    match kind {
+        MavMissionType::MAV_MISSION_TYPE_MISSION => &vehicle.mission().items,
+        MavMissionType::MAV_MISSION_TYPE_FENCE => fence,
+        MavMissionType::MAV_MISSION_TYPE_RALLY => rally,
+        _ => &[],
+    }
+}
+
+fn clear_all(partner: Partner, mission_type: MavMissionType) -> Vec<Out> {
+    use MavMissionType::*;
+    let all = mission_type == MAV_MISSION_TYPE_ALL;
+    let mut outs = Vec::new();
+    for kind in [
+        MAV_MISSION_TYPE_MISSION,
+        MAV_MISSION_TYPE_FENCE,
+        MAV_MISSION_TYPE_RALLY,
+    ] {
+        if all || kind == mission_type {
+            outs.push(Out::Upload(kind, Vec::new()));
         }
     }
+    outs.push(ack(
+        &partner,
+        MavMissionResult::MAV_MISSION_ACCEPTED,
+        mission_type,
+    ));
+    outs
+}
 
-    /// MISSION_CURRENT to everyone, now.
-    pub(super) fn send_mission_current(&mut self) {
-        if let Some(m) = self.build(MISSION_CURRENT_DATA::ID) {
-            self.link.send(&m);
-        }
+/// MISSION_CURRENT to everyone, now.
+pub fn send_mission_current(io: &mut Io) {
+    if let Some(m) = io.build(MISSION_CURRENT_DATA::ID) {
+        io.link.send(&m);
     }
+}
 
-    /// MISSION_ITEM_REACHED for `seq` to everyone.
-    pub(super) fn send_item_reached(&mut self, seq: u16) {
-        self.link.send(&MavMessage::MISSION_ITEM_REACHED(
-            MISSION_ITEM_REACHED_DATA { seq },
-        ));
-    }
+/// MISSION_ITEM_REACHED for `seq` to everyone.
+pub fn send_item_reached(link: &mut Link, seq: u16) {
+    link.send(&MavMessage::MISSION_ITEM_REACHED(
+        MISSION_ITEM_REACHED_DATA { seq },
+    ));
 }

@@ -1,18 +1,14 @@
-//! The MAVLink command protocol: COMMAND_LONG / COMMAND_INT -> a typed [`Command`] ->
-//! exactly one COMMAND_ACK (then the requested message, then the reason of a refusal).
-//!
-//! Parsing reads the seven parameters once, by name; executing never looks at a raw parameter.
+//! Parsing a command: COMMAND_LONG / COMMAND_INT -> a [`RawCommand`] -> a typed [`Command`],
+//! every parameter read once, by name, and checked; no side effects.
 
-use super::Server;
 use crate::failure::Injection;
-use crate::vehicle::{OrbitRequest, Refusal, Reposition};
+use crate::vehicle::Refusal;
 use mavlink::dialects::common::{
-    MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, MavSeverity, AUTOPILOT_VERSION_DATA,
-    COMMAND_ACK_DATA, COMMAND_INT_DATA, COMMAND_LONG_DATA, MESSAGE_INTERVAL_DATA,
+    MavCmd, MavFrame, MavModeFlag, MavResult, AUTOPILOT_VERSION_DATA, COMMAND_INT_DATA,
+    COMMAND_LONG_DATA,
 };
 use mavlink::MessageData;
 use protocol::mode::FlightMode;
-use std::net::SocketAddr;
 
 /// PX4's magic number for a forced disarm in the air (COMPONENT_ARM_DISARM param2).
 const FORCE_DISARM: f32 = 21196.0;
@@ -172,7 +168,7 @@ pub enum Command {
 
 /// Outcome of a command other than acceptance, and its COMMAND_ACK result.
 #[derive(Debug, Clone, PartialEq)]
-pub(super) enum CommandError {
+pub enum CommandError {
     /// We do not implement it: UNSUPPORTED.
     Unsupported,
     /// A COMMAND_INT in a frame other than GLOBAL (or its synonym GLOBAL_INT): UNSUPPORTED_MAV_FRAME.
@@ -189,7 +185,7 @@ impl From<Refusal> for CommandError {
 
 impl CommandError {
     /// The COMMAND_ACK result and the STATUSTEXT that explains it.
-    fn result(self) -> (MavResult, Option<String>) {
+    pub fn result(self) -> (MavResult, Option<String>) {
         match self {
             CommandError::Unsupported => (MavResult::MAV_RESULT_UNSUPPORTED, None),
             CommandError::UnsupportedFrame => {
@@ -204,11 +200,11 @@ impl CommandError {
 }
 
 /// A vehicle's refusal, or UNSUPPORTED where it has none.
-fn refused(r: Option<Refusal>) -> CommandError {
+pub fn refused(r: Option<Refusal>) -> CommandError {
     r.map_or(CommandError::Unsupported, CommandError::Refused)
 }
 
-fn denied(text: String) -> CommandError {
+pub fn denied(text: String) -> CommandError {
     CommandError::Refused(Refusal::Denied(text))
 }
 
@@ -238,7 +234,7 @@ fn check_frame(c: &RawCommand) -> Result<(), CommandError> {
 
 impl Command {
     /// Reads a command's parameters; refuses malformed ones, `Unsupported` for the rest.
-    pub(super) fn parse(c: &RawCommand) -> Result<Self, CommandError> {
+    pub fn parse(c: &RawCommand) -> Result<Self, CommandError> {
         let p = c.params;
         check_frame(c)?;
         Ok(match c.id {
@@ -386,186 +382,6 @@ fn parse_mode(base: f32, main: f32, sub: f32) -> Result<FlightMode, CommandError
     }
     FlightMode::from_px4(main as u8, sub as u8)
         .ok_or_else(|| denied(format!("Mode main {main} sub {sub} not supported")))
-}
-
-impl Server {
-    /// Handles one command addressed to us and sends exactly one COMMAND_ACK to the sender.
-    pub(super) fn handle_command(&mut self, raw: RawCommand, from: SocketAddr, sender: (u8, u8)) {
-        // A stored change is acknowledged once it is on disk.
-        let mut stored = None;
-        let outcome = Command::parse(&raw).and_then(|c| match c {
-            Command::PreflightStorage(action) => {
-                stored = self.preflight_storage(action)?;
-                Ok(None)
-            }
-            Command::LoggingStart => {
-                self.start_log_stream(from, sender);
-                Ok(None)
-            }
-            c => self.execute(c),
-        });
-        let (result, reply, text) = match outcome {
-            Ok(reply) => (MavResult::MAV_RESULT_ACCEPTED, reply, None),
-            Err(e) => {
-                let (result, text) = e.result();
-                (result, None, text)
-            }
-        };
-        let frame = raw.int.map(|(f, _)| f);
-        tracing::debug!(
-            "command {:?} (int {frame:?}, params {:?}) from {from}: {result:?}",
-            raw.id,
-            raw.params
-        );
-        self.counters.commands += 1;
-        self.counters.acks_sent += 1;
-        let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-            command: raw.id,
-            result,
-            progress: 0,
-            result_param2: 0,
-            target_system: sender.0,
-            target_component: sender.1,
-        });
-        match stored {
-            Some(generation) => self.after_saved(generation, Some(from), ack),
-            None => self.link.send_to(from, &ack),
-        }
-        // A requested message follows its ACK, as PX4 sends it.
-        if let Some(m) = reply {
-            self.link.send_to(from, &m);
-        }
-        // The reason for a refusal follows the ACK, so a client waiting for the ACK sees both.
-        if let Some(t) = text {
-            self.status_text(MavSeverity::MAV_SEVERITY_WARNING, &t);
-        }
-        self.flush_events();
-    }
-
-    /// PREFLIGHT_STORAGE's parameter action (disarmed only: parameters do not jump in flight);
-    /// the generation whose write the ACK waits for.
-    fn preflight_storage(&mut self, action: u8) -> Result<Option<u64>, CommandError> {
-        if self.vehicle.armed() {
-            return Err(CommandError::Refused(Refusal::NotNow(
-                "Storage: disarm first".into(),
-            )));
-        }
-        match action {
-            0 => {
-                let Some(dir) = self.store.as_ref().map(|s| s.dir().to_path_buf()) else {
-                    return Err(denied("Storage: no data folder".into()));
-                };
-                let stored = super::storage::load_params(&dir, &self.defaults, false)
-                    .map_err(|e| denied(format!("{e}").chars().take(50).collect()))?;
-                self.vehicle.settings = stored.unwrap_or_else(|| self.defaults.clone());
-                self.vehicle.apply_settings();
-                Ok(None)
-            }
-            1 => match self.save_params() {
-                Some(g) => Ok(Some(g)),
-                None => Err(denied("Storage: no data folder".into())),
-            },
-            2 | 4 => {
-                self.vehicle.settings = self.defaults.clone();
-                self.vehicle.apply_settings();
-                Ok(self.save_params())
-            }
-            _ => Ok(None), // 3: no sensor calibration to reset
-        }
-    }
-
-    /// A command's latitude, longitude (deg) and altitude (m AMSL) as the navigator's (east,
-    /// north) and height above home, m.
-    fn local_target(
-        &self,
-        latitude_longitude: Option<[f64; 2]>,
-        altitude_amsl: Option<f64>,
-    ) -> (Option<[f64; 2]>, Option<f64>) {
-        let home = self.home;
-        let east_north = latitude_longitude.map(|[lat, lon]| home.enu(lat, lon));
-        (east_north, altitude_amsl.map(|a| a - home.altitude))
-    }
-
-    /// Carries out a command; `Ok(Some(m))` is a message to send after the ACK.
-    fn execute(&mut self, c: Command) -> Result<Option<MavMessage>, CommandError> {
-        match c {
-            Command::PreflightStorage(_) | Command::LoggingStart => {}
-            Command::LoggingStop => self.log_stream = None,
-            Command::Arm => self.vehicle.arm()?,
-            Command::Disarm { force } => self.vehicle.disarm(force)?,
-            Command::SetMode(mode) => self.vehicle.set_mode(mode)?,
-            Command::Takeoff { altitude_amsl } => self
-                .vehicle
-                .takeoff(altitude_amsl.map(|a| a - self.home.altitude))?,
-            Command::Land => self.vehicle.set_mode(FlightMode::Land)?,
-            Command::ReturnToLaunch => self.vehicle.set_mode(FlightMode::ReturnToLaunch)?,
-            Command::MissionStart { first } => {
-                if first > 0 {
-                    self.vehicle.set_mission_current(first)?;
-                }
-                self.vehicle.set_mode(FlightMode::Mission)?;
-            }
-            Command::SetMissionCurrent { seq } => self.vehicle.set_mission_current(seq)?,
-            Command::InjectFailure(i) => drop(self.vehicle.inject_failure(i).map_err(refused)?),
-            Command::Reposition {
-                speed,
-                yaw_ned,
-                latitude_longitude,
-                altitude_amsl,
-            } => {
-                let (east_north, up) = self.local_target(latitude_longitude, altitude_amsl);
-                self.vehicle.reposition(Reposition {
-                    east_north,
-                    up,
-                    yaw: yaw_ned.map(protocol::frames::yaw_ned_to_enu),
-                    speed,
-                })?;
-            }
-            Command::Orbit {
-                radius,
-                velocity,
-                yaw_behaviour,
-                latitude_longitude,
-                altitude_amsl,
-            } => {
-                let (center, up) = self.local_target(latitude_longitude, altitude_amsl);
-                self.vehicle.orbit(OrbitRequest {
-                    radius,
-                    velocity,
-                    yaw_behaviour,
-                    center,
-                    up,
-                })?;
-            }
-            Command::SetMessageInterval { id, interval_us } => {
-                let now = self.vehicle.time();
-                self.streams
-                    .set_interval(id, interval_us as f64, now)
-                    .map_err(|e| match e {
-                        super::streams::IntervalError::Unsupported => {
-                            denied(format!("message {id} not available"))
-                        }
-                        super::streams::IntervalError::Invalid => {
-                            denied(format!("interval {interval_us} us invalid"))
-                        }
-                    })?;
-            }
-            Command::GetMessageInterval { id } => {
-                let interval_us = self.streams.interval_us(id).unwrap_or(0);
-                return Ok(Some(MavMessage::MESSAGE_INTERVAL(MESSAGE_INTERVAL_DATA {
-                    interval_us,
-                    message_id: id as u16,
-                })));
-            }
-            Command::RequestMessage { id } => {
-                let msg = self
-                    .build(id)
-                    .ok_or_else(|| denied(format!("message {id} not available")))?;
-                return Ok(Some(msg));
-            }
-        }
-        Ok(None)
-    }
 }
 
 #[cfg(test)]
