@@ -390,3 +390,79 @@ fn no_file_swaps_north_and_east_by_hand_and_the_stack_reads_only_measurements() 
         }
     }
 }
+
+/// The type of each inherent `impl` block of `code` (trait impls left out), by its last name.
+fn inherent_impls(code: &str) -> Vec<String> {
+    code.lines()
+        .filter(|l| l.starts_with("impl") && !l.contains(" for "))
+        .filter_map(|l| {
+            let rest = l.trim_start_matches("impl");
+            // `impl<'a> Name<'a> {`: skip the impl's own generics.
+            let rest = match rest.strip_prefix('<') {
+                Some(r) => &r[r.find('>')? + 1..],
+                None => rest,
+            };
+            let path = rest.trim().split(['<', '{', ' ']).next()?;
+            let name = path.rsplit("::").next()?;
+            (!name.is_empty()).then(|| name.to_string())
+        })
+        .collect()
+}
+
+/// The named fields of `struct name` in `code`.
+fn fields_of(code: &str, name: &str) -> usize {
+    let start = code
+        .find(&format!("pub struct {name} {{"))
+        .unwrap_or_else(|| panic!("struct {name} not found"));
+    let body = &code[start..];
+    let end = body.find("\n}").expect("the struct ends");
+    body[..end]
+        .lines()
+        .skip(1)
+        .filter(|l| {
+            let l = l.trim();
+            !l.starts_with("//") && !l.starts_with('#') && l.contains(':')
+        })
+        .count()
+}
+
+#[test]
+fn each_type_is_implemented_in_at_most_three_files_and_the_big_two_are_small() {
+    for krate in ["protocol", "vehicle-sim", "offboard", "tests"] {
+        let mut files_of: std::collections::BTreeMap<String, Vec<PathBuf>> = Default::default();
+        for f in rust_files(&root().join(krate).join("src")) {
+            let text = std::fs::read_to_string(&f).expect("readable");
+            let mut names = inherent_impls(&code_of(&text));
+            names.sort();
+            names.dedup();
+            for n in names {
+                files_of.entry(n).or_default().push(f.clone());
+            }
+        }
+        for (name, files) in &files_of {
+            assert!(
+                files.len() <= 3,
+                "{krate}: impl {name} is spread over {} files: {files:?}",
+                files.len()
+            );
+        }
+    }
+    assert_eq!(
+        inherent_impls("impl<'a> Io<'a> {\nimpl super::Server {\nimpl Default for X {\n"),
+        vec!["Io", "Server"]
+    );
+    let src = root().join("vehicle-sim/src");
+    for (file, name) in [("vehicle/mod.rs", "Vehicle"), ("server/mod.rs", "Server")] {
+        let code = code_of(&std::fs::read_to_string(src.join(file)).expect("readable"));
+        let n = fields_of(&code, name);
+        assert!(n <= 12, "{name} has {n} fields");
+        assert!(n >= 2, "{name}'s fields not found ({n})");
+    }
+    assert_eq!(
+        fields_of(
+            "pub struct A {\n    /// x\n    a: u8,\n    b: u8,\n}\n",
+            "A"
+        ),
+        2
+    );
+}

@@ -50,6 +50,21 @@ async fn entries(g: &mut Gcs) -> Result<Vec<LOG_ENTRY_DATA>> {
     Ok(all)
 }
 
+/// A vehicle at 4x real time logging from arming to disarming (PX4 SITL's default, 1, also
+/// logs from start) into a new data folder `name` of the temporary directory.
+async fn logging_vehicle(name: &str) -> Result<(TestVehicle, PathBuf)> {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.clone();
+    let v = spawn_vehicle(move |c| {
+        c.data_dir = Some(d);
+        c.settings.simulation.speed = 4.0;
+        c.settings.log_mode = 0.0;
+    })
+    .await?;
+    Ok((v, dir))
+}
+
 /// Every `.ulg` under `dir`.
 fn files(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
@@ -168,16 +183,7 @@ fn check_ulog(got: &[u8]) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_flight_is_logged_listed_downloaded_through_loss_and_erased() -> Result<()> {
-    let dir = std::env::temp_dir().join(format!("vs-ulog-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let d = dir.clone();
-    let v = spawn_vehicle(move |c| {
-        c.data_dir = Some(d);
-        c.settings.simulation.speed = 4.0;
-        // From arming to disarming (PX4 SITL's default, 1, also logs from start).
-        c.settings.log_mode = 0.0;
-    })
-    .await?;
+    let (v, dir) = logging_vehicle("vs-ulog").await?;
     let mut g = Gcs::connect(v.addr).await?;
     let none = entries(&mut g).await?;
     assert_eq!((none.len(), none[0].num_logs), (1, 0), "no log yet");
@@ -254,15 +260,7 @@ async fn one_request(g: &mut Gcs, id: u16, size: u32) -> Vec<Option<u8>> {
 async fn two_stations_download_the_same_log_at_once_each_byte_for_byte() -> Result<()> {
     // PX4 keeps a log download for each MAVLink link: a second station asking for the log does
     // not take the first one's transfer.
-    let dir = std::env::temp_dir().join(format!("vs-ulog2-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let d = dir.clone();
-    let v = spawn_vehicle(move |c| {
-        c.data_dir = Some(d);
-        c.settings.simulation.speed = 4.0;
-        c.settings.log_mode = 0.0;
-    })
-    .await?;
+    let (v, dir) = logging_vehicle("vs-ulog2").await?;
     let mut a = Gcs::connect(v.addr).await?;
     fly_up_and_down(&mut a).await?;
     tokio::time::sleep(S / 2).await;
