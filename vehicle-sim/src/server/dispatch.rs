@@ -8,7 +8,7 @@ use super::logs::protocol::Request as LogRequest;
 use super::mission::MissionRequest;
 use super::params::ParamRequest;
 use super::setpoints::Taken;
-use super::{io, Io, Server};
+use super::{io, Server};
 use mavlink::dialects::common::*;
 use protocol::link::Received;
 use protocol::mode::FlightMode;

@@ -24,6 +24,7 @@ mod clock;
 mod commands;
 mod dispatch;
 mod ftp;
+mod io;
 mod logs;
 mod messages;
 mod mission;
@@ -43,7 +44,6 @@ use clock::{Clocks, RealTime};
 use dispatch::Identity;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
-use messages::Context;
 use mission::Missions;
 use protocol::link::{Link, LinkConfig, LinkStats};
 use setpoints::Intake;
@@ -53,6 +53,8 @@ use std::time::{Duration, Instant};
 use storage::Storage;
 use streams::Telemetry;
 use view::ViewLink;
+
+use io::{context, io, say, Io};
 
 /// Period of the wall-clock protocol timers, s.
 const HOUSEKEEPING: Duration = Duration::from_millis(50);
@@ -124,73 +126,6 @@ pub struct Server {
     storage: Storage,
     /// The live view's publisher (`--view`), if any.
     view: ViewLink,
-}
-
-/// What a protocol handler is handed besides its own state: the vehicle it acts on, the link
-/// it answers on, the data folder that keeps what changes, and who the vehicle is.
-pub(crate) struct Io<'a> {
-    /// The vehicle.
-    pub vehicle: &'a mut Vehicle,
-    /// The link.
-    pub link: &'a mut Link,
-    /// The data folder.
-    pub storage: &'a mut Storage,
-    /// Home (the local origin).
-    pub home: Home,
-    /// Our system id.
-    pub system_id: u8,
-}
-
-impl Io<'_> {
-    /// A STATUSTEXT to everyone.
-    pub fn say(&mut self, severity: MavSeverity, text: &str) {
-        say(self.link, severity, text);
-    }
-
-    /// Message `id` of the vehicle now, if it produces it.
-    pub fn build(&self, id: u32) -> Option<MavMessage> {
-        messages::build(
-            id,
-            &Context {
-                vehicle: self.vehicle,
-                home: self.home,
-                system_id: self.system_id,
-                link: self.link.stats(),
-            },
-        )
-    }
-}
-
-/// A STATUSTEXT to everyone on `link`.
-fn say(link: &mut Link, severity: MavSeverity, text: &str) {
-    link.send(&messages::statustext(severity, text));
-}
-
-/// The [`Io`] of a server, its fields borrowed one by one (so a handler field can be borrowed
-/// beside it).
-macro_rules! io {
-    ($s:ident) => {
-        Io {
-            vehicle: &mut $s.vehicle,
-            link: &mut $s.link,
-            storage: &mut $s.storage,
-            home: $s.config.home,
-            system_id: $s.config.system_id,
-        }
-    };
-}
-pub(crate) use io;
-
-/// The [`Context`] the message builders read, of a server's fields one by one.
-macro_rules! context {
-    ($s:ident) => {
-        Context {
-            vehicle: &$s.vehicle,
-            home: $s.config.home,
-            system_id: $s.config.system_id,
-            link: $s.link.stats(),
-        }
-    };
 }
 
 impl Server {
