@@ -22,19 +22,25 @@ def run(coro, timeout=120):
 
 
 def two_stations(make_vehicle):
-    """A vehicle streaming to two ground stations' ports, and the two (not yet connected)."""
+    """A vehicle streaming to two ground stations' ports, and the second port."""
     second = free_udp_port()
     v = make_vehicle(extra=["--remote", f"127.0.0.1:{second}"])
     return v, second
+
+
+async def connected(v, second):
+    """MAVSDK's native form on the vehicle's first port, its gRPC form on the second."""
+    a, b = Native(), Grpc()
+    await a.connect(v.client_port)
+    await b.connect(second)
+    return a, b
 
 
 def test_two_stations_download_the_same_log_at_once(make_vehicle, tmp_path):
     v, second = two_stations(make_vehicle)
 
     async def body():
-        a, b = Native(), Grpc()
-        await a.connect(v.client_port)
-        await b.connect(second)
+        a, b = await connected(v, second)
         try:
             await fly_up_and_down(a)
             await asyncio.sleep(0.5)  # the log closes at the vehicle's next housekeeping
@@ -59,9 +65,7 @@ def test_a_mission_and_a_geofence_uploaded_at_once_by_two_stations(make_vehicle)
     v, second = two_stations(make_vehicle)
 
     async def body():
-        a, b = Native(), Grpc()
-        await a.connect(v.client_port)
-        await b.connect(second)
+        a, b = await connected(v, second)
         try:
             home = await b.home()
             points = [(*geodetic(n, e), 3.0) for n, e in SQUARE]

@@ -150,6 +150,17 @@ pub struct Geofence {
 }
 
 impl Geofence {
+    /// An inclusion square of half-side `half` m centred on home (for tests).
+    #[cfg(test)]
+    pub fn square(half: f64) -> Self {
+        Geofence {
+            zones: vec![Zone::Polygon {
+                inclusion: true,
+                points: vec![[-half, -half], [half, -half], [half, half], [-half, half]],
+            }],
+        }
+    }
+
     /// The first limit `position` (ENU m from home) is past, if any: `max_distance` and
     /// `max_height` in m (0 or less: off).
     pub fn breach(

@@ -93,23 +93,29 @@ async fn download(g: &mut Gcs, id: u16, size: u32) -> Result<(Vec<u8>, usize)> {
         }
         g.send(&data(id, start as u32, len as u32));
         // Take what comes until the link goes quiet, then ask for the next gap.
-        while let Ok(d) = g
-            .wait_for(S / 2, |m| match m {
-                MavMessage::LOG_DATA(d) => Some(d.clone()),
-                _ => None,
-            })
-            .await
-        {
-            assert_eq!(d.id, id);
-            for k in 0..usize::from(d.count) {
-                got[d.ofs as usize + k] = Some(d.data[k]);
-            }
-            if d.ofs as usize + usize::from(d.count) >= start + len {
-                break;
-            }
-        }
+        receive(g, id, &mut got, start + len).await;
     }
     Ok((got.into_iter().map(Option::unwrap).collect(), requests))
+}
+
+/// LOG_DATA of log `id` into `got` until the link is quiet for half a second or a piece
+/// reaches `end` (bytes).
+async fn receive(g: &mut Gcs, id: u16, got: &mut [Option<u8>], end: usize) {
+    while let Ok(d) = g
+        .wait_for(S / 2, |m| match m {
+            MavMessage::LOG_DATA(d) => Some(d.clone()),
+            _ => None,
+        })
+        .await
+    {
+        assert_eq!(d.id, id);
+        for k in 0..usize::from(d.count) {
+            got[d.ofs as usize + k] = Some(d.data[k]);
+        }
+        if d.ofs as usize + usize::from(d.count) >= end {
+            break;
+        }
+    }
 }
 
 /// The ULog's messages: (type, payload) after the 16-byte header.
@@ -234,25 +240,11 @@ async fn a_flight_is_logged_listed_downloaded_through_loss_and_erased() -> Resul
     Ok(())
 }
 
-/// What one request for the whole of log `id` brings, until the link goes quiet: the bytes
-/// received (`None` where a datagram was lost).
+/// What one request for the whole of log `id` brings, until the link goes quiet or its last
+/// piece comes: the bytes received (`None` where a datagram was lost).
 async fn one_request(g: &mut Gcs, id: u16, size: u32) -> Vec<Option<u8>> {
     let mut got = vec![None; size as usize];
-    while let Ok(d) = g
-        .wait_for(S / 2, |m| match m {
-            MavMessage::LOG_DATA(d) => Some(d.clone()),
-            _ => None,
-        })
-        .await
-    {
-        assert_eq!(d.id, id);
-        for k in 0..usize::from(d.count) {
-            got[d.ofs as usize + k] = Some(d.data[k]);
-        }
-        if got.iter().all(Option::is_some) {
-            break;
-        }
-    }
+    receive(g, id, &mut got, size as usize).await;
     got
 }
 

@@ -145,16 +145,6 @@ impl Failsafe {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geofence::Zone;
-
-    fn square(half: f64) -> Geofence {
-        Geofence {
-            zones: vec![Zone::Polygon {
-                inclusion: true,
-                points: vec![[-half, -half], [half, -half], [half, half], [-half, half]],
-            }],
-        }
-    }
 
     #[test]
     fn offboard_loss_asks_for_loiter_only_in_offboard_without_setpoints() {
@@ -181,7 +171,7 @@ mod tests {
     fn a_breach_acts_once_until_back_inside_and_follows_gf_action() {
         let mut s = Settings::default();
         let mut f = Failsafe::default();
-        f.set_geofence(square(8.0));
+        f.set_geofence(Geofence::square(8.0));
         let mut ev = Vec::new();
         let out = Vector3::new(9.0, 0.0, 2.0);
         let inside = Vector3::new(1.0, 0.0, 2.0);
@@ -212,7 +202,7 @@ mod tests {
         ] {
             s.safety.geofence_action = action;
             let mut f = Failsafe::default();
-            f.set_geofence(square(8.0));
+            f.set_geofence(Geofence::square(8.0));
             assert_eq!(f.geofence_check(true, &out, &s, &mut ev), want, "{action}");
         }
     }

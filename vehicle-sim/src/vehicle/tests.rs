@@ -2,7 +2,7 @@
 //! PX4 SITL sees it.
 
 use super::*;
-use crate::geofence::{Geofence, Zone};
+use crate::geofence::Geofence;
 use protocol::setpoint::{AttitudeSetpoint, PositionSetpoint, RotorSetpoint};
 
 fn run(v: &mut Vehicle, seconds: f64) {
@@ -415,19 +415,10 @@ fn fly_east(v: &mut Vehicle, seconds: f64) {
     }
 }
 
-fn square(half: f64) -> Geofence {
-    Geofence {
-        zones: vec![Zone::Polygon {
-            inclusion: true,
-            points: vec![[-half, -half], [half, -half], [half, half], [-half, half]],
-        }],
-    }
-}
-
 #[test]
 fn a_breach_holds_by_default_with_px4s_words_once() {
     let mut v = hovering_with(Settings::default());
-    v.stack.set_geofence(square(8.0));
+    v.stack.set_geofence(Geofence::square(8.0));
     v.drain_events();
     fly_east(&mut v, 8.0);
     assert_eq!(v.mode(), FlightMode::Loiter, "GF_ACTION 2: HOLD");
@@ -449,7 +440,7 @@ fn gf_action_return_lands_at_the_closest_rally_point_and_none_ignores_the_fence(
     let mut s = Settings::default();
     s.safety.geofence_action = 3.0;
     let mut v = hovering_with(s.clone());
-    v.stack.set_geofence(square(8.0));
+    v.stack.set_geofence(Geofence::square(8.0));
     v.stack.set_rally(vec![[12.0, 3.0], [-40.0, 0.0]]);
     fly_east(&mut v, 8.0);
     assert_eq!(v.mode(), FlightMode::ReturnToLaunch);
@@ -463,7 +454,7 @@ fn gf_action_return_lands_at_the_closest_rally_point_and_none_ignores_the_fence(
 
     s.safety.geofence_action = 0.0;
     let mut v = hovering_with(s);
-    v.stack.set_geofence(square(8.0));
+    v.stack.set_geofence(Geofence::square(8.0));
     fly_east(&mut v, 8.0);
     assert_eq!(v.mode(), FlightMode::Offboard, "GF_ACTION 0: nothing");
     assert!(v.sim.plant.state.position.x > 12.0);
