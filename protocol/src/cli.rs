@@ -1,16 +1,34 @@
 //! What both binaries share on the command line (the `cli` feature; the libraries never call
 //! it): logging to stderr, the runtime for a job, lists of numbers in one argument.
 
+/// What both binaries' `--version` prints: the version and the commit they were built from.
+pub const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("ZUO_COMMIT"),
+    ")"
+);
+
+/// Whether to colour what goes to a stream that `is_terminal`: only on a terminal, and never
+/// with `NO_COLOR` set to anything but empty (no-color.org's rule).
+pub fn colour(is_terminal: bool, no_color: Option<std::ffi::OsString>) -> bool {
+    is_terminal && no_color.is_none_or(|v| v.is_empty())
+}
+
 /// Logs to stderr at `default` (`warn`, `info`, ...) unless `RUST_LOG` says otherwise; colours
-/// only on a terminal.
+/// only on a terminal, and not with `NO_COLOR`.
 pub fn init_tracing(default: &str) {
     use std::io::IsTerminal;
+    let ansi = colour(
+        std::io::stderr().is_terminal(),
+        std::env::var_os("NO_COLOR"),
+    );
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| default.into()),
         )
-        .with_ansi(std::io::stderr().is_terminal())
+        .with_ansi(ansi)
         .with_writer(std::io::stderr)
         .init();
 }
@@ -53,6 +71,15 @@ pub fn parse_numbers(s: &str, counts: &[usize]) -> Result<Vec<f64>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn no_color_turns_colours_off_and_an_empty_one_does_not() {
+        assert!(colour(true, None));
+        assert!(!colour(false, None), "not a terminal");
+        assert!(!colour(true, Some("1".into())));
+        assert!(colour(true, Some("".into())), "NO_COLOR= (empty) is unset");
+        assert!(VERSION.contains("(commit "), "{VERSION}");
+    }
 
     #[test]
     fn numbers_are_counted_and_named_when_bad() {

@@ -127,6 +127,33 @@ impl FlightMode {
     }
 }
 
+/// The name of a HEARTBEAT's `custom_mode` as PX4 names its navigation states
+/// (`AUTO.LOITER`, `OFFBOARD`, `POSCTL.ORBIT`), or the number itself when it is none of ours.
+pub fn px4_mode_name(custom_mode: u32) -> String {
+    match FlightMode::from_custom_mode(custom_mode) {
+        Some(m) => m.px4_name().to_string(),
+        None => format!("custom_mode {custom_mode:#x}"),
+    }
+}
+
+impl FlightMode {
+    /// PX4's full name of the mode, main and sub mode as QGroundControl's logs and PX4's
+    /// commander say them.
+    pub fn px4_name(self) -> &'static str {
+        match self {
+            FlightMode::Offboard => "OFFBOARD",
+            FlightMode::Takeoff => "AUTO.TAKEOFF",
+            FlightMode::Loiter => "AUTO.LOITER",
+            FlightMode::Land => "AUTO.LAND",
+            FlightMode::Position => "POSCTL",
+            FlightMode::Mission => "AUTO.MISSION",
+            FlightMode::ReturnToLaunch => "AUTO.RTL",
+            FlightMode::Orbit => "POSCTL.ORBIT",
+            FlightMode::FollowTarget => "AUTO.FOLLOW_TARGET",
+        }
+    }
+}
+
 impl fmt::Display for FlightMode {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -156,5 +183,19 @@ mod tests {
             FlightMode::FollowTarget.custom_mode(),
             (4 << 16) | (8 << 24)
         );
+    }
+
+    #[test]
+    fn px4s_full_names_of_a_heartbeats_mode() {
+        assert_eq!(px4_mode_name(0x0304_0000), "AUTO.LOITER");
+        assert_eq!(
+            px4_mode_name(FlightMode::Offboard.custom_mode()),
+            "OFFBOARD"
+        );
+        assert_eq!(
+            px4_mode_name(FlightMode::Orbit.custom_mode()),
+            "POSCTL.ORBIT"
+        );
+        assert_eq!(px4_mode_name(0x0909_0000), "custom_mode 0x9090000");
     }
 }

@@ -2,8 +2,8 @@
 //! hidden inside it.
 //!
 //! rust-mavlink's reader re-scans the bytes of a frame whose checksum fails, one byte after its
-//! start marker (its PR #225 added that backtracking for serial links; open PR #508 argues
-//! against it): a valid frame carried in the payload of a corrupted one is then decoded and
+//! start marker (its maintainers added that backtracking for serial links; a later proposal
+//! argues against it): a valid frame carried in the payload of a corrupted one is then decoded and
 //! obeyed. The MAVLink C library's byte parser never re-reads a rejected frame's bytes. Here:
 //!
 //! - **Datagrams** ([`Framing::Datagram`], UDP): a datagram holds whole frames, so a candidate
@@ -13,8 +13,8 @@
 //! - **Byte streams** ([`Framing::Stream`], serial, TCP): a corrupted frame and a marker byte
 //!   that is noise look alike. A candidate that fails its checksum is taken as a corrupted frame
 //!   and skipped whole when the byte right after it is another start marker or it ends exactly at
-//!   the end of what has arrived (MAVLink issue #1166's rule); otherwise its marker was noise and
-//!   scanning resumes at the next byte. A frame hidden in a corrupted one that is followed by
+//!   the end of what has arrived (the resynchronisation rule MAVLink's maintainers settled on);
+//!   otherwise its marker was noise and scanning resumes at the next byte. A frame hidden in a corrupted one that is followed by
 //!   another frame is therefore never found, and the stream re-synchronises on the first frame
 //!   boundary after noise. The price: noise that happens to declare a length ending on a marker
 //!   byte (about 2 in 256) hides the frame after it.

@@ -105,6 +105,9 @@ pub struct Config {
     /// Every write to the data folder waits this long first, as a slow disk would (tests; zero
     /// by default).
     pub data_write_delay: std::time::Duration,
+    /// Says at start, at INFO, where the vehicle listens and streams (a swarm says it once for
+    /// all its vehicles instead, unless verbose).
+    pub announce: bool,
 }
 
 impl Config {
@@ -127,6 +130,7 @@ impl Config {
             data_dir: None,
             reset_bad_data: false,
             data_write_delay: std::time::Duration::ZERO,
+            announce: true,
         }
     }
 

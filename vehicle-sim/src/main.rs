@@ -16,7 +16,7 @@ mod cli_view;
 #[derive(Parser, Debug)]
 #[command(
     name = "vehicle-sim",
-    version,
+    version = protocol::cli::VERSION,
     about = "A simulated quadrotor speaking MAVLink 2 over UDP like a PX4 SITL vehicle",
     args_conflicts_with_subcommands = true
 )]
@@ -110,12 +110,31 @@ struct Args {
     /// 127.0.0.1:8080; port 0: the system chooses). The URL is printed on stdout. Read-only.
     #[arg(long, value_name = "ADDR")]
     view: Option<SocketAddr>,
+    /// Start afresh: remove each instance's stored parameters, mission, geofence and rally
+    /// points from its data folder first (not its flight logs, nor its signing timestamp), and
+    /// say what was removed.
+    #[arg(long)]
+    reset: bool,
+    /// With --reset: remove the flight logs (log/) too.
+    #[arg(long, requires = "reset")]
+    reset_logs: bool,
+    /// Say more: in a swarm, each vehicle's own lines at start and stop.
+    #[arg(long, short = 'v')]
+    verbose: bool,
 }
 
 #[derive(clap::Subcommand, Debug)]
 enum Sub {
     /// Replay a .tlog in the browser (ours, the offboard's --tlog, MAVProxy's, QGC's).
     View(cli_view::ViewArgs),
+    /// Print a shell's completion script (e.g. `vehicle-sim completions bash >
+    /// /etc/bash_completion.d/vehicle-sim`).
+    Completions {
+        /// bash, zsh, fish, elvish or powershell.
+        shell: clap_complete::Shell,
+    },
+    /// Print the manual page (roff; `vehicle-sim man | man -l -`).
+    Man,
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -133,15 +152,47 @@ fn parse_home(s: &str) -> Result<Home, String> {
 fn main() -> Result<()> {
     protocol::cli::init_tracing("info");
     let mut args = Args::parse();
-    if let Some(Sub::View(v)) = args.command.take() {
-        return protocol::cli::runtime(1, 0)?.block_on(cli_view::run(v));
+    match args.command.take() {
+        Some(Sub::View(v)) => return protocol::cli::runtime(1, 0)?.block_on(cli_view::run(v)),
+        Some(Sub::Completions { shell }) => {
+            let mut command = <Args as clap::CommandFactory>::command();
+            clap_complete::generate(shell, &mut command, "vehicle-sim", &mut std::io::stdout());
+            return Ok(());
+        }
+        Some(Sub::Man) => {
+            let man = clap_mangen::Man::new(<Args as clap::CommandFactory>::command());
+            return Ok(man.render(&mut std::io::stdout())?);
+        }
+        None => {}
     }
-    let view = args.view;
+    let (view, verbose) = (args.view, args.verbose);
+    let reset = args.reset.then_some(args.reset_logs);
     let plan = plan(args)?;
-    let configs = plan.configs().context("vehicle-sim")?;
+    let mut configs = plan.configs().context("vehicle-sim")?;
+    if let Some(logs) = reset {
+        for dir in configs.iter().filter_map(|c| c.data_dir.as_deref()) {
+            let removed = vehicle_sim::store::reset(dir, logs).context("vehicle-sim --reset")?;
+            tracing::info!("reset {}: {}", dir.display(), removed_words(&removed));
+        }
+    }
+    if configs.len() > 1 {
+        tracing::info!("{}", vehicle_sim::swarm::describe(&configs));
+        for c in &mut configs {
+            c.announce = verbose;
+        }
+    }
     // One vehicle: one thread (a datagram wakes the task that reads it directly). A swarm:
     // every core.
-    protocol::cli::runtime(configs.len(), 0)?.block_on(run(configs, view))
+    protocol::cli::runtime(configs.len(), 0)?.block_on(run(configs, view, verbose))
+}
+
+/// What `--reset` removed, in words.
+fn removed_words(removed: &[String]) -> String {
+    if removed.is_empty() {
+        "nothing was stored".into()
+    } else {
+        format!("removed {}", removed.join(", "))
+    }
 }
 
 /// The swarm (of one, by default) the arguments describe.
@@ -204,7 +255,7 @@ fn plan(args: Args) -> Result<Plan> {
     })
 }
 
-async fn run(configs: Vec<Config>, view: Option<SocketAddr>) -> Result<()> {
+async fn run(configs: Vec<Config>, view: Option<SocketAddr>, verbose: bool) -> Result<()> {
     let mut swarm = vehicle_sim::swarm::Swarm::bind(configs)
         .await
         .context("vehicle-sim")?;
@@ -219,14 +270,18 @@ async fn run(configs: Vec<Config>, view: Option<SocketAddr>) -> Result<()> {
         })
         .await
         .context("vehicle-sim")?;
-    for summary in &summaries {
-        tracing::info!(
-            "stopped at t = {:.2} s: {} frames in, {} bad datagrams, {} setpoints rejected",
-            summary.sim_time,
-            summary.link.frames_in,
-            summary.link.bad_datagrams,
-            summary.counters.setpoints_rejected
-        );
+    if summaries.len() == 1 || verbose {
+        for summary in &summaries {
+            tracing::info!(
+                "stopped at t = {:.2} s: {} frames in, {} bad datagrams, {} setpoints rejected",
+                summary.sim_time,
+                summary.link.frames_in,
+                summary.link.bad_datagrams,
+                summary.counters.setpoints_rejected
+            );
+        }
+    } else {
+        tracing::info!("{}", vehicle_sim::swarm::stopped(&summaries));
     }
     Ok(())
 }

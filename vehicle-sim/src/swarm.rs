@@ -148,6 +148,66 @@ fn check_clashes(configs: &[Config]) -> Result<(), Error> {
     Ok(())
 }
 
+/// The one line a swarm says at start: how many vehicles, their system ids and ports, and
+/// where they stream (each vehicle's own line only when verbose).
+pub fn describe(configs: &[Config]) -> String {
+    let span = |v: Vec<u32>| match (v.iter().min(), v.iter().max()) {
+        (Some(a), Some(b)) if a == b => a.to_string(),
+        (Some(a), Some(b)) => format!("{a}-{b}"),
+        _ => "-".into(),
+    };
+    let ids = span(configs.iter().map(|c| c.system_id as u32).collect());
+    let ports = span(configs.iter().map(|c| c.bind.port() as u32).collect());
+    // The remote each vehicle has of its own (the others are shared).
+    let shared: Vec<SocketAddr> = configs
+        .first()
+        .map(|c| {
+            c.remotes
+                .iter()
+                .filter(|r| configs.iter().all(|o| o.remotes.contains(r)))
+                .copied()
+                .collect()
+        })
+        .unwrap_or_default();
+    let own: Vec<u32> = configs
+        .iter()
+        .flat_map(|c| c.remotes.iter().filter(|r| !shared.contains(r)))
+        .map(|r| r.port() as u32)
+        .collect();
+    let mut to = Vec::new();
+    if !own.is_empty() {
+        to.push(format!("127.0.0.1:{} (one each)", span(own)));
+    }
+    to.extend(shared.iter().map(|r| r.to_string()));
+    let mode = if configs.iter().any(|c| c.lockstep) {
+        "lockstep"
+    } else {
+        "real time"
+    };
+    format!(
+        "{} vehicles ({mode}): systems {ids} on UDP {ports}, streaming to {}",
+        configs.len(),
+        if to.is_empty() {
+            "their peers only".to_string()
+        } else {
+            to.join(" and ")
+        }
+    )
+}
+
+/// The one line a swarm says at its end: the vehicles' counters added up.
+pub fn stopped(summaries: &[Summary]) -> String {
+    let t = summaries.iter().map(|s| s.sim_time).fold(0.0, f64::max);
+    let sum = |f: fn(&Summary) -> u64| summaries.iter().map(f).sum::<u64>();
+    format!(
+        "{} vehicles stopped at t = {t:.2} s: {} frames in, {} bad datagrams, {} setpoints rejected",
+        summaries.len(),
+        sum(|s| s.link.frames_in),
+        sum(|s| s.link.bad_datagrams),
+        sum(|s| s.counters.setpoints_rejected),
+    )
+}
+
 /// Bound vehicles, not yet running.
 pub struct Swarm {
     servers: Vec<crate::Server>,
@@ -325,6 +385,23 @@ mod tests {
         assert_eq!(
             c[1].tlog.as_deref(),
             Some(std::path::Path::new("/tmp/run/flight-1.tlog"))
+        );
+    }
+
+    #[test]
+    fn a_swarm_is_described_in_one_line() {
+        let plan = Plan {
+            first: Config::for_instance(0),
+            count: 100,
+            remote_base: Some(protocol::ports::OFFBOARD_BASE),
+            shared_remotes: vec![SocketAddr::from(([127, 0, 0, 1], 14550))],
+            spacing: 2.0,
+        };
+        let line = describe(&plan.configs().unwrap());
+        assert_eq!(
+            line,
+            "100 vehicles (real time): systems 1-100 on UDP 14580-14679, streaming to \
+             127.0.0.1:14540-14639 (one each) and 127.0.0.1:14550"
         );
     }
 }

@@ -8,6 +8,7 @@
 //! | `sweep.rs` | `offboard sweep`, `sweep merge`: grids of scenario keys (feature `sim`) |
 //! | `args.rs` | what several share: the scenario and the gains flags |
 //! | `output.rs` | finished flights: lines for people, files, the table or JSON, the exit code |
+//! | `mod.rs` | `offboard completions SHELL`, `offboard man`: generated from these definitions |
 
 mod args;
 #[cfg(feature = "sim")]
@@ -28,7 +29,7 @@ use std::process::ExitCode;
 #[derive(Parser, Debug)]
 #[command(
     name = "offboard",
-    version,
+    version = protocol::cli::VERSION,
     about = "Zuo's PD + TD quadrotor controller over MAVLink, and the paper's Section 5"
 )]
 pub struct Cli {
@@ -56,6 +57,14 @@ pub enum Job {
     /// plots. `sweep merge FILES...` joins the JSON of --shard parts.
     #[cfg(feature = "sim")]
     Sweep(sweep::SweepArgs),
+    /// Print a shell's completion script (e.g. `offboard completions bash >
+    /// /etc/bash_completion.d/offboard`).
+    Completions {
+        /// bash, zsh, fish, elvish or powershell.
+        shell: clap_complete::Shell,
+    },
+    /// Print the manual page (roff; `offboard man | man -l -`).
+    Man,
 }
 
 /// Runs one subcommand to its exit code.
@@ -68,6 +77,16 @@ pub fn run(job: Job) -> Result<ExitCode> {
         Job::Reproduce(args) => reproduce::run(args),
         #[cfg(feature = "sim")]
         Job::Sweep(args) => sweep::run(args),
+        Job::Completions { shell } => {
+            let mut command = <Cli as clap::CommandFactory>::command();
+            clap_complete::generate(shell, &mut command, "offboard", &mut std::io::stdout());
+            Ok(ExitCode::SUCCESS)
+        }
+        Job::Man => {
+            let man = clap_mangen::Man::new(<Cli as clap::CommandFactory>::command());
+            man.render(&mut std::io::stdout())?;
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -33,6 +33,12 @@ pub struct Telemetry {
 }
 
 impl Telemetry {
+    /// The vehicle's latest STATUSTEXT, if it came within `within` (wall time).
+    pub fn latest_text(&self, within: Duration) -> Option<String> {
+        let (at, text) = self.texts.back()?;
+        (at.elapsed() <= within).then(|| text.clone())
+    }
+
     /// Takes in one frame; only the vehicle's (`vehicle`: its system and autopilot component,
     /// 0 while unknown) count.
     pub fn absorb(&mut self, vehicle: (u8, u8), r: Received) {

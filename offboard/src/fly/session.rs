@@ -390,10 +390,10 @@ impl Session {
         if fresh && (c.mode() != Some(FlightMode::Offboard) || !c.armed()) {
             return Err(FlyError::Refused {
                 what: "flying".into(),
-                reason: format!(
-                    "the vehicle left OFFBOARD or disarmed (custom_mode {:#x}, armed {})",
+                reason: left_offboard(
                     c.custom_mode(),
-                    c.armed()
+                    c.armed(),
+                    c.telemetry.latest_text(WORDS_WITHIN),
                 ),
             });
         }
@@ -535,4 +535,51 @@ async fn write_vehicle_params(
         ));
     }
     Ok(())
+}
+
+/// How recent the vehicle's STATUSTEXT must be to be given as its reason, wall time.
+const WORDS_WITHIN: Duration = Duration::from_secs(5);
+
+/// Why the flight stopped when the vehicle left OFFBOARD (in `custom_mode`, armed or not): the
+/// mode by PX4's name, the vehicle's own latest words, and where a surprise usually comes from.
+fn left_offboard(custom_mode: u32, armed: bool, said: Option<String>) -> String {
+    let mode = protocol::mode::px4_mode_name(custom_mode);
+    let how = if armed { "still armed" } else { "disarmed" };
+    let mut why = if custom_mode == FlightMode::Offboard.custom_mode() {
+        "the vehicle disarmed in OFFBOARD".to_string()
+    } else {
+        format!("the vehicle left OFFBOARD for {mode}, {how}")
+    };
+    if let Some(words) = said {
+        why.push_str(&format!("; it said: \"{words}\""));
+    }
+    why.push_str(
+        ". A geofence, mission or parameter kept from an earlier run is the usual surprise: \
+         vehicle-sim says at start what it restored, and `vehicle-sim --reset` starts afresh",
+    );
+    why
+}
+
+#[cfg(test)]
+mod left_offboard_tests {
+    use super::*;
+
+    #[test]
+    fn the_refusal_names_the_mode_the_vehicles_words_and_the_usual_cause() {
+        let loiter = FlightMode::Loiter.custom_mode();
+        let words = Some("Geofence: approaching or outside geofence".to_string());
+        let why = left_offboard(loiter, true, words);
+        assert!(
+            why.contains("AUTO.LOITER") && why.contains("still armed"),
+            "{why}"
+        );
+        assert!(why.contains("Geofence: approaching"), "{why}");
+        assert!(why.contains("vehicle-sim --reset"), "{why}");
+        assert!(!why.contains("0x"), "no hex mode: {why}");
+        let disarmed = left_offboard(FlightMode::Offboard.custom_mode(), false, None);
+        assert!(
+            disarmed.starts_with("the vehicle disarmed in OFFBOARD"),
+            "{disarmed}"
+        );
+    }
 }

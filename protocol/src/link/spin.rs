@@ -3,7 +3,7 @@
 //!
 //! Polling awake saves the tens of microseconds of a wake-up from sleep, but only while both
 //! sides have a core: on a busy machine the spinner holds the slice its peer needs, and a
-//! lockstep flight ran 22x slower than blocking reads (#19). So a spin that ends without an
+//! lockstep flight ran 22x slower than blocking reads. So a spin that ends without an
 //! answer halves the next one; below [`MIN_SPIN`] the peer sleeps on its socket outright, and
 //! tries a full spin again (a probe) every [`PROBE_EVERY`] rounds; one that wins restores it.
 

@@ -152,7 +152,7 @@ impl Server {
         settings.simulation.lockstep = config.lockstep;
         let vehicle = Vehicle::new(settings.clone());
         let (storage, loaded) = Storage::open(&config, settings)?;
-        tracing::info!(
+        let started = format!(
             "vehicle-sim system {} on {} ({}), streaming to {:?}",
             config.system_id,
             link.local_addr(),
@@ -163,6 +163,11 @@ impl Server {
             },
             config.remotes
         );
+        if config.announce {
+            tracing::info!("{started}");
+        } else {
+            tracing::debug!("{started}");
+        }
         let server = Self {
             link,
             vehicle,
@@ -183,6 +188,11 @@ impl Server {
     /// The server with what the data folder held applied.
     fn loaded(mut self, loaded: storage::Loaded) -> Result<Self, Error> {
         let home = self.config.home;
+        if let Some(dir) = self.storage.dir() {
+            if let Some(line) = loaded.summary(dir, self.storage.defaults(), &home) {
+                tracing::info!("{line}");
+            }
+        }
         if let Some(s) = loaded.settings {
             self.vehicle.settings = s;
             self.vehicle.apply_settings();

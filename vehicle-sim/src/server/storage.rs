@@ -29,6 +29,53 @@ pub struct Loaded {
     pub signing: Option<u64>,
 }
 
+impl Loaded {
+    /// The one line that says what was restored from `dir` (`None`: nothing was), as PX4 says
+    /// what it loads from its parameter file and dataman: the parameters that differ from
+    /// `defaults`, the mission, the geofence's zones and the rally points.
+    pub fn summary(
+        &self,
+        dir: &Path,
+        defaults: &Settings,
+        home: &crate::home::Home,
+    ) -> Option<String> {
+        let changed = self.settings.as_ref().map_or(0, |s| {
+            (0..PARAMS.len())
+                .filter(|&i| s.get(i) != defaults.get(i))
+                .count()
+        });
+        let zones = crate::geofence::zones(&self.fence, home);
+        let circles = zones
+            .iter()
+            .filter(|z| matches!(z, crate::geofence::Zone::Circle { .. }))
+            .count();
+        let polygons = zones.len() - circles;
+        let rally = self.rally.len();
+        if changed + self.mission.len() + zones.len() + rally == 0 {
+            return None;
+        }
+        let plural =
+            |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+        let fence = match (polygons, circles) {
+            (0, 0) => "no fence".to_string(),
+            (p, 0) => format!("fence of {}", plural(p, "polygon", "polygons")),
+            (0, c) => format!("fence of {}", plural(c, "circle", "circles")),
+            (p, c) => format!(
+                "fence of {} and {}",
+                plural(p, "polygon", "polygons"),
+                plural(c, "circle", "circles")
+            ),
+        };
+        Some(format!(
+            "restored from {}: {}, mission of {}, {fence}, {} (vehicle-sim --reset starts afresh)",
+            dir.display(),
+            plural(changed, "changed parameter", "changed parameters"),
+            plural(self.mission.len(), "item", "items"),
+            plural(rally, "rally point", "rally points"),
+        ))
+    }
+}
+
 /// Reads `name` of `dir` with `parse`; a file that does not parse is an error, or, with
 /// `reset`, moved aside (its defaults used).
 fn load_one<T>(

@@ -87,6 +87,37 @@ pub fn write_atomic(dir: &Path, name: &str, text: &str) -> Result<(), StoreError
 }
 
 /// Moves `dir/name` aside to `name.bad` (a file that did not load, when asked to start from
+/// The files [`reset`] removes: the state a restart would restore.
+pub const KEPT_STATE: [&str; 4] = [PARAMS, MISSION, FENCE, RALLY];
+
+/// `vehicle-sim --reset`: removes the stored parameters, mission, geofence and rally points of
+/// the data folder `dir`, and its flight logs (`log/`) too with `logs`. The signing timestamp
+/// stays: without it, frames signed before the restart could be replayed. Returns what it
+/// removed.
+pub fn reset(dir: &Path, logs: bool) -> Result<Vec<String>, StoreError> {
+    let mut removed = Vec::new();
+    for name in KEPT_STATE {
+        let path = dir.join(name);
+        match std::fs::remove_file(&path) {
+            Ok(()) => removed.push(name.to_string()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(source) => {
+                let what = format!("removing {}", path.display());
+                return Err(StoreError::Io { what, source });
+            }
+        }
+    }
+    let log = dir.join("log");
+    if logs && log.is_dir() {
+        std::fs::remove_dir_all(&log).map_err(|source| StoreError::Io {
+            what: format!("removing {}", log.display()),
+            source,
+        })?;
+        removed.push("log/".to_string());
+    }
+    Ok(removed)
+}
+
 /// defaults).
 pub fn set_aside(dir: &Path, name: &str) -> Result<PathBuf, StoreError> {
     let to = dir.join(format!("{name}.bad"));
@@ -276,5 +307,20 @@ mod tests {
             "{e}"
         );
         assert!(parse_signing(SIGNING, "").is_err());
+    }
+
+    #[test]
+    fn reset_removes_the_restored_state_and_keeps_the_signing_timestamp() {
+        let dir = std::env::temp_dir().join(format!("vs-reset-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("log/2026-12-22")).unwrap();
+        for name in [PARAMS, FENCE, SIGNING, "log/2026-12-22/a.ulg"] {
+            std::fs::write(dir.join(name), "x").unwrap();
+        }
+        assert_eq!(reset(&dir, false).unwrap(), vec![PARAMS, FENCE]);
+        assert!(dir.join(SIGNING).exists() && dir.join("log").exists());
+        assert_eq!(reset(&dir, true).unwrap(), vec!["log/"]);
+        assert!(!dir.join("log").exists() && dir.join(SIGNING).exists());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
