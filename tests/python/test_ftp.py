@@ -1,4 +1,4 @@
-"""MAVLink FTP (issue #17) through MAVSDK's ftp plugin, both forms, against the real vehicle-sim
+"""MAVLink FTP through MAVSDK's ftp plugin, both forms, against the real vehicle-sim
 binary: the vehicle's data folder listed, read (plain and burst), written, checked by CRC32 and
 cleaned up; every way out of the folder (`..`, absolute paths, symbolic links) refused."""
 

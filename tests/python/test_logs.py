@@ -1,4 +1,4 @@
-"""Flight logs (issue #17) through MAVSDK's log_files plugin, both forms, against the real
+"""Flight logs through MAVSDK's log_files plugin, both forms, against the real
 vehicle-sim binary. As PX4 SITL (SDLOG_MODE 1), a log is written from start until the first
 disarming, then one for each arm-to-disarm: a flight (arm, take off, land, disarm) closes the
 first, which is listed with its size, downloaded byte for byte, read back by pyulog with the

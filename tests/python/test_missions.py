@@ -136,7 +136,7 @@ def test_pymavlink_uploads_and_downloads_with_the_raw_protocol(vehicle):
 
 def test_legacy_mission_item_uploads_downloads_and_a_bad_one_is_refused_at_once(vehicle):
     """DroneKit's and older scripts' mission protocol: the float MISSION_ITEM in answer to a
-    request, and MISSION_REQUEST for a download (issue #17). PX4 answers in the same kind."""
+    request, and MISSION_REQUEST for a download. PX4 answers in the same kind."""
     m = _connect(vehicle)
     mav = mavutil.mavlink
     items = [(mav.MAV_CMD_NAV_WAYPOINT, *geodetic(n, e), 3.0) for n, e in SQUARE]

@@ -1,4 +1,4 @@
-"""MAVSDK calls a PX4 quadrotor serves beyond the basic flight (issue #17), in both forms,
+"""MAVSDK calls a PX4 quadrotor serves beyond the basic flight, in both forms,
 against the real vehicle-sim binary, each with the effect PX4 gives it:
 
 - `action.goto_location` (MAV_CMD_DO_REPOSITION as COMMAND_INT): HOLD, then flies to the

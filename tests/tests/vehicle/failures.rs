@@ -1,4 +1,4 @@
-//! MAV_CMD_INJECT_FAILURE over the link (issue #17): refused with DENIED while SYS_FAILURE_EN is
+//! MAV_CMD_INJECT_FAILURE over the link: refused with DENIED while SYS_FAILURE_EN is
 //! 0, as PX4's MAVLink receiver does; taken when enabled, with the failure in what the vehicle
 //! reports; what PX4 does not support is UNSUPPORTED; the parameter is INT32 on the wire.
 
