@@ -270,12 +270,13 @@ async fn two_stations_download_the_same_log_at_once_each_byte_for_byte() -> Resu
     b.send(&data(0, 0, size));
     let (got_a, got_b) = tokio::join!(one_request(&mut a, 0, size), one_request(&mut b, 0, size));
     for (who, got) in [("first", &got_a), ("second", &got_b)] {
-        let have = got.iter().filter(|x| x.is_some()).count();
-        // A lost datagram or two on a busy machine is asked for again below; a transfer taken
-        // by the other station would leave this one with its first burst alone.
+        // Each request's first burst goes out at once; what comes after it comes from the
+        // station's own transfer going on. A transfer taken by the other station would leave
+        // this one with its first burst alone, however few datagrams a busy machine loses.
+        let furthest = got.iter().rposition(Option::is_some).map_or(0, |i| i + 1);
         assert!(
-            have * 10 >= want.len() * 9,
-            "the {who} station had {have} of {} bytes from its one request",
+            furthest > burst,
+            "the {who} station had nothing past its first burst ({furthest} of {} bytes)",
             want.len()
         );
     }
