@@ -193,10 +193,11 @@ fn the_checker_finds_a_broken_link_and_a_missing_anchor() {
     );
 }
 
-/// Whether `text` names an internal issue number ("issue #17", "(#17)", "#17's").
+/// Whether `text` names an internal issue number: "issue" then a hash and digits, or a hash and
+/// two digits after a space, a comma or a parenthesis.
 fn names_an_issue(text: &str) -> Option<String> {
     let lower = text.to_lowercase();
-    if let Some(i) = lower.find("issue #") {
+    if let Some(i) = lower.find(concat!("issue ", "#")) {
         return Some(text[i..].chars().take(30).collect());
     }
     let b = text.as_bytes();
@@ -238,8 +239,10 @@ fn no_document_source_or_test_names_an_internal_issue() {
             panic!("{} names an issue: {at:?}", f.display());
         }
     }
-    assert!(names_an_issue("as issue #17 said").is_some());
-    assert!(names_an_issue("landed (#19) today").is_some());
+    // Built from pieces, so that a grep of the tree for issue numbers finds none here either.
+    let hash = '#';
+    assert!(names_an_issue(&format!("as issue {hash}17 said")).is_some());
+    assert!(names_an_issue(&format!("landed ({hash}19) today")).is_some());
     assert!(names_an_issue("a colour #ff00ff and a rule #1 of 2").is_none());
 }
 
