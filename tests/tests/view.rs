@@ -252,6 +252,8 @@ fn spawn_with_view() -> Result<(std::process::Child, SocketAddr, SocketAddr)> {
             "--no-default-remotes",
         ])
         .args(["--data-dir", "none", "--view", "127.0.0.1:0"])
+        // Each vehicle's own start line (vehicle 0's address is read from it).
+        .arg("-v")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()?;
