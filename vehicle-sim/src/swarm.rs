@@ -393,7 +393,7 @@ mod tests {
         let plan = Plan {
             first: Config::for_instance(0),
             count: 100,
-            remote_base: Some(protocol::ports::OFFBOARD_BASE),
+            remote_base: Some(24540),
             shared_remotes: vec![SocketAddr::from(([127, 0, 0, 1], 14550))],
             spacing: 2.0,
         };
@@ -401,7 +401,7 @@ mod tests {
         assert_eq!(
             line,
             "100 vehicles (real time): systems 1-100 on UDP 14580-14679, streaming to \
-             127.0.0.1:14540-14639 (one each) and 127.0.0.1:14550"
+             127.0.0.1:24540-24639 (one each) and 127.0.0.1:14550"
         );
     }
 }
