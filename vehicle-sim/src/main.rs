@@ -155,9 +155,10 @@ fn main() -> Result<()> {
     match args.command.take() {
         Some(Sub::View(v)) => return protocol::cli::runtime(1, 0)?.block_on(cli_view::run(v)),
         Some(Sub::Completions { shell }) => {
-            let mut command = <Args as clap::CommandFactory>::command();
-            clap_complete::generate(shell, &mut command, "vehicle-sim", &mut std::io::stdout());
-            return Ok(());
+            // Into a buffer first: the generator panics on a write error (a closed pipe).
+            let (mut command, mut script) = (<Args as clap::CommandFactory>::command(), vec![]);
+            clap_complete::generate(shell, &mut command, "vehicle-sim", &mut script);
+            return Ok(std::io::Write::write_all(&mut std::io::stdout(), &script)?);
         }
         Some(Sub::Man) => {
             let man = clap_mangen::Man::new(<Args as clap::CommandFactory>::command());

@@ -78,8 +78,10 @@ pub fn run(job: Job) -> Result<ExitCode> {
         #[cfg(feature = "sim")]
         Job::Sweep(args) => sweep::run(args),
         Job::Completions { shell } => {
-            let mut command = <Cli as clap::CommandFactory>::command();
-            clap_complete::generate(shell, &mut command, "offboard", &mut std::io::stdout());
+            // Into a buffer first: the generator panics on a write error (a closed pipe).
+            let (mut command, mut script) = (<Cli as clap::CommandFactory>::command(), vec![]);
+            clap_complete::generate(shell, &mut command, "offboard", &mut script);
+            std::io::Write::write_all(&mut std::io::stdout(), &script)?;
             Ok(ExitCode::SUCCESS)
         }
         Job::Man => {
