@@ -17,6 +17,8 @@
 //! | `peers.rs` | [`PeerTable`]: who is remembered and who may be replaced |
 //! | `receive.rs` | receiving: bursts, lockstep spinning, decoding into [`Received`] |
 //! | `send.rs` | sending: headers, batches, signing, the `.tlog` |
+//! | `spin.rs` | how long a lockstep peer polls awake for its answer |
+//! | `resend.rs` | when a lockstep peer sends its setpoint again: a timer on the round trip |
 
 use crate::tlog::Tlog;
 use crate::wire::{self, Item};
@@ -29,6 +31,7 @@ use tokio::net::UdpSocket;
 
 mod peers;
 mod receive;
+pub mod resend;
 mod send;
 pub mod spin;
 
