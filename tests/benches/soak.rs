@@ -58,32 +58,6 @@ fn options() -> Options {
     o
 }
 
-/// The workspace's release binaries, built now.
-fn release_binaries() -> (PathBuf, PathBuf) {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let ok = Command::new(cargo)
-        .current_dir(&root)
-        .args([
-            "build",
-            "--release",
-            "-p",
-            "vehicle-sim",
-            "-p",
-            "offboard",
-            "--bins",
-        ])
-        .status()
-        .expect("cargo build")
-        .success();
-    assert!(ok, "cargo build --release failed");
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("target"));
-    let release = target.join("release");
-    (release.join("vehicle-sim"), release.join("offboard"))
-}
-
 /// Resident memory (kB) and CPU time (s) of process `pid`, from /proc.
 fn rss_and_cpu(pid: u32) -> (u64, f64) {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
@@ -223,7 +197,7 @@ fn main() {
         return;
     }
     let o = options();
-    let (vehicle_bin, offboard_bin) = release_binaries();
+    let (vehicle_bin, offboard_bin) = tests::process::release_binaries();
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/soak");
     std::fs::create_dir_all(&dir).expect("target/soak");
     println!("soak: {o:?}; logs in {}", dir.display());

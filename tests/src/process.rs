@@ -48,3 +48,31 @@ pub fn free_port() -> u16 {
         .map(|a| a.port())
         .expect("a free loopback port")
 }
+
+/// The workspace's release binaries (`vehicle-sim`, `offboard`), built now: the benchmarks that
+/// run them as users do (`cargo build --release` is quick when they are up to date).
+pub fn release_binaries() -> (std::path::PathBuf, std::path::PathBuf) {
+    use std::path::PathBuf;
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let ok = std::process::Command::new(cargo)
+        .current_dir(&root)
+        .args([
+            "build",
+            "--release",
+            "-p",
+            "vehicle-sim",
+            "-p",
+            "offboard",
+            "--bins",
+        ])
+        .status()
+        .expect("cargo build")
+        .success();
+    assert!(ok, "cargo build --release failed");
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target"));
+    let release = target.join("release");
+    (release.join("vehicle-sim"), release.join("offboard"))
+}

@@ -116,35 +116,40 @@ async fn the_vehicle_binary_answers_unknown_commands_sheds_junk_and_obeys_nothin
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_binaries_fly_a_lockstep_flight_over_5_percent_loss() -> Result<()> {
+async fn the_binaries_fly_a_lockstep_flight_over_5_percent_loss_as_over_a_clean_link() -> Result<()>
+{
+    /// `offboard fly --lockstep --duration 10 --json` to `addr`, less what the link changes.
+    async fn fly_json(addr: std::net::SocketAddr) -> Result<(serde_json::Value, u64)> {
+        let out = tokio::task::spawn_blocking(move || {
+            Command::new(built("offboard"))
+                .args(["fly", "--connect", &format!("udpout:{addr}")])
+                .args(["--lockstep", "--duration", "10", "--json"])
+                .output()
+        })
+        .await??;
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut j: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+        let o = j.as_object_mut().unwrap();
+        o.remove("wall_s");
+        o.remove("duplicates");
+        let resends = o.remove("resends").and_then(|r| r.as_u64()).unwrap();
+        Ok((j, resends))
+    }
+    let clean_vehicle = Binary::start(&["--lockstep"]);
+    let (clean, _) = fly_json(clean_vehicle.addr).await?;
     let v = Binary::start(&["--lockstep"]);
     let link = Impairment::lossy(0.05, Duration::ZERO);
     let p = proxy(v.addr, link, link, 21).await?;
-    let addr = p.addr;
-    let out = tokio::task::spawn_blocking(move || {
-        Command::new(built("offboard"))
-            .args([
-                "fly",
-                "--connect",
-                &format!("udpout:{addr}"),
-                "--lockstep",
-                "--duration",
-                "10",
-                "--json",
-            ])
-            .output()
-    })
-    .await??;
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout)?;
-    assert_eq!(j["landed"], true);
-    assert!(j["pos_rms_m"].as_f64().unwrap() < 0.3, "{j}");
+    let (lossy, resends) = fly_json(p.addr).await?;
+    assert_eq!(clean["landed"], true);
+    assert_eq!(lossy, clean, "the figures over 5 % loss are the clean ones");
     let dropped = p.up.dropped.load(std::sync::atomic::Ordering::Relaxed)
         + p.down.dropped.load(std::sync::atomic::Ordering::Relaxed);
     assert!(dropped > 50, "the proxy did drop datagrams: {dropped}");
+    assert!(resends > 0, "and the offboard resent: {resends}");
     Ok(())
 }

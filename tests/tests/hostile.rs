@@ -53,11 +53,15 @@ async fn lockstep_over_5_percent_loss_flies_the_same_flight_as_a_clean_link() ->
         s.counters.lockstep_repeats > 50,
         "resends were answered, not run twice"
     );
-    assert_eq!(r.samples.len(), clean.samples.len());
-    let within = |a: f64, b: f64| ((a - b) / b).abs() < 0.01;
-    assert!(within(r.figures.pos_rms_m, clean.figures.pos_rms_m));
-    assert!(within(r.figures.pos_max_m, clean.figures.pos_max_m));
-    assert!(within(r.figures.tau_energy, clean.figures.tau_energy));
+    // The same flight, bit for bit (and no timing asserted: that is the `lossy` benchmark's).
+    assert_eq!(r.figures, clean.figures);
+    assert!(r.samples == clean.samples, "the samples differ");
+    assert!(
+        r.resends > 0 && r.duplicates > 0,
+        "{} {}",
+        r.resends,
+        r.duplicates
+    );
     Ok(())
 }
 

@@ -3,11 +3,13 @@
 
 use super::*;
 
-/// Command attempts (COMMAND_LONG resent with `confirmation` counting up, as the command protocol
-/// says) and the wait for each ACK.
+/// A command's patience, in tries of [`COMMAND_TIMEOUT`]: COMMAND_LONG is resent with
+/// `confirmation` counting up (as the command protocol says) each time the request timer runs
+/// out, until its ACK or `COMMAND_ATTEMPTS * COMMAND_TIMEOUT`.
 pub const COMMAND_ATTEMPTS: u8 = 5;
 
-/// The wait for one COMMAND_ACK.
+/// The longest wait for one COMMAND_ACK (the request timer's, before it has measured the
+/// vehicle).
 pub const COMMAND_TIMEOUT: Duration = Duration::from_millis(1000);
 
 /// DO_SET_MODE's parameters for a PX4 mode: CUSTOM_MODE_ENABLED, main mode, sub mode.
@@ -27,9 +29,10 @@ pub fn arm_disarm(arm: bool) -> (MavCmd, [f32; 7]) {
 }
 
 impl Client {
-    /// Sends COMMAND_LONG and waits for its ACK: [`COMMAND_ATTEMPTS`] tries of
-    /// [`COMMAND_TIMEOUT`], `confirmation` counting up (the command protocol's retransmission),
-    /// the kept-alive setpoint streaming meanwhile. Returns the result and the vehicle's most
+    /// Sends COMMAND_LONG and waits for its ACK, for [`COMMAND_ATTEMPTS`] times
+    /// [`COMMAND_TIMEOUT`], resent with `confirmation` counting up (the command protocol's
+    /// retransmission) when the request timer runs out, the kept-alive setpoint streaming
+    /// meanwhile. Returns the result and the vehicle's most
     /// recent STATUSTEXT since sending (its reason, when it refuses).
     pub async fn command(
         &mut self,
@@ -40,7 +43,7 @@ impl Client {
             .await
     }
 
-    /// [`Self::command`] with its own number of attempts and wait for each.
+    /// [`Self::command`] with its own patience: `attempts` times `each`.
     pub async fn command_with(
         &mut self,
         command: MavCmd,
@@ -49,16 +52,14 @@ impl Client {
         each: Duration,
     ) -> Result<(MavResult, Option<String>), ClientError> {
         let sent_at = Instant::now();
-        for confirmation in 0..attempts {
-            let msg = protocol::peer::command_long(
-                (self.system_id, self.component_id),
-                command,
-                p,
-                confirmation,
-            );
-            self.send(&msg).await?;
-            if let Some(result) = self
-                .wait_inbox(each, |m| match m {
+        let (system, component) = (self.system_id, self.component_id);
+        let answer = self
+            .request(
+                each * u32::from(attempts),
+                |confirmation| {
+                    protocol::peer::command_long((system, component), command, p, confirmation)
+                },
+                |m| match m {
                     MavMessage::COMMAND_ACK(a)
                         if a.command == command
                             && a.result != MavResult::MAV_RESULT_IN_PROGRESS =>
@@ -66,22 +67,22 @@ impl Client {
                         Some(a.result)
                     }
                     _ => None,
-                })
-                .await
-            {
-                // Give a refusal's STATUSTEXT a moment to arrive.
-                if result != MavResult::MAV_RESULT_ACCEPTED {
-                    self.pump(Duration::from_millis(50)).await?;
-                }
-                let reason = self
-                    .telemetry
-                    .texts
-                    .iter()
-                    .rev()
-                    .find(|(t, _)| *t >= sent_at)
-                    .map(|(_, s)| s.clone());
-                return Ok((result, reason));
+                },
+            )
+            .await?;
+        if let Some(result) = answer {
+            // Give a refusal's STATUSTEXT a moment to arrive.
+            if result != MavResult::MAV_RESULT_ACCEPTED {
+                self.pump(Duration::from_millis(50)).await?;
             }
+            let reason = self
+                .telemetry
+                .texts
+                .iter()
+                .rev()
+                .find(|(t, _)| *t >= sent_at)
+                .map(|(_, s)| s.clone());
+            return Ok((result, reason));
         }
         Err(ClientError::NoAnswer {
             what: format!("{command:?}"),

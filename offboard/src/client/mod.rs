@@ -106,6 +106,11 @@ pub struct Client {
     rx: Vec<Received>,
     /// Signing rejections logged so far (at most a line a second).
     signing_reported: protocol::signing::RejectReports,
+    /// When a command or parameter request goes again, adapted to how fast the vehicle answers
+    /// them (`protocol::link::resend`).
+    requests: protocol::link::resend::ResendTimer,
+    /// Requests sent again for want of an answer.
+    pub request_resends: u64,
 }
 
 impl std::fmt::Debug for Client {
@@ -113,6 +118,9 @@ impl std::fmt::Debug for Client {
         write!(f, "Client(system {})", self.system_id)
     }
 }
+
+/// While connecting, our HEARTBEAT goes this often until an autopilot's comes.
+const HELLO_EVERY: Duration = Duration::from_millis(100);
 
 impl Client {
     /// Opens `address`, recording every frame to `tlog` if given, signing with `signing_key` if
@@ -141,10 +149,18 @@ impl Client {
             stream_sent: None,
             rx: Vec::new(),
             signing_reported: Default::default(),
+            requests: protocol::link::resend::ResendTimer::new(protocol::link::resend::REQUESTS),
+            request_resends: 0,
         };
         let deadline = Instant::now() + wait;
+        let mut hello_at = Instant::now();
         loop {
-            // Say hello too, so a vehicle we send to learns our address (udpout).
+            // Say hello too, so a vehicle we send to learns our address (udpout): every
+            // HELLO_EVERY until it answers, since a lost hello would cost a second.
+            if Instant::now() >= hello_at {
+                c.last_heartbeat_sent = None;
+                hello_at = Instant::now() + HELLO_EVERY;
+            }
             c.keepalive().await?;
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
@@ -153,7 +169,7 @@ impl Client {
                     seconds: wait.as_secs_f64(),
                 });
             }
-            match timeout(left.min(Duration::from_millis(500)), c.conn.recv()).await {
+            match timeout(left.min(HELLO_EVERY), c.conn.recv()).await {
                 Ok(Ok(frames)) => {
                     for r in frames {
                         if let MavMessage::HEARTBEAT(h) = &r.message {
@@ -310,6 +326,48 @@ impl Client {
                 return None;
             }
         }
+    }
+
+    /// A request and its answer: `msg(k)` (the k-th try) sent until `pick` finds the answer
+    /// in the inbox or `patience` has passed. Each try waits as long as the request timer says
+    /// (the measured round trip of the tries answered at once, doubled on each loss in a row),
+    /// so a lost request or answer costs a few round trips, not a fixed second.
+    pub(super) async fn request<T>(
+        &mut self,
+        patience: Duration,
+        mut msg: impl FnMut(u8) -> MavMessage,
+        mut pick: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Result<Option<T>, ClientError> {
+        let deadline = Instant::now() + patience;
+        for k in 0u8.. {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            if k > 0 {
+                self.request_resends += 1;
+            }
+            self.send(&msg(k)).await?;
+            let sent = Instant::now();
+            match self
+                .wait_inbox(self.requests.timeout().min(left), &mut pick)
+                .await
+            {
+                Some(answer) => {
+                    if k == 0 {
+                        self.requests.sample(sent.elapsed());
+                    } else {
+                        self.requests.answered();
+                    }
+                    return Ok(Some(answer));
+                }
+                None => self.requests.expired(),
+            }
+            if k == u8::MAX {
+                break;
+            }
+        }
+        Ok(None)
     }
 
     /// Armed, per the last HEARTBEAT.

@@ -15,62 +15,68 @@ fn value_of(m: &MavMessage, name: &str) -> Option<f32> {
     }
 }
 
-/// Parameter read / write attempts, and the wait for each PARAM_VALUE.
-pub const PARAM_ATTEMPTS: usize = 5;
+/// A parameter read's or write's patience, in tries of [`PARAM_TIMEOUT`].
+pub const PARAM_ATTEMPTS: u32 = 5;
 
-/// The wait for one PARAM_VALUE.
+/// The longest wait for one PARAM_VALUE (the request timer's, before it has measured the vehicle).
 pub const PARAM_TIMEOUT: Duration = Duration::from_millis(700);
 
 impl Client {
-    /// Reads one parameter by name ([`PARAM_ATTEMPTS`] tries of [`PARAM_TIMEOUT`]).
+    /// Reads one parameter by name, for [`PARAM_ATTEMPTS`] times [`PARAM_TIMEOUT`] (resent
+    /// when the request timer runs out).
     pub async fn read_param(&mut self, name: &str) -> Result<f32, ClientError> {
-        for _ in 0..PARAM_ATTEMPTS {
-            self.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
-                param_index: -1,
-                target_system: self.system_id,
-                target_component: self.component_id,
-                param_id: name.into(),
-            }))
+        let (system, component) = (self.system_id, self.component_id);
+        let got = self
+            .request(
+                PARAM_TIMEOUT * PARAM_ATTEMPTS,
+                |_| {
+                    MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+                        param_index: -1,
+                        target_system: system,
+                        target_component: component,
+                        param_id: name.into(),
+                    })
+                },
+                |m| value_of(m, name),
+            )
             .await?;
-            let got = self.wait_inbox(PARAM_TIMEOUT, |m| value_of(m, name)).await;
-            if let Some(v) = got {
-                return Ok(v);
-            }
-        }
-        Err(ClientError::NoAirframe {
+        got.ok_or_else(|| ClientError::NoAirframe {
             param: name.to_string(),
         })
     }
 
     /// Writes a parameter (PARAM_SET, REAL32) and waits for the vehicle's PARAM_VALUE echo, as
-    /// the parameter protocol says ([`PARAM_ATTEMPTS`] tries). Refused if the echo never comes (no such
-    /// parameter) or carries another value (out of the vehicle's range).
+    /// the parameter protocol says (for [`PARAM_ATTEMPTS`] times [`PARAM_TIMEOUT`], resent when
+    /// the request timer runs out). Refused if the echo never comes (no such parameter) or
+    /// carries another value (out of the vehicle's range).
     pub async fn write_param(&mut self, name: &str, value: f32) -> Result<(), ClientError> {
-        for _ in 0..PARAM_ATTEMPTS {
-            self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
-                param_value: value,
-                target_system: self.system_id,
-                target_component: self.component_id,
-                param_id: name.into(),
-                param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-            }))
-            .await?;
-            let echo = self.wait_inbox(PARAM_TIMEOUT, |m| value_of(m, name)).await;
-            match echo {
-                Some(v) if v == value => return Ok(()),
-                Some(v) => {
-                    return Err(ClientError::Refused {
-                        what: format!("PARAM_SET {name} = {value}"),
-                        reason: format!("the vehicle kept {v}"),
+        let (system, component) = (self.system_id, self.component_id);
+        let echo = self
+            .request(
+                PARAM_TIMEOUT * PARAM_ATTEMPTS,
+                |_| {
+                    MavMessage::PARAM_SET(PARAM_SET_DATA {
+                        param_value: value,
+                        target_system: system,
+                        target_component: component,
+                        param_id: name.into(),
+                        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
                     })
-                }
-                None => {}
-            }
+                },
+                |m| value_of(m, name),
+            )
+            .await?;
+        match echo {
+            Some(v) if v == value => Ok(()),
+            Some(v) => Err(ClientError::Refused {
+                what: format!("PARAM_SET {name} = {value}"),
+                reason: format!("the vehicle kept {v}"),
+            }),
+            None => Err(ClientError::Refused {
+                what: format!("PARAM_SET {name} = {value}"),
+                reason: "no PARAM_VALUE answer (the vehicle may not have this parameter)".into(),
+            }),
         }
-        Err(ClientError::Refused {
-            what: format!("PARAM_SET {name} = {value}"),
-            reason: "no PARAM_VALUE answer (the vehicle may not have this parameter)".into(),
-        })
     }
 
     /// The airframe as the vehicle publishes it (vehicle-sim's SIM_* parameters).

@@ -26,10 +26,22 @@ pub struct Telemetry {
     pub rotor_speeds: Option<nalgebra::Vector4<f64>>,
     /// Telemetry that could not be used (non-finite, bad frames).
     pub invalid_telemetry: u64,
+    /// ODOMETRY not newer than the state held (a second answer to a resent lockstep setpoint, a
+    /// datagram the link duplicated or reordered): counted, and the newer state kept.
+    pub stale_states: u64,
     /// The vehicle's STATUSTEXTs (at most [`MAX_TEXTS`]), with their arrival.
     pub texts: VecDeque<(Instant, String)>,
     /// Answers waiting for a request (at most [`MAX_INBOX`]).
     pub inbox: VecDeque<MavMessage>,
+}
+
+/// A state older than the one held by more than this, s, is a vehicle started again (its clock
+/// from zero), not a late datagram: it replaces the one held.
+pub const RESTART_BEHIND_S: f64 = 1.0;
+
+/// Whether a state stamped `time` (s) is a late or repeated copy beside the one held at `held`.
+pub fn is_stale(time: f64, held: f64) -> bool {
+    time <= held && held - time < RESTART_BEHIND_S
 }
 
 impl Telemetry {
@@ -48,6 +60,9 @@ impl Telemetry {
         }
         match &r.message {
             MavMessage::ODOMETRY(o) => match VehicleState::from_odometry(o) {
+                Ok(s) if self.state.is_some_and(|held| is_stale(s.time, held.time)) => {
+                    self.stale_states += 1;
+                }
                 Ok(s) => {
                     self.state = Some(s);
                     self.state_at = Some(Instant::now());
@@ -85,5 +100,52 @@ impl Telemetry {
             }
             _ => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn odometry(time_usec: u64) -> Received {
+        let o = ODOMETRY_DATA {
+            time_usec,
+            q: [1.0, 0.0, 0.0, 0.0],
+            frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+            child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+            ..Default::default()
+        };
+        Received {
+            header: mavlink::MavHeader {
+                system_id: 1,
+                component_id: 1,
+                sequence: 0,
+            },
+            version: mavlink::MavlinkVersion::V2,
+            message: MavMessage::ODOMETRY(o),
+            from: "127.0.0.1:14580".parse().unwrap(),
+        }
+    }
+
+    #[test]
+    fn a_late_or_repeated_state_is_counted_and_the_newer_one_kept() {
+        let mut t = Telemetry::default();
+        t.absorb((1, 1), odometry(20_000));
+        t.absorb((1, 1), odometry(20_000));
+        t.absorb((1, 1), odometry(10_000));
+        assert_eq!(t.state.unwrap().time, 0.02);
+        assert_eq!(t.stale_states, 2);
+        t.absorb((1, 1), odometry(30_000));
+        assert_eq!(t.state.unwrap().time, 0.03);
+        assert_eq!(t.stale_states, 2);
+    }
+
+    #[test]
+    fn a_vehicle_started_again_replaces_the_state() {
+        let mut t = Telemetry::default();
+        t.absorb((1, 1), odometry(90_000_000));
+        t.absorb((1, 1), odometry(10_000));
+        assert_eq!(t.state.unwrap().time, 0.01);
+        assert_eq!(t.stale_states, 0);
     }
 }

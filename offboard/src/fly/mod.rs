@@ -185,6 +185,11 @@ pub struct FlightReport {
     pub landed: bool,
     /// With signing: what the offboard rejected of what it received (`None`: signing off).
     pub signing_rejected: Option<protocol::signing::SigningStats>,
+    /// Lockstep setpoints sent again for want of an answer (0 in real time).
+    pub resends: u64,
+    /// States received that were not newer than the one held: second answers to resends, and
+    /// datagrams the link duplicated or reordered.
+    pub duplicates: u64,
 }
 
 /// One flight as `fly --json` prints it: the `reproduce` keys over the trajectory, plus how it
@@ -212,6 +217,11 @@ pub struct FlightSummary {
     pub jitter_p50_ms: Option<f64>,
     /// ... and 99th percentile, ms.
     pub jitter_p99_ms: Option<f64>,
+    /// Lockstep setpoints sent again for want of an answer (a lost setpoint or a lost answer).
+    pub resends: u64,
+    /// States received not newer than the one held (answers to resends, duplicated or
+    /// reordered datagrams).
+    pub duplicates: u64,
 }
 
 impl FlightSummary {
@@ -228,6 +238,8 @@ impl FlightSummary {
             wall_s: report.wall_s,
             jitter_p50_ms: report.jitter_ms.map(|j| j.0),
             jitter_p99_ms: report.jitter_ms.map(|j| j.1),
+            resends: report.resends,
+            duplicates: report.duplicates,
         }
     }
 }

@@ -203,8 +203,13 @@ impl Session {
             return Err(FlyError::NonFiniteTelemetry);
         }
         self.state = Some(state);
-        // Keep the stream live while commands wait for their answers.
-        self.client.stream = Some((self.idle(0.0), self.wall_period()));
+        // Keep the stream live while commands wait for their answers, in real time. In lockstep
+        // the vehicle's time stands still between steps, so its stream never goes stale; and an
+        // idle setpoint sent while waiting would step it once per period of the wait, which
+        // would make the flight depend on how long the answers took.
+        if !self.config.lockstep {
+            self.client.stream = Some((self.idle(0.0), self.wall_period()));
+        }
         Ok(())
     }
 
@@ -458,6 +463,8 @@ impl Session {
             wall_s: 0.0,
             landed: false,
             signing_rejected: None,
+            resends: 0,
+            duplicates: 0,
         }
     }
 
@@ -465,6 +472,8 @@ impl Session {
     pub fn finish(&mut self, report: &mut FlightReport) -> Result<(), FlyError> {
         report.wall_s = self.wall0.elapsed().as_secs_f64();
         report.signing_rejected = self.client.signing_stats();
+        report.resends = self.stepper.resends;
+        report.duplicates = self.client.telemetry.stale_states;
         self.client.close_tlog()?;
         Ok(())
     }

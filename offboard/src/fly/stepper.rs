@@ -10,9 +10,10 @@ use tokio::time::{Instant, MissedTickBehavior};
 
 /// In lockstep, an answer may take this long at least before telemetry counts as lost.
 const LOCKSTEP_MIN_TIMEOUT: Duration = Duration::from_secs(2);
-/// In lockstep, a setpoint unanswered for this long is sent again (the same message, so the
-/// vehicle knows it for a repeat: it answers again without advancing time).
-const LOCKSTEP_RESEND: Duration = Duration::from_millis(5);
+/// In lockstep, a wait for the answer shorter than this (under the runtime timer's resolution of
+/// a millisecond) is spent polling awake, so a resend goes out when its timer says, not a
+/// millisecond late.
+const FINE_WAIT: Duration = Duration::from_millis(1);
 /// In lockstep, how long we poll awake for the answer before sleeping on the socket: a round
 /// trip awake costs a few µs, one through sleep and wake-up tens (vehicle-sim does the same).
 pub const LOCKSTEP_SPIN: Duration = Duration::from_micros(100);
@@ -29,12 +30,17 @@ pub(super) struct Stepper {
     pub record_jitter: bool,
     /// Lockstep setpoints sent again for want of an answer.
     pub resends: u64,
+    /// Lockstep: when to send a setpoint again, adapted to the measured round trip
+    /// (`protocol::link::resend`).
+    resend: protocol::link::resend::ResendTimer,
     /// The timestamp of the last lockstep setpoint, µs: strictly increasing, so the vehicle
     /// tells a resend (or one overtaken by its successor) from a new step.
     stamp_us: u64,
     /// Lockstep: polling awake for an answer at most this long before sleeping, adapted to what
     /// it wins (nothing on a busy machine: `protocol::link::spin`).
     spin: protocol::link::spin::AdaptiveSpin,
+    /// Polling awake allowed at all (`--lockstep-spin-us 0`: never).
+    spins: bool,
     /// The vehicle's time runs this many times the wall clock (periods are reported in its
     /// time).
     speed: f64,
@@ -55,8 +61,10 @@ impl Stepper {
             periods_ms: Vec::new(),
             record_jitter: false,
             resends: 0,
+            resend: protocol::link::resend::ResendTimer::new(protocol::link::resend::LOCKSTEP),
             stamp_us: 0,
             spin: protocol::link::spin::AdaptiveSpin::new(LOCKSTEP_SPIN),
+            spins: true,
             speed,
         }
     }
@@ -64,6 +72,7 @@ impl Stepper {
     /// Polls awake for a lockstep answer for `spin` before sleeping (zero: never).
     pub fn with_spin(mut self, spin: Duration) -> Self {
         self.spin = protocol::link::spin::AdaptiveSpin::new(spin);
+        self.spins = !spin.is_zero();
         self
     }
 
@@ -87,16 +96,25 @@ impl Stepper {
         }
     }
 
-    /// Lockstep: the first state stamped at least half a period after the one we had; `msg` is
-    /// sent again every [`LOCKSTEP_RESEND`] until it comes (a lost setpoint or a lost answer).
+    /// Lockstep: the first state stamped at least half a period after the one we had. `msg` is
+    /// sent again each time the resend timer runs out (a lost setpoint, or a lost answer: the
+    /// vehicle answers a repeat without stepping again); the timer learns the round trip from
+    /// steps answered without a resend, and doubles on each loss in a row.
     async fn answer(&mut self, c: &mut Client, msg: &MavMessage) -> Result<VehicleState, FlyError> {
         let before = c.telemetry.state.map_or(-1.0, |s| s.time);
         let wait = self.timeout.max(LOCKSTEP_MIN_TIMEOUT);
-        let deadline = Instant::now() + wait;
-        let mut resend_at = Instant::now() + LOCKSTEP_RESEND;
+        let sent_at = Instant::now();
+        let deadline = sent_at + wait;
+        let mut resent = false;
+        let mut resend_at = sent_at + self.resend.timeout();
         loop {
             if let Some(s) = c.telemetry.state {
                 if s.time > before + 0.5 * self.h {
+                    if resent {
+                        self.resend.answered();
+                    } else {
+                        self.resend.sample(sent_at.elapsed());
+                    }
                     return Ok(s);
                 }
             }
@@ -109,8 +127,15 @@ impl Stepper {
             }
             if now >= resend_at {
                 self.resends += 1;
+                resent = true;
                 c.send(msg).await?;
-                resend_at = now + LOCKSTEP_RESEND;
+                self.resend.expired();
+                resend_at = now + self.resend.timeout();
+            }
+            let until_resend = resend_at.saturating_duration_since(Instant::now());
+            if self.spins && until_resend < FINE_WAIT {
+                c.spin_pump(until_resend);
+                continue;
             }
             let budget = self.spin.budget();
             if !budget.is_zero() {
