@@ -171,18 +171,30 @@ def test_hover_through_hil_actuator_controls(vehicle):
 
 def test_telemetry_rates_as_in_the_contract(vehicle):
     m, _ = connect(vehicle)
+    # Counted over the vehicle's own time (from the first ODOMETRY to the last, by their stamps),
+    # so a busy machine that delays our reading does not change the rates.
     counts = {}
+    first = last = None
     start = time.time()
     while time.time() - start < 4.0:
         msg = m.recv_match(blocking=True, timeout=0.5)
-        if msg is not None:
-            # pymavlink 2.4.50's dialects lack ESC_STATUS (291): it arrives undecoded.
-            name = "ESC_STATUS" if msg.get_type() == "UNKNOWN_291" else msg.get_type()
+        if msg is None:
+            continue
+        # pymavlink 2.4.50's dialects lack ESC_STATUS (291): it arrives undecoded.
+        name = "ESC_STATUS" if msg.get_type() == "UNKNOWN_291" else msg.get_type()
+        if name == "ODOMETRY":
+            if first is None:
+                first = msg.time_usec
+                continue
+            last = msg.time_usec
+        if first is not None:
             counts[name] = counts.get(name, 0) + 1
+    span = (last - first) * 1e-6
+    assert span > 3.0, f"{span} s of the vehicle's time in 4 s"
     expect = {"ATTITUDE": 100, "ODOMETRY": 100, "LOCAL_POSITION_NED": 50, "HIGHRES_IMU": 50, "ATTITUDE_QUATERNION": 50,
               "SYS_STATUS": 5, "EXTENDED_SYS_STATE": 5, "ESC_STATUS": 10, "GLOBAL_POSITION_INT": 10, "ATTITUDE_TARGET": 10, "HEARTBEAT": 1}
     for name, hz in expect.items():
-        got = counts.get(name, 0) / 4.0
+        got = counts.get(name, 0) / span
         assert abs(got - hz) <= max(0.1 * hz, 1.0), f"{name}: {got} Hz, expected {hz}"
     # And SET_MESSAGE_INTERVAL changes one.
     m.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 32, 200000, 0, 0, 0, 0, 0)
@@ -190,9 +202,12 @@ def test_telemetry_rates_as_in_the_contract(vehicle):
     time.sleep(0.3)
     while m.recv_match(blocking=False) is not None:
         pass  # what was sent at the old rate
-    n = 0
+    # Stamped within 3 s of the vehicle's time.
+    stamps = []
     start = time.time()
-    while time.time() - start < 3.0:
-        if m.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.5) is not None:
-            n += 1
+    while time.time() - start < 10.0 and (not stamps or stamps[-1] < stamps[0] + 3000):
+        p = m.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.5)
+        if p is not None:
+            stamps.append(p.time_boot_ms)
+    n = sum(1 for t in stamps if t < stamps[0] + 3000)
     assert 13 <= n <= 17, f"5 Hz: {n} in 3 s"

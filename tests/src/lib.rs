@@ -106,6 +106,9 @@ pub struct Gcs {
     beat: Instant,
     /// HEARTBEATs we sent of our own accord (the two hellos, the 1 Hz ones).
     pub heartbeats_sent: u64,
+    /// The stamp (us) of the last ODOMETRY taken from the inbox: the vehicle's clock as of the
+    /// message last returned, whenever we read it.
+    odometry_us: Option<u64>,
 }
 
 impl Gcs {
@@ -121,6 +124,7 @@ impl Gcs {
             texts: Vec::new(),
             beat: Instant::now(),
             heartbeats_sent: 2,
+            odometry_us: None,
         };
         g.send(&gcs_heartbeat());
         g.send(&gcs_heartbeat());
@@ -151,6 +155,9 @@ impl Gcs {
         let deadline = Instant::now() + wait;
         loop {
             if let Some(r) = self.inbox.pop_front() {
+                if let MavMessage::ODOMETRY(o) = &r.message {
+                    self.odometry_us = Some(o.time_usec);
+                }
                 return Ok(r);
             }
             self.keep_beating();
@@ -172,6 +179,14 @@ impl Gcs {
             }
             self.inbox.extend(frames);
         }
+    }
+
+    /// The vehicle's simulated time (s) as of the message last returned: the stamp of the
+    /// ODOMETRY (100 Hz) read before it. Messages arrive in the order sent, so a span between
+    /// two messages measured on this clock holds whatever delays our reading: a busy machine
+    /// does not change it.
+    pub fn vehicle_time(&self) -> Option<f64> {
+        self.odometry_us.map(|us| us as f64 * 1e-6)
     }
 
     /// Waits up to `wait` for a message `f` maps to `Some`.

@@ -6,15 +6,16 @@ use mavlink::dialects::common::*;
 use protocol::mode::FlightMode;
 use std::time::Duration;
 use tests::*;
-use tokio::time::{timeout, Instant};
+use tokio::time::timeout;
 use vehicle_sim::Home;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn arm_disarm_acks_and_immediate_heartbeat() -> Result<()> {
     let (v, mut g) = vehicle_and_gcs().await?;
     g.arm().await?;
-    // The state change goes out at once, not on the next 1 Hz beat.
-    let t0 = Instant::now();
+    // The state change goes out at once, not on the next 1 Hz beat (measured on the vehicle's
+    // clock, from the ACK to the HEARTBEAT).
+    let t0 = g.vehicle_time().expect("ODOMETRY before the ACK");
     let hb = g
         .wait_for(S, |m| match m {
             MavMessage::HEARTBEAT(h)
@@ -26,7 +27,11 @@ async fn arm_disarm_acks_and_immediate_heartbeat() -> Result<()> {
             _ => None,
         })
         .await?;
-    assert!(t0.elapsed() < Duration::from_millis(500));
+    let after = g.vehicle_time().expect("ODOMETRY") - t0;
+    assert!(
+        after < 0.5,
+        "HEARTBEAT {after} s of vehicle time after the ACK"
+    );
     assert!(hb
         .base_mode
         .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED));

@@ -5,9 +5,7 @@
 use anyhow::{bail, Result};
 use mavlink::dialects::common::*;
 use protocol::mode::FlightMode;
-use std::time::Duration;
 use tests::*;
-use tokio::time::Instant;
 
 use MavCmd::*;
 
@@ -227,14 +225,14 @@ async fn a_lost_request_is_repeated_and_a_silent_upload_given_up() -> Result<()>
     };
     g.send(&mission_count(2));
     g.wait_for(2 * S, request(0)).await?;
-    // We "lose" that request: the vehicle asks again about 250 ms later.
-    let t0 = Instant::now();
+    // We "lose" that request: the vehicle asks again about 250 ms later (of its own time,
+    // read from ODOMETRY stamps between the two, whatever delays our reading).
+    let t0 = g.vehicle_time().expect("ODOMETRY before the request");
     g.wait_for(2 * S, request(0)).await?;
-    let gap = t0.elapsed();
-    assert!(
-        gap < Duration::from_millis(600),
-        "re-requested after {gap:?}"
-    );
+    let gap = g.vehicle_time().expect("ODOMETRY") - t0;
+    println!("re-requested {gap:.3} s of vehicle time later");
+    // 250 ms, checked at the plant's 40 ms wake-ups; the clock is read to 10 ms.
+    assert!((0.24..0.40).contains(&gap), "re-requested after {gap:.3} s");
     let items = mavsdk_mission();
     g.send(&MavMessage::MISSION_ITEM_INT(items[0].clone()));
     g.wait_for(2 * S, request(1)).await?;
@@ -246,7 +244,8 @@ async fn a_lost_request_is_repeated_and_a_silent_upload_given_up() -> Result<()>
     assert_eq!(ack.await?, MavMissionResult::MAV_MISSION_ACCEPTED);
     // A client that goes silent mid-upload: given up after 5 s.
     g.send(&mission_count(2));
-    let t0 = Instant::now();
+    g.wait_for(2 * S, request(0)).await?;
+    let t0 = g.vehicle_time().expect("ODOMETRY before the request");
     let ack = g.wait_for(8 * S, |m| match m {
         MavMessage::MISSION_ACK(a) => Some(a.mavtype),
         _ => None,
@@ -255,8 +254,12 @@ async fn a_lost_request_is_repeated_and_a_silent_upload_given_up() -> Result<()>
         ack.await?,
         MavMissionResult::MAV_MISSION_OPERATION_CANCELLED
     );
-    let waited = t0.elapsed().as_secs_f64();
-    assert!((4.9..6.0).contains(&waited), "gave up after {waited:.2} s");
+    let waited = g.vehicle_time().expect("ODOMETRY") - t0;
+    println!("a silent upload given up {waited:.3} s of vehicle time after its first request");
+    assert!(
+        (4.95..5.1).contains(&waited),
+        "gave up {waited:.3} s of vehicle time after the first request"
+    );
     assert_eq!(
         g.download_mission().await?.len(),
         2,

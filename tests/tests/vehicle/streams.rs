@@ -5,19 +5,37 @@ use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use tests::*;
 
+/// LOCAL_POSITION_NEDs stamped within 3 s of the vehicle's own time (from the first one heard):
+/// the rate as the vehicle paces it, whatever the load on this machine does to arrivals.
+async fn local_positions_in_3_s(g: &mut Gcs) -> usize {
+    let mut stamps = Vec::new();
+    let t0 = tokio::time::Instant::now();
+    while t0.elapsed() < 10 * S {
+        if let Ok(r) = g.next(S).await {
+            if let MavMessage::LOCAL_POSITION_NED(p) = r.message {
+                stamps.push(p.time_boot_ms);
+                if p.time_boot_ms >= stamps[0] + 3000 {
+                    break;
+                }
+            }
+        }
+    }
+    stamps.iter().filter(|&&t| t < stamps[0] + 3000).count()
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_50_hz_stream_delivers_50_per_second_and_intervals_change() -> Result<()> {
     let (v, mut g) = vehicle_and_gcs().await?;
     g.drain().await;
-    let n = g.count(LOCAL_POSITION_NED_DATA::ID, 3.0).await; // 50 Hz by default
-    assert!((135..=165).contains(&n), "50 +/- 5 per second: {n} in 3 s");
+    let n = local_positions_in_3_s(&mut g).await; // 50 Hz by default
+    assert!((145..=155).contains(&n), "50 a second: {n} in 3 s");
     let r = g
         .set_message_interval(LOCAL_POSITION_NED_DATA::ID, 100_000.0)
         .await?;
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     g.drain().await;
-    let n = g.count(LOCAL_POSITION_NED_DATA::ID, 3.0).await;
-    assert!((27..=33).contains(&n), "10 Hz: {n} in 3 s");
+    let n = local_positions_in_3_s(&mut g).await;
+    assert!((29..=31).contains(&n), "10 Hz: {n} in 3 s");
     // A message we cannot produce: DENIED, still an ACK.
     let r = g.set_message_interval(WIND_COV_DATA::ID, 100_000.0).await?;
     assert_eq!(r, MavResult::MAV_RESULT_DENIED);
