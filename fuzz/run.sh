@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Runs every fuzz target for SECONDS (default 30) each, side by side, from the checked-in seeds (fuzz/seeds/)
 # and the working corpus (fuzz/corpus/, not checked in), and prints libFuzzer's final figures.
+# FUZZ_PROFILE=dev builds unoptimized, with overflow checks: it builds in half the time and runs
+# 14-70 times fewer inputs a second, which suits a smoke run (CI's); a search wants the default,
+# release.
 # Needs the nightly toolchain (rustup has it here) and cargo-fuzz (installed if missing).
 # Exits non-zero on the first crash; the input is in fuzz/artifacts/<target>/.
 set -euo pipefail
@@ -12,7 +15,11 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 # No sanitizer: every crate of ours forbids unsafe code; this keeps libFuzzer's coverage
 # guidance and runs several times faster than AddressSanitizer.
-FLAGS=(-O -s none)
+case "${FUZZ_PROFILE:-release}" in
+  release) FLAGS=(-O -s none) ;;
+  dev) FLAGS=(--dev -s none) ;;
+  *) echo "FUZZ_PROFILE is release or dev, not ${FUZZ_PROFILE}" >&2; exit 2 ;;
+esac
 cargo +nightly fuzz build "${FLAGS[@]}"
 # The targets run side by side, one per core (FUZZ_JOBS to change it): each still gets SECONDS of
 # its own, and the whole run takes a core's share of the total.
