@@ -7,7 +7,7 @@
 pub mod impair;
 mod mission;
 pub mod process;
-pub use process::{built, free_port, is_root, KillOnDrop};
+pub use process::{built, free_port, free_port_run, is_root, KillOnDrop};
 
 use anyhow::{anyhow, bail, Result};
 use mavlink::dialects::common::*;

@@ -180,26 +180,9 @@ async fn a_kept_fence_is_named_at_start_and_in_the_refusal_and_reset_removes_it(
     Ok(())
 }
 
-/// A base port with `n` consecutive UDP ports free on loopback now.
-fn free_run(n: u16) -> u16 {
-    for _ in 0..50 {
-        let base = free_port();
-        if base.checked_add(n).is_none() {
-            continue;
-        }
-        let held: Vec<_> = (0..n)
-            .map_while(|k| std::net::UdpSocket::bind(("127.0.0.1", base + k)).ok())
-            .collect();
-        if held.len() == n as usize {
-            return base;
-        }
-    }
-    panic!("no run of {n} free ports");
-}
-
 #[test]
 fn a_swarm_of_100_says_at_most_five_lines_at_start() {
-    let base = free_run(100);
+    let base = free_port_run(100);
     let mut child = Command::new(built("vehicle-sim"))
         .args(["--count", "100", "--bind", &format!("127.0.0.1:{base}")])
         .args(["--no-default-remotes", "--data-dir", "none"])
