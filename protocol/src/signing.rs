@@ -425,16 +425,22 @@ mod tests {
             "our link id"
         );
         // Frames we build ourselves are on the same stream.
+        // They take the real clock's time (it is past `wall`), read between two readings of
+        // it: a 10 µs tick may fall between the frame's reading and ours.
         let ack = crate::wire::command_ack(header(8), 400, 0, (1, 1));
-        assert_eq!(
-            stamp(&tx.sign_frame(&ack)).1,
-            wall_timestamp().max(wall + 1003)
+        let before = wall_timestamp();
+        let signed = stamp(&tx.sign_frame(&ack)).1;
+        let after = wall_timestamp();
+        assert!(
+            signed > wall + 1002 && (before..=after).contains(&signed),
+            "{before} <= {signed} <= {after}"
         );
         // The real clock: now, in 10 µs since 2015 (past 3.6e12 from 2026 on).
+        let before = wall_timestamp();
         let now = stamp(&Signing::new(&key, 0).encode(header(0), &hb)).1;
         assert!(
-            now >= wall_timestamp() - 100 && now > 3_600_000_000_000,
-            "{now}"
+            (before..=wall_timestamp()).contains(&now) && now > 3_600_000_000_000,
+            "{before} <= {now}"
         );
     }
 

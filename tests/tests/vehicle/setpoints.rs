@@ -160,8 +160,17 @@ async fn setpoint_loss_switches_to_loiter_in_time_and_does_not_fall() -> Result<
     let (v, mut g) = vehicle_and_gcs().await?;
     g.take_off_on_attitude().await?;
     let p0 = g.local_position().await?;
-    // Stop streaming now.
-    let t0 = Instant::now();
+    // Stop streaming now. The span is timed on the vehicle's clock: a command sent after the
+    // last setpoint is answered after it, so the ODOMETRY read before its ACK is stamped no
+    // earlier than that setpoint's arrival, less one 10 ms period.
+    let r = g
+        .command(
+            MavCmd::MAV_CMD_REQUEST_MESSAGE,
+            [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await?;
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "AUTOPILOT_VERSION");
+    let t0 = g.vehicle_time().expect("ODOMETRY before the ACK");
     let hb = g
         .wait_for(3 * S, |m| match m {
             MavMessage::HEARTBEAT(h) if h.custom_mode != FlightMode::Offboard.custom_mode() => {
@@ -170,7 +179,7 @@ async fn setpoint_loss_switches_to_loiter_in_time_and_does_not_fall() -> Result<
             _ => None,
         })
         .await?;
-    let waited = t0.elapsed().as_secs_f64();
+    let waited = g.vehicle_time().expect("ODOMETRY") - t0;
     assert_eq!(hb.custom_mode, FlightMode::Loiter.custom_mode(), "LOITER");
     assert!(waited < 1.0 + 0.2, "failsafe after {waited:.3} s");
     assert!(waited > 0.8, "not before COM_OF_LOSS_T: {waited:.3} s");
