@@ -1,7 +1,7 @@
 //! Hostile links: loss, delay, duplicates and reordering between the offboard and the vehicle
 //! (through the seeded proxy of `tests::impair`), a flood of junk, a spray of spoofed peers.
 
-use anyhow::Result;
+use anyhow::{ensure, Context, Result};
 use mavlink::dialects::common::*;
 use offboard::fly::{FlyConfig, SetpointKind};
 use protocol::connection::Address;
@@ -193,9 +193,13 @@ async fn a_hovering_vehicle_shrugs_off_50_000_junk_datagrams_a_second_for_10_s()
     let hover = (a.weight() / a.max_thrust()) as f32;
     let (mut z, mut vz) = (z0, 0.0f32);
     let (mut lo, mut hi, mut beats) = (f32::MAX, f32::MIN, Vec::new());
+    // 10 s of the vehicle's clock (the flood runs 10 s of ours), HEARTBEATs stamped on it: a
+    // stalled test task reads late, and on this clock what it reads is not moved.
+    let v0 = next_vehicle_time(&mut g).await?;
     let t0 = tokio::time::Instant::now();
     let mut next_setpoint = t0;
-    while t0.elapsed() < 10 * S {
+    while g.vehicle_time().unwrap_or(v0) < v0 + 10.0 {
+        ensure!(t0.elapsed() < 60 * S, "the vehicle's clock stood still");
         if tokio::time::Instant::now() >= next_setpoint {
             let thrust = (hover + 0.08 * (z0 - z) - 0.06 * vz).clamp(0.0, 1.0);
             g.send(&attitude_target(0.0, 0.0, 0.0, thrust));
@@ -204,7 +208,9 @@ async fn a_hovering_vehicle_shrugs_off_50_000_junk_datagrams_a_second_for_10_s()
         let wait = next_setpoint.saturating_duration_since(tokio::time::Instant::now());
         if let Ok(r) = g.next(wait.max(Duration::from_millis(1))).await {
             match r.message {
-                MavMessage::HEARTBEAT(_) if r.header.component_id == 1 => beats.push(t0.elapsed()),
+                MavMessage::HEARTBEAT(_) if r.header.component_id == 1 => {
+                    beats.push(g.vehicle_time().unwrap_or(v0) - v0)
+                }
                 MavMessage::LOCAL_POSITION_NED(p) => {
                     (z, vz) = (-p.z, -p.vz);
                     lo = lo.min(z);
@@ -338,27 +344,19 @@ fn what_the_spoofed_got(kept: &[std::net::UdpSocket]) -> (usize, usize, usize) {
     (datagrams, bytes, other)
 }
 
-/// `t`, the times a HEARTBEAT was heard by `who` between `start` and `end`: at least one a
-/// second, never a gap of 1.5 s.
-fn assert_heard_every_second(
-    who: &str,
-    t: &[tokio::time::Instant],
-    start: tokio::time::Instant,
-    end: tokio::time::Instant,
-) {
-    let window = (end - start).as_secs_f64();
+/// `t`, the vehicle's times (s) of the HEARTBEATs `who` heard between `start` and `end`: at
+/// least one a second, never a gap of 1.5 s.
+fn assert_heard_every_second(who: &str, t: &[f64], start: f64, end: f64) {
+    let window = end - start;
     // The gaps from the spray's start to the end, both included.
     let mut times = vec![start];
     times.extend(t.iter().copied());
     times.push(end);
-    let gaps: Vec<f64> = times
-        .windows(2)
-        .map(|w| (w[1] - w[0]).as_secs_f64())
-        .collect();
+    let gaps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     let worst = gaps.iter().cloned().fold(0.0, f64::max);
     // The rate from the first to the last: 1 Hz within 10 %, and no burst.
     let rate = match (t.first(), t.last()) {
-        (Some(a), Some(b)) if t.len() > 1 => (t.len() - 1) as f64 / (*b - *a).as_secs_f64(),
+        (Some(a), Some(b)) if t.len() > 1 => (t.len() - 1) as f64 / (b - a),
         _ => 0.0,
     };
     let shortest = gaps[1..gaps.len() - 1]
@@ -377,13 +375,26 @@ fn assert_heard_every_second(
     );
 }
 
-/// Waits up to 20 ms for a frame on the GCS's link or the remote's, noting when each heard one
-/// of the vehicle's HEARTBEATs.
+/// The vehicle's time (s) of the next ODOMETRY the GCS hears.
+async fn next_vehicle_time(g: &mut Gcs) -> Result<f64> {
+    g.wait_for(2 * S, |m| {
+        matches!(m, MavMessage::ODOMETRY(_)).then_some(())
+    })
+    .await?;
+    g.vehicle_time().context("ODOMETRY")
+}
+
+/// What a receiver heard of the vehicle's HEARTBEATs: who, their times on the vehicle's clock
+/// (s, the stamp of the ODOMETRY heard before each), and the newest such stamp (µs).
+type Beats = (&'static str, Vec<f64>, Option<u64>);
+
+/// Waits up to 20 ms for a frame on the GCS's link or the remote's, noting the vehicle's time
+/// of each of its HEARTBEATs that either heard.
 async fn note_heartbeats(
     g: &mut Gcs,
     remote: &mut protocol::link::Link,
-    gcs_beats: &mut Vec<tokio::time::Instant>,
-    remote_beats: &mut Vec<tokio::time::Instant>,
+    gcs_beats: &mut Beats,
+    remote_beats: &mut Beats,
 ) {
     let vehicle_beat = |r: &protocol::link::Received| {
         matches!(r.message, MavMessage::HEARTBEAT(_)) && r.header.component_id == 1
@@ -391,12 +402,19 @@ async fn note_heartbeats(
     tokio::select! {
         r = g.next(Duration::from_millis(20)) => if let Ok(r) = r {
             if vehicle_beat(&r) {
-                gcs_beats.push(tokio::time::Instant::now());
+                if let Some(t) = g.vehicle_time() {
+                    gcs_beats.1.push(t);
+                }
             }
         },
         frames = remote.recv() => for r in frames {
+            if let MavMessage::ODOMETRY(o) = &r.message {
+                remote_beats.2 = Some(o.time_usec);
+            }
             if vehicle_beat(&r) {
-                remote_beats.push(tokio::time::Instant::now());
+                if let Some(us) = remote_beats.2 {
+                    remote_beats.1.push(us as f64 * 1e-6);
+                }
             }
         },
     }
@@ -427,6 +445,21 @@ fn assert_the_spoofed_got_little(spray: &Spray, s: &vehicle_sim::Summary, ran: f
     );
 }
 
+/// Talks for 3 s, so that the GCS becomes an established peer, then drops what the GCS and the
+/// remote heard meanwhile.
+async fn become_established(g: &mut Gcs, remote: &mut protocol::link::Link) {
+    let until = tokio::time::Instant::now() + 3 * S;
+    while tokio::time::Instant::now() < until {
+        g.send(&gcs_heartbeat());
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
+    g.drain().await;
+    while tokio::time::timeout(Duration::from_millis(5), remote.recv())
+        .await
+        .is_ok()
+    {}
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_station() -> Result<()>
 {
@@ -434,23 +467,13 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
     let remote_addr = remote.local_addr();
     let v = spawn_vehicle(|c| c.remotes = vec![remote_addr]).await?;
     let mut g = Gcs::connect(v.addr).await?;
-    let beats = |who: &'static str| (who, Vec::<tokio::time::Instant>::new());
+    let beats = |who: &'static str| -> Beats { (who, Vec::new(), None) };
     let (mut gcs_beats, mut remote_beats) = (beats("gcs"), beats("remote"));
-    // Talk for 3 s first: the GCS becomes an established peer.
     let talk = |g: &mut Gcs| g.send(&gcs_heartbeat());
-    let until = tokio::time::Instant::now() + 3 * S;
-    while tokio::time::Instant::now() < until {
-        talk(&mut g);
-        tokio::time::sleep(Duration::from_millis(500)).await;
-    }
-    // What came during the warm-up is not counted.
-    g.drain().await;
     let mut remote = remote;
-    while tokio::time::timeout(Duration::from_millis(5), remote.recv())
-        .await
-        .is_ok()
-    {}
+    become_established(&mut g, &mut remote).await;
     let rss0 = rss_kb();
+    let vehicle_start = next_vehicle_time(&mut g).await?;
     let spray = spray_of_new_sources(v.addr, 20_000);
     // Meanwhile, and for 7 s after: the GCS keeps talking; both must keep hearing HEARTBEATs.
     let start = tokio::time::Instant::now();
@@ -487,14 +510,15 @@ async fn twenty_thousand_spoofed_peers_never_lock_out_an_established_ground_stat
             talk(&mut g);
             last_talk = tokio::time::Instant::now();
         }
-        note_heartbeats(&mut g, &mut remote, &mut gcs_beats.1, &mut remote_beats.1).await;
+        note_heartbeats(&mut g, &mut remote, &mut gcs_beats, &mut remote_beats).await;
     }
     let rss1 = rss_kb();
     let s = v.stop().await?;
     let end = tokio::time::Instant::now();
     let (_, spray) = spray_done.expect("the spray finished within 60 s");
-    for (who, t) in [&gcs_beats, &remote_beats] {
-        assert_heard_every_second(who, t, start, end);
+    let vehicle_end = g.vehicle_time().expect("ODOMETRY");
+    for (who, t, _) in [&gcs_beats, &remote_beats] {
+        assert_heard_every_second(who, t, vehicle_start, vehicle_end);
     }
     assert_the_spoofed_got_little(&spray, &s, (end - start).as_secs_f64());
     let idle = cpu_idle.expect("measured");
