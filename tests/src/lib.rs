@@ -301,18 +301,33 @@ impl Gcs {
         self.command(MavCmd::MAV_CMD_NAV_TAKEOFF, p).await
     }
 
-    /// Counts messages `id` (`*_DATA::ID`) received over `seconds`.
+    /// Counts messages `id` (`*_DATA::ID`) sent over `seconds` of the vehicle's clock (from the
+    /// next ODOMETRY on), so a test task that reads late counts the same. Gives up after ten
+    /// times as long on ours, counting what it has.
     pub async fn count(&mut self, id: u32, seconds: f64) -> usize {
+        let give_up = Instant::now() + Duration::from_secs_f64(10.0 * seconds + 2.0);
+        let Ok(start) = self
+            .wait_for(Duration::from_secs(2), |m| match m {
+                MavMessage::ODOMETRY(o) => Some(o.time_usec as f64 * 1e-6),
+                _ => None,
+            })
+            .await
+        else {
+            return 0;
+        };
         let mut n = 0;
-        let deadline = Instant::now() + Duration::from_secs_f64(seconds);
-        while Instant::now() < deadline {
-            if let Ok(r) = self
-                .next(deadline.saturating_duration_since(Instant::now()))
+        while Instant::now() < give_up {
+            let Ok(r) = self
+                .next(give_up.saturating_duration_since(Instant::now()))
                 .await
-            {
-                if mavlink::Message::message_id(&r.message) == id {
-                    n += 1;
-                }
+            else {
+                break;
+            };
+            if self.vehicle_time().is_some_and(|t| t >= start + seconds) {
+                break;
+            }
+            if mavlink::Message::message_id(&r.message) == id {
+                n += 1;
             }
         }
         n
