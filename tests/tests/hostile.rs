@@ -74,17 +74,18 @@ async fn a_repeated_lockstep_setpoint_is_answered_again_without_advancing_time()
         c.time_usec = 10_000;
     }
     g.drain().await;
+    // The state the vehicle had before our first step (stamped 0) may still be on its way on a
+    // busy machine: an answer is stamped with the step it answers.
+    let answer = |m: &MavMessage| match m {
+        MavMessage::ODOMETRY(o) if o.time_usec >= 10_000 => Some(o.time_usec),
+        _ => None,
+    };
     let mut times = Vec::new();
     for _ in 0..3 {
         g.send(&rotors);
-        times.push(
-            g.wait_for(2 * S, |m| match m {
-                MavMessage::ODOMETRY(o) => Some(o.time_usec),
-                _ => None,
-            })
-            .await?,
-        );
+        times.push(g.wait_for(2 * S, answer).await?);
     }
+    assert_eq!(times[0], 10_000, "the first step's answer");
     assert_eq!(times[0], times[1], "a repeat does not advance time");
     assert_eq!(times[1], times[2]);
     if let MavMessage::HIL_ACTUATOR_CONTROLS(c) = &mut rotors {
