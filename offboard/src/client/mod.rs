@@ -109,8 +109,6 @@ pub struct Client {
     /// When a command or parameter request goes again, adapted to how fast the vehicle answers
     /// them (`protocol::link::resend`).
     requests: protocol::link::resend::ResendTimer,
-    /// Requests sent again for want of an answer.
-    pub request_resends: u64,
 }
 
 impl std::fmt::Debug for Client {
@@ -150,7 +148,6 @@ impl Client {
             rx: Vec::new(),
             signing_reported: Default::default(),
             requests: protocol::link::resend::ResendTimer::new(protocol::link::resend::REQUESTS),
-            request_resends: 0,
         };
         let deadline = Instant::now() + wait;
         let mut hello_at = Instant::now();
@@ -339,13 +336,10 @@ impl Client {
         mut pick: impl FnMut(&MavMessage) -> Option<T>,
     ) -> Result<Option<T>, ClientError> {
         let deadline = Instant::now() + patience;
-        for k in 0u8.. {
+        for k in 0..=u8::MAX {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 break;
-            }
-            if k > 0 {
-                self.request_resends += 1;
             }
             self.send(&msg(k)).await?;
             let sent = Instant::now();
@@ -362,9 +356,6 @@ impl Client {
                     return Ok(Some(answer));
                 }
                 None => self.requests.expired(),
-            }
-            if k == u8::MAX {
-                break;
             }
         }
         Ok(None)

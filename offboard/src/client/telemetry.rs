@@ -37,10 +37,10 @@ pub struct Telemetry {
 
 /// A state older than the one held by more than this, s, is a vehicle started again (its clock
 /// from zero), not a late datagram: it replaces the one held.
-pub const RESTART_BEHIND_S: f64 = 1.0;
+const RESTART_BEHIND_S: f64 = 1.0;
 
 /// Whether a state stamped `time` (s) is a late or repeated copy beside the one held at `held`.
-pub fn is_stale(time: f64, held: f64) -> bool {
+fn is_stale(time: f64, held: f64) -> bool {
     time <= held && held - time < RESTART_BEHIND_S
 }
 

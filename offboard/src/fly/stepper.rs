@@ -39,8 +39,6 @@ pub(super) struct Stepper {
     /// Lockstep: polling awake for an answer at most this long before sleeping, adapted to what
     /// it wins (nothing on a busy machine: `protocol::link::spin`).
     spin: protocol::link::spin::AdaptiveSpin,
-    /// Polling awake allowed at all (`--lockstep-spin-us 0`: never).
-    spins: bool,
     /// The vehicle's time runs this many times the wall clock (periods are reported in its
     /// time).
     speed: f64,
@@ -64,7 +62,6 @@ impl Stepper {
             resend: protocol::link::resend::ResendTimer::new(protocol::link::resend::LOCKSTEP),
             stamp_us: 0,
             spin: protocol::link::spin::AdaptiveSpin::new(LOCKSTEP_SPIN),
-            spins: true,
             speed,
         }
     }
@@ -72,7 +69,6 @@ impl Stepper {
     /// Polls awake for a lockstep answer for `spin` before sleeping (zero: never).
     pub fn with_spin(mut self, spin: Duration) -> Self {
         self.spin = protocol::link::spin::AdaptiveSpin::new(spin);
-        self.spins = !spin.is_zero();
         self
     }
 
@@ -133,7 +129,7 @@ impl Stepper {
                 resend_at = now + self.resend.timeout();
             }
             let until_resend = resend_at.saturating_duration_since(Instant::now());
-            if self.spins && until_resend < FINE_WAIT {
+            if !self.spin.is_off() && until_resend < FINE_WAIT {
                 c.spin_pump(until_resend);
                 continue;
             }

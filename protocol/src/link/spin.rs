@@ -39,6 +39,11 @@ impl AdaptiveSpin {
         }
     }
 
+    /// Never spins (made with a zero `max`).
+    pub fn is_off(&self) -> bool {
+        self.max.is_zero()
+    }
+
     /// How long to poll awake this round (zero: sleep on the socket at once).
     pub fn budget(&mut self) -> Duration {
         if self.budget.is_zero() && !self.max.is_zero() {
