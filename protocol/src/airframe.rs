@@ -121,6 +121,101 @@ pub struct Airframe {
     /// Additive white noise on the measured state (what telemetry and a controller see).
     #[serde(default)]
     pub sensor_noise: SensorNoise,
+    /// The sensors an external flight stack reads (PX4 over its simulator interface,
+    /// `vehicle-sim --flight-stack px4`): their rates and noise. PX4 SITL's defaults.
+    #[serde(default)]
+    pub px4_sensors: Px4Sensors,
+}
+
+/// The rates and noise of the sensors sent to an external flight stack (HIL_SENSOR, HIL_GPS),
+/// by default those of PX4's SITL with Gazebo Classic's Iris: the IMU at PX4's SITL
+/// `IMU_INTEG_RATE` (250 Hz), the magnetometer at 100 Hz, the barometer at 50 Hz, the GPS at
+/// 5 Hz; white Gaussian noise of the standard deviation each sensor's noise density gives at its
+/// rate (the IMU plugin's 0.00637 m/s^2/sqrt(Hz) and 0.000873 rad/s/sqrt(Hz), the
+/// magnetometer's 0.0004 gauss/sqrt(Hz)), the barometer's 1 Pa. Their slow bias walks are not
+/// modelled.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Px4Sensors {
+    /// HIL_SENSOR's accelerometer and gyro, Hz; also the lockstep step (`1 / imu_hz`).
+    pub imu_hz: f64,
+    /// Magnetometer, Hz.
+    pub mag_hz: f64,
+    /// Barometer (and temperature), Hz.
+    pub baro_hz: f64,
+    /// HIL_GPS, Hz.
+    pub gps_hz: f64,
+    /// Accelerometer noise, each FRD axis, m/s^2.
+    pub accel_noise: f64,
+    /// Gyro noise, each FRD axis, rad/s.
+    pub gyro_noise: f64,
+    /// Magnetometer noise, each FRD axis, gauss.
+    pub mag_noise: f64,
+    /// Barometer noise, Pa.
+    pub baro_noise: f64,
+    /// GPS position noise, each NED axis, m (the fix reports `gps_eph` all the same).
+    pub gps_position_noise: f64,
+    /// GPS velocity noise, each NED axis, m/s.
+    pub gps_velocity_noise: f64,
+    /// The horizontal accuracy HIL_GPS reports, m (Gazebo's 1 m).
+    pub gps_eph: f64,
+    /// The vertical accuracy HIL_GPS reports, m.
+    pub gps_epv: f64,
+}
+
+impl Default for Px4Sensors {
+    fn default() -> Self {
+        Self {
+            imu_hz: 250.0,
+            mag_hz: 100.0,
+            baro_hz: 50.0,
+            gps_hz: 5.0,
+            accel_noise: 0.00637 * 250f64.sqrt(),
+            gyro_noise: 0.000_872_664_6 * 250f64.sqrt(),
+            mag_noise: 0.0004 * 100f64.sqrt(),
+            baro_noise: 1.0,
+            gps_position_noise: 0.0,
+            gps_velocity_noise: 0.0,
+            gps_eph: 1.0,
+            gps_epv: 1.0,
+        }
+    }
+}
+
+impl Px4Sensors {
+    /// Checks the rates are within [1, 10000] Hz and the noise finite and not negative.
+    pub fn validate(&self) -> Result<(), Error> {
+        let p = self;
+        for (name, v) in [
+            ("px4_sensors.imu_hz", p.imu_hz),
+            ("px4_sensors.mag_hz", p.mag_hz),
+            ("px4_sensors.baro_hz", p.baro_hz),
+            ("px4_sensors.gps_hz", p.gps_hz),
+        ] {
+            if !(v.is_finite() && (1.0..=10_000.0).contains(&v)) {
+                return Err(Error::Airframe(format!(
+                    "{name} must be within [1, 10000] Hz, got {v}"
+                )));
+            }
+        }
+        for (name, v) in [
+            ("px4_sensors.accel_noise", p.accel_noise),
+            ("px4_sensors.gyro_noise", p.gyro_noise),
+            ("px4_sensors.mag_noise", p.mag_noise),
+            ("px4_sensors.baro_noise", p.baro_noise),
+            ("px4_sensors.gps_position_noise", p.gps_position_noise),
+            ("px4_sensors.gps_velocity_noise", p.gps_velocity_noise),
+            ("px4_sensors.gps_eph", p.gps_eph),
+            ("px4_sensors.gps_epv", p.gps_epv),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::Airframe(format!(
+                    "{name} must be finite and >= 0, got {v}"
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Standard deviations of additive Gaussian noise on each measured state component, drawn once
@@ -266,6 +361,7 @@ impl Airframe {
                 )));
             }
         }
+        self.px4_sensors.validate()?;
         if !(self.gust_time_constant.is_finite() && self.gust_time_constant > 0.0) {
             return Err(Error::Airframe(format!(
                 "gust_time_constant must be finite and > 0, got {}",
@@ -402,6 +498,21 @@ mod tests {
         assert_eq!(a.wind, [0.0; 3]);
         assert_eq!(a.gust_std, 0.0);
         assert!(a.sensor_noise.is_zero());
+    }
+
+    #[test]
+    fn px4_sensors_default_to_px4_sitls_rates_and_refuse_a_bad_value_by_name() {
+        let a = Airframe::table1();
+        assert_eq!(a.px4_sensors, Px4Sensors::default());
+        assert_eq!((a.px4_sensors.imu_hz, a.px4_sensors.gps_hz), (250.0, 5.0));
+        let text = format!("{TABLE1_TOML}\n[px4_sensors]\ngps_hz = 10.0\n");
+        assert_eq!(Airframe::from_toml(&text).unwrap().px4_sensors.gps_hz, 10.0);
+        let bad = format!("{TABLE1_TOML}\n[px4_sensors]\naccel_noise = -1.0\n");
+        let e = Airframe::from_toml(&bad).unwrap_err().to_string();
+        assert!(e.contains("px4_sensors.accel_noise"), "{e}");
+        let bad = format!("{TABLE1_TOML}\n[px4_sensors]\nimu_hz = 0.0\n");
+        let e = Airframe::from_toml(&bad).unwrap_err().to_string();
+        assert!(e.contains("px4_sensors.imu_hz"), "{e}");
     }
 
     #[test]

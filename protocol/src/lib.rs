@@ -42,7 +42,7 @@ pub mod wire;
 
 pub use mavlink;
 
-pub use airframe::{Airframe, SensorNoise};
+pub use airframe::{Airframe, Px4Sensors, SensorNoise};
 pub use state::VehicleState;
 
 use std::path::PathBuf;

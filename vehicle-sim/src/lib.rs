@@ -16,6 +16,8 @@
 //! - [`vehicle`]: the simulator flown by the stack, without I/O.
 //! - [`server`]: the MAVLink endpoint (link, dispatch, commands, streams, real time / lockstep).
 //! - [`swarm`]: several vehicles in one process (`--count`), their ports and one clock.
+//! - [`hil`]: the simulator flown by real PX4 SITL over its simulator interface
+//!   (`--flight-stack px4`: TCP 4560 + i, HIL_SENSOR in lockstep, HIL_ACTUATOR_CONTROLS).
 //! - [`ulog`]: the flight log (ULog, one file for each arm-to-disarm), without I/O.
 //! - [`view`]: the live view in the browser (`--view`) and `.tlog` replays, served read-only.
 //!
@@ -26,6 +28,7 @@ pub mod autopilot;
 pub mod battery;
 pub mod failure;
 pub mod geofence;
+pub mod hil;
 pub mod home;
 pub mod mission;
 pub mod params;

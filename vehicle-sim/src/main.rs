@@ -121,6 +121,24 @@ struct Args {
     /// Say more: in a swarm, each vehicle's own lines at start and stop.
     #[arg(long, short = 'v')]
     verbose: bool,
+    /// Who flies the plant: `builtin`, the flight stack that imitates PX4 with its own MAVLink
+    /// endpoint (UDP 14580 + i); or `px4`, real PX4 SITL firmware over its simulator interface
+    /// (`PX4_SIM_MODEL=none_iris`): instance i listens on TCP --sim-port-base + i for PX4's
+    /// simulator_mavlink, and PX4 serves MAVLink on its own ports.
+    #[arg(long, value_enum, default_value_t = FlightStack::Builtin)]
+    flight_stack: FlightStack,
+    /// With --flight-stack px4: PX4's instance i connects to TCP port BASE + i (PX4's 4560).
+    #[arg(long, value_name = "BASE", default_value_t = vehicle_sim::hil::SIM_PORT_BASE)]
+    sim_port_base: u16,
+}
+
+/// Who flies the plant.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum FlightStack {
+    /// vehicle-sim's own flight stack and MAVLink endpoint.
+    Builtin,
+    /// PX4 SITL over its simulator interface (TCP, HIL_SENSOR / HIL_ACTUATOR_CONTROLS).
+    Px4,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -167,6 +185,19 @@ fn main() -> Result<()> {
         None => {}
     }
     let (view, verbose) = (args.view, args.verbose);
+    let (stack, sim_port_base) = (args.flight_stack, args.sim_port_base);
+    if stack == FlightStack::Px4 {
+        anyhow::ensure!(
+            !args.lockstep && args.speed == 1.0,
+            "--flight-stack px4: PX4 sets the pace (lockstep when its build has it), so \
+             --lockstep and --speed do not apply"
+        );
+        anyhow::ensure!(
+            view.is_none(),
+            "--flight-stack px4 does not serve the live view yet: record PX4's own MAVLink \
+             (its .ulg or a .tlog) and replay it with `vehicle-sim view`"
+        );
+    }
     let reset = args.reset.then_some(args.reset_logs);
     let plan = plan(args)?;
     let mut configs = plan.configs().context("vehicle-sim")?;
@@ -175,6 +206,9 @@ fn main() -> Result<()> {
             let removed = vehicle_sim::store::reset(dir, logs).context("vehicle-sim --reset")?;
             tracing::info!("reset {}: {}", dir.display(), removed_words(&removed));
         }
+    }
+    if stack == FlightStack::Px4 {
+        return protocol::cli::runtime(configs.len(), 0)?.block_on(run_px4(configs, sim_port_base));
     }
     if configs.len() > 1 {
         tracing::info!("{}", vehicle_sim::swarm::describe(&configs));
@@ -254,6 +288,31 @@ fn plan(args: Args) -> Result<Plan> {
         shared_remotes,
         spacing: args.spacing,
     })
+}
+
+/// `--flight-stack px4`: the simulators, each waiting for its PX4 instance.
+async fn run_px4(configs: Vec<Config>, port_base: u16) -> Result<()> {
+    let hil = configs
+        .into_iter()
+        .map(|c| {
+            vehicle_sim::hil::HilConfig::for_instance(c.instance, port_base, c.settings, c.home)
+        })
+        .collect();
+    let summaries = vehicle_sim::hil::run(hil, async {
+        let _ = tokio::signal::ctrl_c().await;
+    })
+    .await
+    .context("vehicle-sim --flight-stack px4")?;
+    for s in &summaries {
+        tracing::info!(
+            "instance {} stopped: {} connections, {} motor commands, {} refused",
+            s.instance,
+            s.connections,
+            s.actuator_messages,
+            s.refused
+        );
+    }
+    Ok(())
 }
 
 async fn run(configs: Vec<Config>, view: Option<SocketAddr>, verbose: bool) -> Result<()> {

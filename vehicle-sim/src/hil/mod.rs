@@ -1,0 +1,283 @@
+//! `vehicle-sim --flight-stack px4`: the simulator as PX4's simulator, as jMAVSim and Gazebo
+//! are. PX4's `simulator_mavlink` module (in every `px4_sitl` build) connects over TCP to port
+//! `4560 + i` for its instance `i`; the simulator listens there, sends the sensors and flies
+//! the plant by PX4's motor commands. The flight stack that imitates PX4 steps aside, and so
+//! does the vehicle's own MAVLink endpoint: PX4 serves MAVLink on its own ports (14540 + i,
+//! 14550), and clients talk to PX4.
+//!
+//! - [`session`]: one connection's exchange, without I/O (lockstep, the motor commands);
+//! - [`sensors`]: HIL_SENSOR, HIL_GPS, HIL_STATE_QUATERNION from the simulator, without I/O;
+//! - this module: the TCP listeners, one a PX4 instance, and the exchange's timing.
+
+pub mod sensors;
+pub mod session;
+
+use crate::params::Settings;
+use crate::{Error, Home};
+use mavlink::dialects::common::MavMessage;
+use mavlink::MavHeader;
+use protocol::wire::{self, Item, StreamDecoder};
+use session::{Received, Session};
+use std::future::Future;
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::watch;
+
+/// The TCP port PX4's instance 0 connects to; instance `i` connects to this + i
+/// (`px4-rc.mavlinksim`).
+pub const SIM_PORT_BASE: u16 = 4560;
+
+/// A refusal is logged at most this often (the rest are counted).
+const REFUSAL_LOG_EVERY: Duration = Duration::from_secs(1);
+
+/// One simulated vehicle flown by one PX4 instance.
+#[derive(Debug, Clone)]
+pub struct HilConfig {
+    /// PX4's instance `i` (`px4 -i`).
+    pub instance: u8,
+    /// Where to listen (default `0.0.0.0:4560 + i`).
+    pub listen: SocketAddr,
+    /// The airframe (its `[px4_sensors]`), the physics rate, the seed.
+    pub settings: Settings,
+    /// Where the plant stands on the Earth (HIL_GPS, the barometer).
+    pub home: Home,
+    /// The MAVLink system id the simulator's messages carry.
+    pub system_id: u8,
+}
+
+impl HilConfig {
+    /// Instance `i` on `port_base + i`.
+    pub fn for_instance(i: u8, port_base: u16, settings: Settings, home: Home) -> Self {
+        Self {
+            instance: i,
+            listen: SocketAddr::from(([0, 0, 0, 0], port_base.saturating_add(i as u16))),
+            settings,
+            home,
+            system_id: i.saturating_add(1),
+        }
+    }
+}
+
+/// What one instance did, when it stops.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct HilSummary {
+    /// PX4's instance.
+    pub instance: u8,
+    /// Connections PX4 made.
+    pub connections: u64,
+    /// HIL_ACTUATOR_CONTROLS taken, over every connection.
+    pub actuator_messages: u64,
+    /// Messages refused (a motor command not in [0, 1], NaN).
+    pub refused: u64,
+    /// Simulated time of the last connection, s.
+    pub sim_time: f64,
+}
+
+/// Bound listeners, ready to serve.
+pub struct Hil {
+    listeners: Vec<(HilConfig, TcpListener)>,
+}
+
+impl Hil {
+    /// Binds every instance's listener (an error names the address).
+    pub async fn bind(configs: Vec<HilConfig>) -> Result<Self, Error> {
+        let mut listeners = Vec::with_capacity(configs.len());
+        for c in configs {
+            c.settings.airframe.validate()?;
+            let l = TcpListener::bind(c.listen)
+                .await
+                .map_err(|e| Error::Config(format!("cannot listen on TCP {}: {e}", c.listen)))?;
+            listeners.push((c, l));
+        }
+        Ok(Self { listeners })
+    }
+
+    /// The addresses listened on (port 0 resolved).
+    pub fn local_addrs(&self) -> Vec<SocketAddr> {
+        self.listeners
+            .iter()
+            .filter_map(|(_, l)| l.local_addr().ok())
+            .collect()
+    }
+
+    /// Serves every instance until `shutdown` completes.
+    pub async fn run(self, shutdown: impl Future) -> Result<Vec<HilSummary>, Error> {
+        let (stop_tx, stop_rx) = watch::channel(false);
+        let mut tasks = Vec::new();
+        for (c, l) in self.listeners {
+            let stop = stop_rx.clone();
+            tasks.push(tokio::spawn(serve_instance(c, l, stop)));
+        }
+        shutdown.await;
+        let _ = stop_tx.send(true);
+        let mut out = Vec::new();
+        for t in tasks {
+            if let Ok(s) = t.await {
+                out.push(s);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Binds and serves until `shutdown` completes.
+pub async fn run(configs: Vec<HilConfig>, shutdown: impl Future) -> Result<Vec<HilSummary>, Error> {
+    Hil::bind(configs).await?.run(shutdown).await
+}
+
+async fn serve_instance(
+    c: HilConfig,
+    l: TcpListener,
+    mut stop: watch::Receiver<bool>,
+) -> HilSummary {
+    let mut summary = HilSummary {
+        instance: c.instance,
+        ..HilSummary::default()
+    };
+    let addr = l.local_addr().map_or(c.listen, |a| a);
+    tracing::info!(instance = c.instance, "waiting for PX4 on TCP {addr}");
+    loop {
+        let accepted = tokio::select! {
+            a = l.accept() => a,
+            _ = stop.changed() => break,
+        };
+        let (stream, peer) = match accepted {
+            Ok(a) => a,
+            Err(e) => {
+                tracing::warn!(instance = c.instance, "accept on TCP {addr}: {e}");
+                continue;
+            }
+        };
+        summary.connections += 1;
+        tracing::info!(instance = c.instance, "PX4 connected from {peer}");
+        let mut session = Session::new(c.settings.clone(), c.home);
+        let end = exchange(stream, &mut session, &c, &mut stop, &mut summary).await;
+        summary.actuator_messages += session.actuator_messages();
+        summary.sim_time = session.time_us() as f64 * 1e-6;
+        tracing::info!(
+            instance = c.instance,
+            "PX4 {end} after {:.3} s of simulated time, {} motor commands",
+            summary.sim_time,
+            session.actuator_messages()
+        );
+        if end == End::Stopped {
+            break;
+        }
+    }
+    summary
+}
+
+#[derive(Debug, PartialEq, Eq, Clone, Copy)]
+enum End {
+    Disconnected,
+    Stopped,
+}
+
+impl std::fmt::Display for End {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            End::Disconnected => "disconnected",
+            End::Stopped => "stopped",
+        })
+    }
+}
+
+/// Frames of the simulator's messages, MAVLink 2.
+struct Encoder {
+    header: MavHeader,
+    out: Vec<u8>,
+}
+
+impl Encoder {
+    fn push(&mut self, messages: &[MavMessage]) {
+        for m in messages {
+            // Writing into a Vec cannot fail.
+            let _ = mavlink::write_v2_msg(&mut self.out, self.header, m);
+            self.header.sequence = self.header.sequence.wrapping_add(1);
+        }
+    }
+}
+
+/// The exchange on one connection: sensors at the simulator's pace (real time) until PX4
+/// answers in lockstep, then one step per answer to the newest sensors.
+async fn exchange(
+    stream: TcpStream,
+    session: &mut Session,
+    c: &HilConfig,
+    stop: &mut watch::Receiver<bool>,
+    summary: &mut HilSummary,
+) -> End {
+    let _ = stream.set_nodelay(true);
+    let (mut rd, mut wr) = stream.into_split();
+    let mut decoder = StreamDecoder::default();
+    let mut enc = Encoder {
+        header: MavHeader {
+            system_id: c.system_id.into(),
+            component_id: 1,
+            sequence: 0,
+        },
+        out: Vec::with_capacity(1024),
+    };
+    let mut timer = tokio::time::interval(Duration::from_micros(session.step_us()));
+    timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut buf = vec![0u8; 8192];
+    // Lockstep holds from PX4's first answer with its lockstep flag.
+    let mut lockstep = false;
+    let mut last_log: Option<Instant> = None;
+    loop {
+        let mut step = false;
+        tokio::select! {
+            n = rd.read(&mut buf) => {
+                let n = match n {
+                    Ok(0) | Err(_) => return End::Disconnected,
+                    Ok(n) => n,
+                };
+                decoder.push(&buf[..n]);
+                while let Some(bytes) = decoder.next_frame() {
+                    let Some(Item::Frame(f)) = wire::scan_datagram(&bytes).next() else {
+                        continue;
+                    };
+                    let Ok(msg) = f.decode() else { continue };
+                    let answered = match &msg {
+                        MavMessage::HIL_ACTUATOR_CONTROLS(m) => m.time_usec >= session.time_us(),
+                        _ => false,
+                    };
+                    match session.receive(&msg) {
+                        Ok(Received::Actuators { lockstep: l }) => {
+                            if !l && lockstep {
+                                tracing::info!(instance = c.instance, "PX4 left lockstep: real time");
+                            }
+                            if l && !lockstep {
+                                tracing::info!(instance = c.instance, "lockstep with PX4 from {:.3} s", session.time_us() as f64 * 1e-6);
+                            }
+                            // The first answer ends the free run; from then on only an answer
+                            // to the newest sensors steps (PX4 answers each in turn).
+                            lockstep = l;
+                            step |= lockstep && answered;
+                        }
+                        Ok(Received::Nothing) => {}
+                        Err(refusal) => {
+                            summary.refused += 1;
+                            if last_log.is_none_or(|t| t.elapsed() >= REFUSAL_LOG_EVERY) {
+                                tracing::warn!(instance = c.instance, "{refusal} (nothing moved; {} refused so far)", summary.refused);
+                                last_log = Some(Instant::now());
+                            }
+                        }
+                    }
+                }
+            }
+            _ = timer.tick(), if !lockstep => step = true,
+            _ = stop.changed() => return End::Stopped,
+        }
+        if step {
+            let messages = session.advance();
+            enc.push(&messages);
+            if wr.write_all(&enc.out).await.is_err() {
+                return End::Disconnected;
+            }
+            enc.out.clear();
+        }
+    }
+}

@@ -1,0 +1,292 @@
+//! What PX4's `simulator_mavlink` reads from a simulator, built from the simulator's state
+//! with the airframe's sensor noise (`[px4_sensors]`), without I/O:
+//! - HIL_SENSOR: accelerometer and gyro (FRD, m/s^2 and rad/s), magnetometer (FRD, gauss),
+//!   barometer (hPa) and temperature (degC), with PX4's `fields_updated` bits;
+//! - HIL_GPS: a 3D fix (lat/lon degE7, altitude mm, NED velocity cm/s);
+//! - HIL_STATE_QUATERNION: the truth (what PX4 logs as ground truth).
+//!
+//! The magnetometer reads the Earth's field at PX4 SITL's default home (Zurich:
+//! [`crate::simulator::EARTH_FIELD_NED`], declination 4.1 deg east, inclination 63.4 deg down,
+//! 0.47 gauss), the barometer the standard atmosphere at the home's altitude plus the height.
+
+use crate::plant::disturbance::Rng;
+use crate::simulator::Simulator;
+use crate::Home;
+use mavlink::dialects::common::*;
+use nalgebra::Vector3;
+use protocol::frames;
+use protocol::Px4Sensors;
+
+/// HIL_SENSOR's `fields_updated` bits as PX4's `SensorSource` reads them.
+pub mod bits {
+    /// x, y, z acceleration.
+    pub const ACCEL: u32 = 0b111;
+    /// x, y, z angular rate.
+    pub const GYRO: u32 = 0b11_1000;
+    /// x, y, z magnetic field.
+    pub const MAG: u32 = 0b1_1100_0000;
+    /// Absolute pressure, pressure altitude and temperature.
+    pub const BARO: u32 = 0b1_1010_0000_0000;
+}
+
+/// Air temperature the barometer reports, degC (ISA at sea level).
+const TEMPERATURE_C: f32 = 15.0;
+
+/// The standard atmosphere's pressure at `altitude` m above mean sea level, hPa.
+pub fn pressure_hpa(altitude: f64) -> f64 {
+    1013.25 * (1.0 - 2.25577e-5 * altitude).powf(5.25588)
+}
+
+/// The noise drawn for the sensors, seeded (its own stream: the plant's gusts and noise are
+/// untouched by it).
+#[derive(Debug, Clone)]
+pub struct SensorNoise {
+    rng: Rng,
+}
+
+impl SensorNoise {
+    /// A generator for `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self {
+            rng: Rng::new(seed, 7),
+        }
+    }
+
+    fn vec(&mut self, std: f64) -> Vector3<f64> {
+        if std == 0.0 {
+            Vector3::zeros()
+        } else {
+            self.rng.normal3() * std
+        }
+    }
+
+    fn scalar(&mut self, std: f64) -> f64 {
+        if std == 0.0 {
+            0.0
+        } else {
+            self.rng.normal() * std
+        }
+    }
+}
+
+/// HIL_SENSOR at simulated time `time_us` with the fields in `fields` (of [`bits`]) fresh; a
+/// sensor failed off in the simulator (a scenario's failure) is left out of `fields_updated`.
+pub fn hil_sensor(
+    sim: &Simulator,
+    home: &Home,
+    p: &Px4Sensors,
+    noise: &mut SensorNoise,
+    time_us: u64,
+    fields: u32,
+) -> HIL_SENSOR_DATA {
+    let imu = sim.imu();
+    let mut updated = fields;
+    let mut take = |v: Option<Vector3<f64>>, bit: u32, std: f64, n: &mut SensorNoise| match v {
+        Some(v) if fields & bit != 0 => v + n.vec(std),
+        _ => {
+            updated &= !bit;
+            Vector3::zeros()
+        }
+    };
+    let acc = take(imu.accel, bits::ACCEL, p.accel_noise, noise);
+    let gyro = take(imu.gyro, bits::GYRO, p.gyro_noise, noise);
+    let mag = take(imu.mag, bits::MAG, p.mag_noise, noise);
+    let (pressure, alt) = match imu.baro_height {
+        Some(h) if fields & bits::BARO != 0 => {
+            let alt = home.altitude + h;
+            (pressure_hpa(alt) + noise.scalar(p.baro_noise) / 100.0, alt)
+        }
+        _ => {
+            updated &= !bits::BARO;
+            (0.0, 0.0)
+        }
+    };
+    HIL_SENSOR_DATA {
+        time_usec: time_us,
+        xacc: acc.x as f32,
+        yacc: acc.y as f32,
+        zacc: acc.z as f32,
+        xgyro: gyro.x as f32,
+        ygyro: gyro.y as f32,
+        zgyro: gyro.z as f32,
+        xmag: mag.x as f32,
+        ymag: mag.y as f32,
+        zmag: mag.z as f32,
+        abs_pressure: pressure as f32,
+        diff_pressure: 0.0,
+        pressure_alt: alt as f32,
+        temperature: TEMPERATURE_C,
+        fields_updated: HilSensorUpdatedFlags::from_bits_truncate(updated),
+        id: 0,
+    }
+}
+
+/// The true position as (lat degE7, lon degE7, alt mm AMSL) and the NED velocity, m/s.
+fn global(sim: &Simulator, home: &Home) -> ((i32, i32, i32), Vector3<f64>) {
+    let s = sim.truth();
+    let p = frames::enu_to_ned(&s.position);
+    let (lat, lon) = home.geodetic(p.x, p.y);
+    let alt = home.altitude - p.z;
+    (
+        (
+            (lat * 1e7).round() as i32,
+            (lon * 1e7).round() as i32,
+            (alt * 1e3).round() as i32,
+        ),
+        frames::enu_to_ned(&s.velocity),
+    )
+}
+
+/// HIL_GPS: a 3D fix with 10 satellites at the true position and velocity plus the GPS noise.
+pub fn hil_gps(
+    sim: &Simulator,
+    home: &Home,
+    p: &Px4Sensors,
+    noise: &mut SensorNoise,
+    time_us: u64,
+) -> HIL_GPS_DATA {
+    let s = sim.truth();
+    let pos = frames::enu_to_ned(&s.position) + noise.vec(p.gps_position_noise);
+    let v = frames::enu_to_ned(&s.velocity) + noise.vec(p.gps_velocity_noise);
+    let (lat, lon) = home.geodetic(pos.x, pos.y);
+    let alt = home.altitude - pos.z;
+    let cm = |x: f64| (x * 100.0).round().clamp(-32_767.0, 32_767.0) as i16;
+    let course = v.y.atan2(v.x).to_degrees().rem_euclid(360.0);
+    let moving = v.xy().norm() > 0.05;
+    HIL_GPS_DATA {
+        time_usec: time_us,
+        lat: (lat * 1e7).round() as i32,
+        lon: (lon * 1e7).round() as i32,
+        alt: (alt * 1e3).round() as i32,
+        eph: (p.gps_eph * 100.0).round().min(65_534.0) as u16,
+        epv: (p.gps_epv * 100.0).round().min(65_534.0) as u16,
+        vel: (v.xy().norm() * 100.0).round().min(65_534.0) as u16,
+        vn: cm(v.x),
+        ve: cm(v.y),
+        vd: cm(v.z),
+        cog: if moving {
+            (course * 100.0).round().min(35_999.0) as u16
+        } else {
+            u16::MAX
+        },
+        fix_type: 3,
+        satellites_visible: 10,
+        id: 0,
+        yaw: 0,
+    }
+}
+
+/// HIL_STATE_QUATERNION: the true attitude (NED/FRD, `[w, x, y, z]`), body rates (FRD), the
+/// position, the NED velocity (cm/s) and the specific force (FRD, mG).
+pub fn hil_state_quaternion(
+    sim: &Simulator,
+    home: &Home,
+    time_us: u64,
+) -> HIL_STATE_QUATERNION_DATA {
+    let s = sim.truth();
+    let ((lat, lon, alt), v) = global(sim, home);
+    let rates = frames::flu_to_frd(&s.body_rates);
+    let acc = frames::flu_to_frd(&sim.specific_force()) / 9.806_65 * 1000.0;
+    let cm = |x: f64| (x * 100.0).round().clamp(-32_767.0, 32_767.0) as i16;
+    let mg = |x: f64| x.round().clamp(-32_767.0, 32_767.0) as i16;
+    let airspeed = (v.norm() * 100.0).round().min(65_534.0) as u16;
+    HIL_STATE_QUATERNION_DATA {
+        time_usec: time_us,
+        attitude_quaternion: frames::quat_to_wire(&frames::attitude_enu_flu_to_ned_frd(
+            &s.attitude,
+        )),
+        rollspeed: rates.x as f32,
+        pitchspeed: rates.y as f32,
+        yawspeed: rates.z as f32,
+        lat,
+        lon,
+        alt,
+        vx: cm(v.x),
+        vy: cm(v.y),
+        vz: cm(v.z),
+        ind_airspeed: airspeed,
+        true_airspeed: airspeed,
+        xacc: mg(acc.x),
+        yacc: mg(acc.y),
+        zacc: mg(acc.z),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Settings;
+    use nalgebra::Vector4;
+
+    fn at_rest() -> (Simulator, Settings) {
+        let s = Settings::default();
+        let mut sim = Simulator::new(&s);
+        for _ in 0..10 {
+            sim.step(&Vector4::zeros(), 1e-3, &s);
+        }
+        (sim, s)
+    }
+
+    #[test]
+    fn at_rest_the_accelerometer_reads_minus_g_on_z_frd_within_its_noise() {
+        let (sim, s) = at_rest();
+        let p = Px4Sensors::default();
+        let mut noise = SensorNoise::new(1);
+        let g = s.airframe.gravity;
+        let n = 2000;
+        let mut mean = Vector3::zeros();
+        for _ in 0..n {
+            let m = hil_sensor(&sim, &Home::default(), &p, &mut noise, 4000, u32::MAX);
+            let a = Vector3::new(m.xacc, m.yacc, m.zacc).cast::<f64>();
+            assert!(
+                (a - Vector3::new(0.0, 0.0, -g)).norm() < 6.0 * p.accel_noise,
+                "{a}"
+            );
+            mean += a / n as f64;
+        }
+        assert!((mean.z + g).abs() < 0.01, "{mean}");
+        assert!(mean.xy().norm() < 0.01, "{mean}");
+    }
+
+    #[test]
+    fn fields_updated_says_which_sensors_are_fresh_and_drops_a_failed_one() {
+        let (mut sim, _) = at_rest();
+        let p = Px4Sensors::default();
+        let mut noise = SensorNoise::new(1);
+        let home = Home::default();
+        let m = hil_sensor(&sim, &home, &p, &mut noise, 0, bits::ACCEL | bits::GYRO);
+        assert_eq!(m.fields_updated.bits(), 0b11_1111);
+        let all = bits::ACCEL | bits::GYRO | bits::MAG | bits::BARO;
+        let m = hil_sensor(&sim, &home, &p, &mut noise, 0, all);
+        assert_eq!(m.fields_updated.bits(), all);
+        // At home's altitude the standard atmosphere, within the barometer's noise.
+        assert!((m.abs_pressure as f64 - pressure_hpa(488.0)).abs() < 0.1);
+        sim.failures.baro = crate::failure::Fault::Off;
+        let m = hil_sensor(&sim, &home, &p, &mut noise, 0, all);
+        assert_eq!(m.fields_updated.bits(), all & !bits::BARO);
+    }
+
+    #[test]
+    fn gps_and_truth_agree_with_the_plant_in_ned() {
+        let (mut sim, _) = at_rest();
+        sim.plant.ground = None;
+        // 10 m east, 20 m north, 5 m up, moving north at 2 m/s.
+        sim.plant.state.position = Vector3::new(10.0, 20.0, 5.0);
+        sim.plant.state.velocity = Vector3::new(0.0, 2.0, 0.0);
+        let home = Home::default();
+        let p = Px4Sensors::default();
+        let gps = hil_gps(&sim, &home, &p, &mut SensorNoise::new(1), 0);
+        let (north, east) = home.local(gps.lat as f64 * 1e-7, gps.lon as f64 * 1e-7);
+        assert!((north - 20.0).abs() < 0.02 && (east - 10.0).abs() < 0.02);
+        assert_eq!(gps.alt, 493_000);
+        assert_eq!((gps.vn, gps.ve, gps.vd), (200, 0, 0));
+        assert_eq!(gps.cog, 0, "north");
+        assert_eq!((gps.fix_type, gps.eph), (3, 100));
+        let t = hil_state_quaternion(&sim, &home, 0);
+        assert_eq!((t.lat, t.lon, t.alt), (gps.lat, gps.lon, gps.alt));
+        assert_eq!((t.vx, t.vy, t.vz), (200, 0, 0));
+        // Facing east (ENU yaw 0) is NED yaw +90 deg: q = (cos 45, 0, 0, sin 45).
+        let q = t.attitude_quaternion;
+        assert!((q[0] - q[3]).abs() < 1e-6 && q[0] > 0.7, "{q:?}");
+    }
+}
