@@ -20,6 +20,12 @@ use protocol::VehicleState;
 /// the body frame).
 pub const EARTH_FIELD_NED: [f64; 3] = [0.21, 0.015, 0.42];
 
+/// The standard atmosphere's pressure at `altitude` m above mean sea level, hPa (what the
+/// barometer reads at the home's altitude plus its height).
+pub fn pressure_hpa(altitude: f64) -> f64 {
+    1013.25 * (1.0f64 - 2.25577e-5 * altitude).powf(5.25588)
+}
+
 /// One reading of the inertial and air-data sensors, each `None` while it is failed off.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Imu {

@@ -10,7 +10,7 @@
 //! 0.47 gauss), the barometer the standard atmosphere at the home's altitude plus the height.
 
 use crate::plant::disturbance::Rng;
-use crate::simulator::Simulator;
+use crate::simulator::{pressure_hpa, Simulator};
 use crate::Home;
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
@@ -31,11 +31,6 @@ pub mod bits {
 
 /// Air temperature the barometer reports, degC (ISA at sea level).
 const TEMPERATURE_C: f32 = 15.0;
-
-/// The standard atmosphere's pressure at `altitude` m above mean sea level, hPa.
-pub fn pressure_hpa(altitude: f64) -> f64 {
-    1013.25 * (1.0 - 2.25577e-5 * altitude).powf(5.25588)
-}
 
 /// The noise drawn for the sensors, seeded (its own stream: the plant's gusts and noise are
 /// untouched by it).

@@ -64,7 +64,7 @@ pub(super) fn highres_imu(c: &Context) -> MavMessage {
     let alt = c.home.altitude + imu.baro_height.unwrap_or(0.0);
     let pressure = imu
         .baro_height
-        .map_or(0.0, |_| 1013.25 * (1.0f64 - 2.25577e-5 * alt).powf(5.25588));
+        .map_or(0.0, |_| crate::simulator::pressure_hpa(alt));
     let mut updated = 0x1fff_u16;
     for (fault, bits) in [
         (f.accel, 0x7),
