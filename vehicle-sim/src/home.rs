@@ -38,6 +38,17 @@ impl Home {
         (lat, lon)
     }
 
+    /// MAVLink's integer position of a local NED offset `p` (m): (lat degE7, lon degE7,
+    /// altitude mm above mean sea level).
+    pub fn global_int(&self, p: &nalgebra::Vector3<f64>) -> (i32, i32, i32) {
+        let (lat, lon) = self.geodetic(p.x, p.y);
+        (
+            (lat * 1e7).round() as i32,
+            (lon * 1e7).round() as i32,
+            ((self.altitude - p.z) * 1e3).round() as i32,
+        )
+    }
+
     /// The local NED offset (north, east), m, of a latitude and longitude (deg): the inverse
     /// of [`Home::geodetic`].
     pub fn local(&self, latitude: f64, longitude: f64) -> (f64, f64) {

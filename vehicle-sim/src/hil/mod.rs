@@ -223,8 +223,6 @@ async fn exchange(
     let mut timer = tokio::time::interval(Duration::from_micros(session.step_us()));
     timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut buf = vec![0u8; 8192];
-    // Lockstep holds from PX4's first answer with its lockstep flag.
-    let mut lockstep = false;
     let mut last_log: Option<Instant> = None;
     loop {
         let mut step = false;
@@ -240,22 +238,17 @@ async fn exchange(
                         continue;
                     };
                     let Ok(msg) = f.decode() else { continue };
-                    let answered = match &msg {
-                        MavMessage::HIL_ACTUATOR_CONTROLS(m) => m.time_usec >= session.time_us(),
-                        _ => false,
-                    };
+                    let was = session.lockstep();
                     match session.receive(&msg) {
-                        Ok(Received::Actuators { lockstep: l }) => {
-                            if !l && lockstep {
-                                tracing::info!(instance = c.instance, "PX4 left lockstep: real time");
+                        Ok(Received::Actuators { step: now }) => {
+                            if was != session.lockstep() {
+                                let t = session.time_us() as f64 * 1e-6;
+                                match session.lockstep() {
+                                    true => tracing::info!(instance = c.instance, "lockstep with PX4 from {t:.3} s"),
+                                    false => tracing::info!(instance = c.instance, "PX4 left lockstep at {t:.3} s: real time"),
+                                }
                             }
-                            if l && !lockstep {
-                                tracing::info!(instance = c.instance, "lockstep with PX4 from {:.3} s", session.time_us() as f64 * 1e-6);
-                            }
-                            // The first answer ends the free run; from then on only an answer
-                            // to the newest sensors steps (PX4 answers each in turn).
-                            lockstep = l;
-                            step |= lockstep && answered;
+                            step |= now;
                         }
                         Ok(Received::Nothing) => {}
                         Err(refusal) => {
@@ -268,7 +261,7 @@ async fn exchange(
                     }
                 }
             }
-            _ = timer.tick(), if !lockstep => step = true,
+            _ = timer.tick(), if !session.lockstep() => step = true,
             _ = stop.changed() => return End::Stopped,
         }
         if step {

@@ -116,20 +116,9 @@ pub fn hil_sensor(
     }
 }
 
-/// The true position as (lat degE7, lon degE7, alt mm AMSL) and the NED velocity, m/s.
-fn global(sim: &Simulator, home: &Home) -> ((i32, i32, i32), Vector3<f64>) {
-    let s = sim.truth();
-    let p = frames::enu_to_ned(&s.position);
-    let (lat, lon) = home.geodetic(p.x, p.y);
-    let alt = home.altitude - p.z;
-    (
-        (
-            (lat * 1e7).round() as i32,
-            (lon * 1e7).round() as i32,
-            (alt * 1e3).round() as i32,
-        ),
-        frames::enu_to_ned(&s.velocity),
-    )
+/// Centimetres (or cm/s) of a value in metres, as MAVLink's 16-bit fields hold them.
+fn cm(x: f64) -> i16 {
+    (x * 100.0).round().clamp(-32_767.0, 32_767.0) as i16
 }
 
 /// HIL_GPS: a 3D fix with 10 satellites at the true position and velocity plus the GPS noise.
@@ -143,16 +132,14 @@ pub fn hil_gps(
     let s = sim.truth();
     let pos = frames::enu_to_ned(&s.position) + noise.vec(p.gps_position_noise);
     let v = frames::enu_to_ned(&s.velocity) + noise.vec(p.gps_velocity_noise);
-    let (lat, lon) = home.geodetic(pos.x, pos.y);
-    let alt = home.altitude - pos.z;
-    let cm = |x: f64| (x * 100.0).round().clamp(-32_767.0, 32_767.0) as i16;
+    let (lat, lon, alt) = home.global_int(&pos);
     let course = v.y.atan2(v.x).to_degrees().rem_euclid(360.0);
     let moving = v.xy().norm() > 0.05;
     HIL_GPS_DATA {
         time_usec: time_us,
-        lat: (lat * 1e7).round() as i32,
-        lon: (lon * 1e7).round() as i32,
-        alt: (alt * 1e3).round() as i32,
+        lat,
+        lon,
+        alt,
         eph: (p.gps_eph * 100.0).round().min(65_534.0) as u16,
         epv: (p.gps_epv * 100.0).round().min(65_534.0) as u16,
         vel: (v.xy().norm() * 100.0).round().min(65_534.0) as u16,
@@ -179,10 +166,10 @@ pub fn hil_state_quaternion(
     time_us: u64,
 ) -> HIL_STATE_QUATERNION_DATA {
     let s = sim.truth();
-    let ((lat, lon, alt), v) = global(sim, home);
+    let (lat, lon, alt) = home.global_int(&frames::enu_to_ned(&s.position));
+    let v = frames::enu_to_ned(&s.velocity);
     let rates = frames::flu_to_frd(&s.body_rates);
     let acc = frames::flu_to_frd(&sim.specific_force()) / 9.806_65 * 1000.0;
-    let cm = |x: f64| (x * 100.0).round().clamp(-32_767.0, 32_767.0) as i16;
     let mg = |x: f64| x.round().clamp(-32_767.0, 32_767.0) as i16;
     let airspeed = (v.norm() * 100.0).round().min(65_534.0) as u16;
     HIL_STATE_QUATERNION_DATA {

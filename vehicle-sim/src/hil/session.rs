@@ -45,10 +45,10 @@ pub enum Refusal {
 pub enum Received {
     /// Nothing (a HEARTBEAT, a request taken, a message of no concern here).
     Nothing,
-    /// Motor commands taken: in lockstep, step now ([`Session::advance`]).
+    /// Motor commands taken.
     Actuators {
-        /// PX4 runs lockstep (HIL_ACTUATOR_CONTROLS flag bit 0).
-        lockstep: bool,
+        /// In lockstep and an answer to the newest sensors: step now ([`Session::advance`]).
+        step: bool,
     },
 }
 
@@ -64,8 +64,9 @@ pub struct Session {
     time_us: u64,
     /// The motor commands held, normalised.
     controls: [f64; 4],
-    /// Armed, as the last HIL_ACTUATOR_CONTROLS's mode says.
-    armed: bool,
+    /// PX4 runs lockstep: from its first answer with the flag (HIL_ACTUATOR_CONTROLS flag
+    /// bit 0); before it, and without it, the caller's timer sets the pace.
+    lockstep: bool,
     /// Actuator messages taken.
     actuator_messages: u64,
     next_mag_us: u64,
@@ -91,7 +92,7 @@ impl Session {
             noise: SensorNoise::new(seed),
             time_us: 0,
             controls: [0.0; 4],
-            armed: false,
+            lockstep: false,
             actuator_messages: 0,
             next_mag_us: 0,
             next_baro_us: 0,
@@ -115,9 +116,9 @@ impl Session {
         self.controls
     }
 
-    /// Armed, as the flight stack last said.
-    pub fn armed(&self) -> bool {
-        self.armed
+    /// Whether PX4 sets the pace (lockstep); if not, the caller advances on its own timer.
+    pub fn lockstep(&self) -> bool {
+        self.lockstep
     }
 
     /// HIL_ACTUATOR_CONTROLS taken so far.
@@ -138,12 +139,14 @@ impl Session {
                     *c = u as f64;
                 }
                 self.controls = controls;
-                self.armed = m.mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
                 self.actuator_messages += 1;
+                // The first answer ends the free run; from then on only an answer to the newest
+                // sensors steps (PX4 answers each in turn; its clock is their time).
+                self.lockstep = m
+                    .flags
+                    .contains(HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP);
                 Ok(Received::Actuators {
-                    lockstep: m
-                        .flags
-                        .contains(HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP),
+                    step: self.lockstep && m.time_usec >= self.time_us,
                 })
             }
             MavMessage::COMMAND_LONG(c)
@@ -323,7 +326,7 @@ mod tests {
         let mut s = session();
         assert_eq!(
             s.receive(&actuators(1.0, true)).unwrap(),
-            Received::Actuators { lockstep: true }
+            Received::Actuators { step: true }
         );
         let before = *s.sim.truth();
         // Receiving again changes the command, not the world.

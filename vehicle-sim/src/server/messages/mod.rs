@@ -68,12 +68,7 @@ impl Context<'_> {
     }
     /// The same of a position, m NED from home.
     fn global_int_at(&self, p: &Vector3<f64>) -> (i32, i32, i32) {
-        let (lat, lon) = self.home.geodetic(p.x, p.y);
-        (
-            (lat * 1e7).round() as i32,
-            (lon * 1e7).round() as i32,
-            ((self.home.altitude - p.z) * 1e3).round() as i32,
-        )
+        self.home.global_int(p)
     }
     /// Attitude, FRD -> NED.
     fn attitude_ned(&self) -> UnitQuaternion<f64> {
