@@ -15,7 +15,8 @@
 //!
 //! The request protocols (a COMMAND_LONG until its COMMAND_ACK, a PARAM_REQUEST_READ or
 //! PARAM_SET until its PARAM_VALUE) use the same timer with their own bounds ([`REQUESTS`]): a
-//! fixed second a try made each lost command cost a second.
+//! fixed second a try made each lost command cost a second, and fit only four tries in a
+//! parameter's patience.
 
 use std::time::Duration;
 
@@ -40,11 +41,14 @@ pub const LOCKSTEP: Bounds = Bounds {
 };
 
 /// Requests (commands, parameters): an autopilot answers from its own loops, tens of
-/// milliseconds at worst; the first try waits as long as a fixed timer did.
+/// milliseconds at worst. Until a round trip is measured a try waits half a second, as
+/// MAVSDK's fixed timer does, and no try waits longer: a request's patience then holds at
+/// least seven tries, so a link that loses one datagram in ten each way fails a request about
+/// once in 10^5, where 1 s tries (four in 3.5 s) failed about once in 800.
 pub const REQUESTS: Bounds = Bounds {
     floor: Duration::from_millis(20),
-    ceiling: Duration::from_millis(1000),
-    initial: Duration::from_millis(1000),
+    ceiling: Duration::from_millis(500),
+    initial: Duration::from_millis(500),
 };
 
 /// The retransmission timer of one peer.
@@ -191,7 +195,7 @@ mod tests {
                 w
             })
             .collect();
-        assert_eq!(waits, vec![20, 40, 80, 160, 320, 640, 1000, 1000]);
+        assert_eq!(waits, vec![20, 40, 80, 160, 320, 500, 500, 500]);
     }
 
     #[test]
