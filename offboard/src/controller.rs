@@ -253,7 +253,7 @@ impl Controller {
                 },
                 inertia: airframe.inertia.into(),
                 rotor_inertia: airframe.rotor_inertia,
-                layout: airframe.layout,
+                spins: airframe.spins(),
             },
             mixer: Mixer {
                 w_max: match config.saturation {

@@ -1,8 +1,8 @@
 //! Airframe parameters (paper, Table 1) with units, loaded from TOML and validated.
 //!
 //! The Table 1 airframe is embedded (`airframes/zuo-table1.toml`) and is the default. PX4's SIH
-//! quadrotor is embedded too (`airframes/px4-sih-quadx.toml`): [`Airframe::named`] finds either by
-//! name, [`Airframe::named_or_load`] takes a name or a file path (what `--airframe` takes).
+//! quadrotor is embedded too (`airframes/px4-sih-quadx.toml`), and PX4 SITL's Iris
+//! (`airframes/px4-none-iris.toml`): [`Airframe::named`] finds each by name, [`Airframe::named_or_load`] takes a name or a file path (what `--airframe` takes).
 
 use crate::Error;
 use serde::{Deserialize, Serialize};
@@ -14,10 +14,14 @@ pub const TABLE1_TOML: &str = include_str!("../airframes/zuo-table1.toml");
 /// The embedded TOML of PX4's SIH quadrotor X (airframe 10040 with SIH's default parameters).
 pub const PX4_SIH_QUADX_TOML: &str = include_str!("../airframes/px4-sih-quadx.toml");
 
+/// The embedded TOML of PX4's SITL Iris (airframe 10016_none_iris's rotors, Gazebo's Iris).
+pub const PX4_NONE_IRIS_TOML: &str = include_str!("../airframes/px4-none-iris.toml");
+
 /// The embedded airframes, by name.
-pub const NAMED: [(&str, &str); 2] = [
+pub const NAMED: [(&str, &str); 3] = [
     ("zuo-table1", TABLE1_TOML),
     ("px4-sih-quadx", PX4_SIH_QUADX_TOML),
+    ("px4-none-iris", PX4_NONE_IRIS_TOML),
 ];
 
 /// Where the rotors sit. World ENU, body FLU as everywhere in the model.
@@ -32,6 +36,42 @@ pub enum Layout {
     /// right, each `arm_length` from the centre (`arm_length / sqrt 2` along each body axis:
     /// SIH_L_ROLL, SIH_L_PITCH); 1 and 2 spin counter-clockwise seen from above.
     X,
+    /// Each rotor where the airframe's `[[rotors]]` entries put it (PX4's `CA_ROTORn_PX`,
+    /// `CA_ROTORn_PY` and the sign of `CA_ROTORn_KM`, with y negated: FRD to FLU), for frames
+    /// that are not symmetric, such as the Iris.
+    Rotors,
+}
+
+/// Which way a rotor turns, seen from above.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Spin {
+    /// Counter-clockwise: angular momentum along body +z (FLU), reaction torque along -z
+    /// (PX4's `CA_ROTORn_KM > 0`).
+    Ccw,
+    /// Clockwise (PX4's `CA_ROTORn_KM < 0`).
+    Cw,
+}
+
+impl Spin {
+    /// +1 counter-clockwise, -1 clockwise: the sign of the rotor's angular momentum on body +z.
+    #[inline]
+    pub fn sign(self) -> f64 {
+        match self {
+            Spin::Ccw => 1.0,
+            Spin::Cw => -1.0,
+        }
+    }
+}
+
+/// One rotor of a [`Layout::Rotors`] airframe.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rotor {
+    /// The rotor axis' (x, y) from the centre of mass, body FLU, m.
+    pub position: [f64; 2],
+    /// Which way it turns.
+    pub spin: Spin,
 }
 
 /// How a rotor's thrust and reaction torque grow with its speed `w` (rad/s).
@@ -91,6 +131,9 @@ pub struct Airframe {
     /// Where the rotors sit (extension; the paper's "+" by default).
     #[serde(default)]
     pub layout: Layout,
+    /// The four rotors of [`Layout::Rotors`], in motor order (empty for the other layouts).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rotors: Vec<Rotor>,
     /// Thrust and reaction torque against rotor speed (extension; the paper's `b w^2` by
     /// default).
     #[serde(default)]
@@ -145,18 +188,23 @@ pub struct Px4Sensors {
     pub baro_hz: f64,
     /// HIL_GPS, Hz.
     pub gps_hz: f64,
-    /// Accelerometer noise, each FRD axis, m/s^2.
-    pub accel_noise: f64,
-    /// Gyro noise, each FRD axis, rad/s.
-    pub gyro_noise: f64,
-    /// Magnetometer noise, each FRD axis, gauss.
-    pub mag_noise: f64,
+    /// Accelerometer noise, FRD, m/s^2: one value for every axis or `[x, y, z]`.
+    pub accel_noise: Axes,
+    /// Gyro noise, FRD, rad/s.
+    pub gyro_noise: Axes,
+    /// The accelerometer's noise while every motor command is zero (SIH's lower noise at
+    /// rest); `accel_noise` if not given.
+    pub accel_noise_at_rest: Option<Axes>,
+    /// The gyro's noise while every motor command is zero; `gyro_noise` if not given.
+    pub gyro_noise_at_rest: Option<Axes>,
+    /// Magnetometer noise, FRD, gauss.
+    pub mag_noise: Axes,
     /// Barometer noise, Pa.
     pub baro_noise: f64,
-    /// GPS position noise, each NED axis, m (the fix reports `gps_eph` all the same).
-    pub gps_position_noise: f64,
-    /// GPS velocity noise, each NED axis, m/s.
-    pub gps_velocity_noise: f64,
+    /// GPS position noise, NED, m (the fix reports `gps_eph` all the same).
+    pub gps_position_noise: Axes,
+    /// GPS velocity noise, NED, m/s.
+    pub gps_velocity_noise: Axes,
     /// The horizontal accuracy HIL_GPS reports, m (Gazebo's 1 m).
     pub gps_eph: f64,
     /// The vertical accuracy HIL_GPS reports, m.
@@ -170,19 +218,54 @@ impl Default for Px4Sensors {
             mag_hz: 100.0,
             baro_hz: 50.0,
             gps_hz: 5.0,
-            accel_noise: 0.00637 * 250f64.sqrt(),
-            gyro_noise: 0.000_872_664_6 * 250f64.sqrt(),
-            mag_noise: 0.0004 * 100f64.sqrt(),
+            accel_noise: Axes::Same(0.00637 * 250f64.sqrt()),
+            gyro_noise: Axes::Same(0.000_872_664_6 * 250f64.sqrt()),
+            accel_noise_at_rest: None,
+            gyro_noise_at_rest: None,
+            mag_noise: Axes::Same(0.0004 * 100f64.sqrt()),
             baro_noise: 1.0,
-            gps_position_noise: 0.0,
-            gps_velocity_noise: 0.0,
+            gps_position_noise: Axes::Same(0.0),
+            gps_velocity_noise: Axes::Same(0.0),
             gps_eph: 1.0,
             gps_epv: 1.0,
         }
     }
 }
 
+/// A noise level on three axes: one standard deviation for every axis (`0.1`), or one each
+/// (`[0.5, 1.7, 1.4]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Axes {
+    /// The same on every axis.
+    Same(f64),
+    /// x, y, z.
+    Each([f64; 3]),
+}
+
+impl Axes {
+    /// The three axes' values.
+    pub fn each(self) -> [f64; 3] {
+        match self {
+            Axes::Same(v) => [v; 3],
+            Axes::Each(v) => v,
+        }
+    }
+}
+
 impl Px4Sensors {
+    /// The accelerometer's and the gyro's noise, at rest (every motor command zero) or not.
+    pub fn imu_noise(&self, at_rest: bool) -> (Axes, Axes) {
+        if at_rest {
+            (
+                self.accel_noise_at_rest.unwrap_or(self.accel_noise),
+                self.gyro_noise_at_rest.unwrap_or(self.gyro_noise),
+            )
+        } else {
+            (self.accel_noise, self.gyro_noise)
+        }
+    }
+
     /// Checks the rates are within [1, 10000] Hz and the noise finite and not negative.
     pub fn validate(&self) -> Result<(), Error> {
         let p = self;
@@ -198,13 +281,37 @@ impl Px4Sensors {
                 )));
             }
         }
+        let rest = |a: Option<Axes>, or: Axes| a.unwrap_or(or).each();
+        let axes = [
+            ("px4_sensors.accel_noise", p.accel_noise.each()),
+            ("px4_sensors.gyro_noise", p.gyro_noise.each()),
+            (
+                "px4_sensors.accel_noise_at_rest",
+                rest(p.accel_noise_at_rest, p.accel_noise),
+            ),
+            (
+                "px4_sensors.gyro_noise_at_rest",
+                rest(p.gyro_noise_at_rest, p.gyro_noise),
+            ),
+            ("px4_sensors.mag_noise", p.mag_noise.each()),
+            (
+                "px4_sensors.gps_position_noise",
+                p.gps_position_noise.each(),
+            ),
+            (
+                "px4_sensors.gps_velocity_noise",
+                p.gps_velocity_noise.each(),
+            ),
+        ];
+        for (name, v) in axes {
+            if v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(Error::Airframe(format!(
+                    "{name} must be finite and >= 0 on every axis, got {v:?}"
+                )));
+            }
+        }
         for (name, v) in [
-            ("px4_sensors.accel_noise", p.accel_noise),
-            ("px4_sensors.gyro_noise", p.gyro_noise),
-            ("px4_sensors.mag_noise", p.mag_noise),
             ("px4_sensors.baro_noise", p.baro_noise),
-            ("px4_sensors.gps_position_noise", p.gps_position_noise),
-            ("px4_sensors.gps_velocity_noise", p.gps_velocity_noise),
             ("px4_sensors.gps_eph", p.gps_eph),
             ("px4_sensors.gps_epv", p.gps_epv),
         ] {
@@ -273,7 +380,7 @@ impl Airframe {
         Self::from_toml(TABLE1_TOML).expect("the embedded Table 1 airframe is valid")
     }
 
-    /// An embedded airframe by name (`zuo-table1`, `px4-sih-quadx`).
+    /// An embedded airframe by name (`zuo-table1`, `px4-sih-quadx`, `px4-none-iris`).
     pub fn named(name: &str) -> Option<Self> {
         NAMED
             .iter()
@@ -362,6 +469,7 @@ impl Airframe {
             }
         }
         self.px4_sensors.validate()?;
+        self.validate_rotors()?;
         if !(self.gust_time_constant.is_finite() && self.gust_time_constant > 0.0) {
             return Err(Error::Airframe(format!(
                 "gust_time_constant must be finite and > 0, got {}",
@@ -379,6 +487,75 @@ impl Airframe {
             )));
         }
         Ok(())
+    }
+
+    /// `[[rotors]]` goes with `layout = "rotors"` and nothing else: four of them, finite, placed
+    /// so that the mixer can give any roll and pitch torque (not all on one line).
+    fn validate_rotors(&self) -> Result<(), Error> {
+        match (self.layout, self.rotors.len()) {
+            (Layout::Rotors, 4) => {}
+            (Layout::Rotors, n) => {
+                return Err(Error::Airframe(format!(
+                    "layout \"rotors\" needs four [[rotors]] entries, got {n}"
+                )))
+            }
+            (_, 0) => return Ok(()),
+            (layout, n) => {
+                return Err(Error::Airframe(format!(
+                    "{n} [[rotors]] entries given, but layout is {layout:?}: they need layout = \"rotors\""
+                )))
+            }
+        }
+        for (i, r) in self.rotors.iter().enumerate() {
+            if r.position.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Airframe(format!(
+                    "rotors[{i}].position must be finite, got {:?}",
+                    r.position
+                )));
+            }
+        }
+        if crate::model::Mixer::new(self).is_degenerate() {
+            return Err(Error::Airframe(
+                "the [[rotors]] cannot give every thrust and torque (their mixer is singular): \
+                 check the positions and spins"
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Each rotor's spin sign in motor order (+1 counter-clockwise seen from above), as
+    /// [`Spin::sign`]: the paper's "+" turns 1 and 3 counter-clockwise, PX4's X 1 and 2.
+    pub fn spins(&self) -> [f64; 4] {
+        match self.layout {
+            Layout::Plus => [1.0, -1.0, 1.0, -1.0],
+            Layout::X => [1.0, 1.0, -1.0, -1.0],
+            Layout::Rotors => {
+                let mut s = [0.0; 4];
+                for (si, r) in s.iter_mut().zip(&self.rotors) {
+                    *si = r.spin.sign();
+                }
+                s
+            }
+        }
+    }
+
+    /// Each rotor axis' (x, y) from the centre of mass in motor order, body FLU, m: the
+    /// layout's (see [`Layout`]) or the `[[rotors]]` entries'.
+    pub fn rotor_positions(&self) -> [[f64; 2]; 4] {
+        let l = self.arm_length;
+        let d = l * std::f64::consts::FRAC_1_SQRT_2;
+        match self.layout {
+            Layout::Plus => [[l, 0.0], [0.0, -l], [-l, 0.0], [0.0, l]],
+            Layout::X => [[d, -d], [-d, d], [d, d], [-d, -d]],
+            Layout::Rotors => {
+                let mut p = [[0.0; 2]; 4];
+                for (pi, r) in p.iter_mut().zip(&self.rotors) {
+                    *pi = r.position;
+                }
+                p
+            }
+        }
     }
 
     /// `T_max = 4 b w_max^2`, the largest total thrust, N. A normalised thrust `u` in
@@ -507,6 +684,13 @@ mod tests {
         assert_eq!((a.px4_sensors.imu_hz, a.px4_sensors.gps_hz), (250.0, 5.0));
         let text = format!("{TABLE1_TOML}\n[px4_sensors]\ngps_hz = 10.0\n");
         assert_eq!(Airframe::from_toml(&text).unwrap().px4_sensors.gps_hz, 10.0);
+        let per_axis = format!("{TABLE1_TOML}\n[px4_sensors]\naccel_noise = [0.5, 1.7, 1.4]\n");
+        let a = Airframe::from_toml(&per_axis).unwrap();
+        assert_eq!(a.px4_sensors.accel_noise.each(), [0.5, 1.7, 1.4]);
+        assert_eq!(a.px4_sensors.imu_noise(true).0, a.px4_sensors.accel_noise);
+        let bad_axis = per_axis.replace("1.7", "-1.7");
+        let e = Airframe::from_toml(&bad_axis).unwrap_err().to_string();
+        assert!(e.contains("every axis"), "{e}");
         let bad = format!("{TABLE1_TOML}\n[px4_sensors]\naccel_noise = -1.0\n");
         let e = Airframe::from_toml(&bad).unwrap_err().to_string();
         assert!(e.contains("px4_sensors.accel_noise"), "{e}");

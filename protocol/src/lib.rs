@@ -32,6 +32,7 @@ pub mod mode;
 pub mod model;
 pub mod peer;
 pub mod ports;
+pub mod px4_params;
 pub mod setpoint;
 pub mod signing;
 pub mod sim_params;

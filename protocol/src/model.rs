@@ -11,7 +11,7 @@
 
 use crate::airframe::{Layout, ThrustCurve};
 use crate::Airframe;
-use nalgebra::{Matrix3, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use std::f64::consts::FRAC_1_SQRT_2;
 
 /// Eq. (2): `W(phi, theta)`, mapping body rates (rad/s) to Z-Y-X Euler-angle rates (rad/s).
@@ -67,23 +67,20 @@ pub fn euler_rate_matrix_dot(phi: f64, theta: f64, phi_dot: f64, theta_dot: f64)
 }
 
 /// Eq. (6): gyroscopic torque of the spinning rotors on the body, N m (FLU), for body rates
-/// `Omega` (rad/s), rotor speeds `w_i` (rad/s) and rotor inertia `I_r` (kg m^2).
+/// `Omega` (rad/s), rotor speeds `w_i` (rad/s), rotor inertia `I_r` (kg m^2) and each rotor's
+/// spin sign `s_i` ([`Airframe::spins`]: +1 counter-clockwise seen from above).
 ///
-/// `G_a = I_r (Omega x e_z) sum(+-w_i)`, `+` for the rotors that spin counter-clockwise seen
-/// from above (angular momentum along +z): 1 and 3 in the paper's "+" (`w1 - w2 + w3 - w4`),
-/// 1 and 2 in PX4's X.
+/// `G_a = I_r (Omega x e_z) sum(s_i w_i)`: `w1 - w2 + w3 - w4` in the paper's "+" (1 and 3
+/// counter-clockwise), `w1 + w2 - w3 - w4` in PX4's X.
 #[inline]
 pub fn gyroscopic_torque(
     body_rates: &Vector3<f64>,
     rotor_speeds: &Vector4<f64>,
     rotor_inertia: f64,
-    layout: Layout,
+    spins: &[f64; 4],
 ) -> Vector3<f64> {
-    let w = rotor_speeds;
-    let imbalance = match layout {
-        Layout::Plus => w[0] - w[1] + w[2] - w[3],
-        Layout::X => w[0] + w[1] - w[2] - w[3],
-    };
+    let (w, s) = (rotor_speeds, spins);
+    let imbalance = s[0] * w[0] + s[1] * w[1] + s[2] * w[2] + s[3] * w[3];
     body_rates.cross(&Vector3::z()) * (rotor_inertia * imbalance)
 }
 
@@ -115,6 +112,14 @@ pub struct Wrench {
 /// tau_2  = b d (-e1 + e2 - e3 + e4)       pitch
 /// tau_3  = k (-e1 - e2 + e3 + e4)         yaw
 /// ```
+/// Rotors placed one by one (`layout = "rotors"`), rotor i at `(x_i, y_i)` (FLU) with spin
+/// sign `s_i` (+1 counter-clockwise):
+/// ```text
+/// T      = b sum(e_i)
+/// tau_1  = b sum(y_i e_i)                 roll
+/// tau_2  = -b sum(x_i e_i)                pitch
+/// tau_3  = -k sum(s_i e_i)                yaw
+/// ```
 /// The inverse solves this linear system for `e`, then `w_i = sqrt(max(e_i, 0))` (reading
 /// note 9) or `max(e_i, 0) / w_max`, clamped to `[0, w_max]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -131,9 +136,79 @@ pub struct Mixer {
     /// `w_max` so that a mixer may drop the limit and keep the curve).
     pub full_speed: f64,
     /// Where the rotors sit.
-    pub layout: Layout,
+    pub shape: Shape,
     /// Effort against rotor speed.
     pub curve: ThrustCurve,
+}
+
+/// The matrix of rotors placed one by one (`layout = "rotors"`): rows thrust, roll, pitch, yaw
+/// (N, N m) per rotor effort (rad^2/s^2), `[b; b y_i; -b x_i; -k s_i]` for rotor i.
+fn rotor_matrix(a: &Airframe) -> Matrix4<f64> {
+    let (b, k) = (a.thrust_coefficient, a.drag_torque_coefficient);
+    let spins = a.spins();
+    let mut m = Matrix4::zeros();
+    for (i, r) in a.rotors.iter().take(4).enumerate() {
+        let [x, y] = r.position;
+        m[(0, i)] = b;
+        m[(1, i)] = b * y;
+        m[(2, i)] = -b * x;
+        m[(3, i)] = -k * spins[i];
+    }
+    m
+}
+
+/// Eqs. (5), (7): the wrench of rotor speeds `w` (rad/s) on airframe `a`, as
+/// [`Mixer::forward`] without building the inverse (the plant's derivative needs only this).
+#[inline]
+pub fn wrench(a: &Airframe, w: &Vector4<f64>) -> Wrench {
+    match a.layout {
+        Layout::Rotors => {
+            let e = w.map(|wi| a.thrust_curve.effort(wi, a.rotor_speed_max));
+            let m = rotor_matrix(a) * e;
+            Wrench {
+                thrust: m[0],
+                torque: Vector3::new(m[1], m[2], m[3]),
+            }
+        }
+        Layout::Plus | Layout::X => Mixer::new(a).forward(w),
+    }
+}
+
+/// A mixer's rotor geometry: one of the symmetric layouts, written out as the equations above,
+/// or the matrix of rotors placed one by one with its inverse.
+// The placed rotors' matrices (256 bytes) stay inline: a mixer is built once per airframe and
+// held by value in the loops that use it every step, where a box would cost a pointer chase.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// The paper's "+".
+    Plus,
+    /// PX4's quad X.
+    X,
+    /// Rotors placed one by one.
+    Rotors {
+        /// Rows thrust, roll, pitch, yaw (N, N m) per rotor effort (rad^2/s^2).
+        forward: Matrix4<f64>,
+        /// Its inverse (NaN where the forward matrix is singular).
+        inverse: Matrix4<f64>,
+    },
+}
+
+impl Shape {
+    /// The geometry of an airframe's layout.
+    pub fn of(a: &Airframe) -> Self {
+        match a.layout {
+            Layout::Plus => Shape::Plus,
+            Layout::X => Shape::X,
+            Layout::Rotors => {
+                let forward = rotor_matrix(a);
+                let inverse = forward
+                    .try_inverse()
+                    .unwrap_or_else(|| Matrix4::repeat(f64::NAN));
+                Shape::Rotors { forward, inverse }
+            }
+        }
+    }
 }
 
 impl Mixer {
@@ -145,8 +220,21 @@ impl Mixer {
             l: a.arm_length,
             w_max: a.rotor_speed_max,
             full_speed: a.rotor_speed_max,
-            layout: a.layout,
+            shape: Shape::of(a),
             curve: a.thrust_curve,
+        }
+    }
+
+    /// Whether the rotors cannot give every thrust and torque: the matrix of rotors placed one
+    /// by one is singular, or so ill-conditioned that its inverse does not invert it (the
+    /// symmetric layouts never are).
+    pub fn is_degenerate(&self) -> bool {
+        match self.shape {
+            Shape::Plus | Shape::X => false,
+            Shape::Rotors { forward, inverse } => {
+                inverse.iter().any(|v| !v.is_finite())
+                    || (forward * inverse - Matrix4::identity()).amax() > 1e-6
+            }
         }
     }
 
@@ -161,8 +249,8 @@ impl Mixer {
     pub fn forward(&self, w: &Vector4<f64>) -> Wrench {
         let e = w.map(|wi| self.curve.effort(wi, self.full_speed));
         let thrust = self.b * (e[0] + e[1] + e[2] + e[3]);
-        let torque = match self.layout {
-            Layout::Plus => {
+        let torque = match self.shape {
+            Shape::Plus => {
                 let bl = self.b * self.l;
                 Vector3::new(
                     bl * (e[3] - e[1]),
@@ -170,13 +258,20 @@ impl Mixer {
                     self.k * (e[1] + e[3] - e[0] - e[2]),
                 )
             }
-            Layout::X => {
+            Shape::X => {
                 let bd = self.b * self.l * FRAC_1_SQRT_2;
                 Vector3::new(
                     bd * (-e[0] + e[1] + e[2] - e[3]),
                     bd * (-e[0] + e[1] - e[2] + e[3]),
                     self.k * (-e[0] - e[1] + e[2] + e[3]),
                 )
+            }
+            Shape::Rotors { forward, .. } => {
+                let m = forward * e;
+                return Wrench {
+                    thrust: m[0],
+                    torque: Vector3::new(m[1], m[2], m[3]),
+                };
             }
         };
         Wrench { thrust, torque }
@@ -186,8 +281,8 @@ impl Mixer {
     /// (N) and torques `tau` (N m). Entries may be negative where the wrench is not achievable.
     #[inline]
     pub fn inverse_effort(&self, thrust: f64, torque: &Vector3<f64>) -> Vector4<f64> {
-        match self.layout {
-            Layout::Plus => {
+        match self.shape {
+            Shape::Plus => {
                 let bl = self.b * self.l;
                 // e1 + e3 = a13, e2 + e4 = a24.
                 let a24 = 0.5 * (thrust / self.b + torque.z / self.k);
@@ -199,7 +294,7 @@ impl Mixer {
                     0.5 * (a24 + torque.x / bl),
                 )
             }
-            Layout::X => {
+            Shape::X => {
                 // The four rows are orthogonal with norm 2: e = M^T (T/b, tau1/bd, tau2/bd,
                 // tau3/k) / 4.
                 let bd = self.b * self.l * FRAC_1_SQRT_2;
@@ -210,6 +305,9 @@ impl Mixer {
                     torque.z / self.k,
                 );
                 Vector4::new(t - r - p - y, t + r + p - y, t + r - p + y, t - r + p + y) * 0.25
+            }
+            Shape::Rotors { inverse, .. } => {
+                inverse * Vector4::new(thrust, torque.x, torque.y, torque.z)
             }
         }
     }
@@ -248,11 +346,117 @@ pub fn clamp_rotor_speeds(w: &Vector4<f64>, w_max: f64) -> Vector4<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::airframe::Spin;
     use nalgebra::UnitQuaternion;
     use proptest::prelude::*;
 
     fn mixer() -> Mixer {
         Mixer::new(&Airframe::table1())
+    }
+
+    /// Spin signs of the paper's "+" and of PX4's X.
+    const PLUS: [f64; 4] = [1.0, -1.0, 1.0, -1.0];
+    const X: [f64; 4] = [1.0, 1.0, -1.0, -1.0];
+
+    /// An airframe of rotors placed one by one at these FLU positions, with these spins.
+    fn placed(positions: [[f64; 2]; 4], spins: [Spin; 4]) -> Airframe {
+        let mut a = Airframe::named("px4-sih-quadx").unwrap();
+        a.layout = Layout::Rotors;
+        a.rotors = positions
+            .iter()
+            .zip(spins)
+            .map(|(&position, spin)| crate::airframe::Rotor { position, spin })
+            .collect();
+        a
+    }
+
+    #[test]
+    fn rotors_placed_as_px4s_x_mix_as_the_x_layout() {
+        let x = Airframe::named("px4-sih-quadx").unwrap();
+        let d = x.arm_length * FRAC_1_SQRT_2;
+        use crate::airframe::Spin::{Ccw, Cw};
+        let a = placed([[d, -d], [-d, d], [d, d], [-d, -d]], [Ccw, Ccw, Cw, Cw]);
+        assert_eq!(a.validate().map_err(|e| e.to_string()), Ok(()));
+        assert_eq!(a.spins(), X);
+        let (mx, ma) = (Mixer::new(&x), Mixer::new(&a));
+        for w in [
+            Vector4::new(100.0, 900.0, 400.0, 650.0),
+            Vector4::new(800.0, 10.0, 999.0, 0.0),
+        ] {
+            let (fx, fa) = (mx.forward(&w), ma.forward(&w));
+            assert!((fx.thrust - fa.thrust).abs() < 1e-9);
+            assert!(
+                (fx.torque - fa.torque).norm() < 1e-12,
+                "{} {}",
+                fx.torque,
+                fa.torque
+            );
+            let (ex, ea) = (
+                mx.inverse_effort(fx.thrust, &fx.torque),
+                ma.inverse_effort(fa.thrust, &fa.torque),
+            );
+            assert!((ex - ea).norm() < 1e-3 * ex.norm(), "{ex} vs {ea}");
+        }
+    }
+
+    #[test]
+    fn a_rotor_left_of_centre_rolls_right_one_in_front_pitches_nose_up() {
+        // Sign test of the placed rotors' rows in FLU: thrust at +y gives +x torque (left
+        // side up), thrust at +x gives -y torque (nose up), a counter-clockwise rotor's
+        // reaction turns the body clockwise (-z).
+        use crate::airframe::Spin::{Ccw, Cw};
+        let a = placed(
+            [[0.0, 0.2], [0.0, -0.2], [0.25, 0.0], [-0.25, 0.0]],
+            [Ccw, Ccw, Cw, Cw],
+        );
+        let m = Mixer::new(&a);
+        let one = |i: usize| {
+            let mut w = Vector4::zeros();
+            w[i] = 500.0;
+            m.forward(&w).torque
+        };
+        assert!(one(0).x > 0.0 && one(1).x < 0.0);
+        assert!(one(2).y < 0.0 && one(3).y > 0.0);
+        assert!(one(0).z < 0.0 && one(2).z > 0.0);
+    }
+
+    #[test]
+    fn an_asymmetric_frame_hovers_and_rolls_by_its_own_arms() {
+        // PX4's Iris (10016_none_iris): the rear arms are shorter, the front and rear rotors
+        // equally far from the centre along x, so all four carry a quarter of the weight.
+        let a = Airframe::named("px4-none-iris").unwrap();
+        let m = Mixer::new(&a);
+        let e = m.inverse_effort(a.weight(), &Vector3::zeros());
+        assert!(e.iter().all(|&ei| ei > 0.0), "{e}");
+        let back = m.forward(&m.speeds(&e));
+        assert!((back.thrust - a.weight()).abs() < 1e-9 * a.weight());
+        assert!(back.torque.norm() < 1e-9, "{}", back.torque);
+        for ei in e.iter() {
+            assert!((ei - e[0]).abs() < 1e-9 * e[0], "{e}");
+        }
+        // A roll torque moves each rotor by the same effort, +- tau / (b sum |y_i|): the
+        // arms' lateral reach 2 (0.245 + 0.1875) m, not four equal arms'.
+        let de = m.inverse_effort(a.weight(), &Vector3::new(0.1, 0.0, 0.0)) - e;
+        let c = 0.1 / (a.thrust_coefficient * 2.0 * (0.245 + 0.1875));
+        let want = Vector4::new(-c, c, c, -c);
+        assert!((de - want).norm() < 1e-6 * c, "{de} vs {want}");
+    }
+
+    #[test]
+    fn rotors_on_one_line_are_refused() {
+        use crate::airframe::Spin::{Ccw, Cw};
+        let a = placed(
+            [[0.1, 0.0], [0.2, 0.0], [-0.1, 0.0], [-0.2, 0.0]],
+            [Ccw, Cw, Ccw, Cw],
+        );
+        let e = a.validate().unwrap_err().to_string();
+        assert!(e.contains("singular"), "{e}");
+        let mut b = a.clone();
+        b.rotors.pop();
+        assert!(b.validate().unwrap_err().to_string().contains("four"));
+        let mut c = Airframe::table1();
+        c.rotors = a.rotors.clone();
+        assert!(c.validate().unwrap_err().to_string().contains("layout"));
     }
 
     #[test]
@@ -295,19 +499,19 @@ mod tests {
         let omega = Vector3::new(0.5, -0.2, 0.1);
         let ccw_fast = Vector4::new(700.0, 600.0, 700.0, 600.0);
         let cw_fast = Vector4::new(600.0, 700.0, 600.0, 700.0);
-        let g1 = gyroscopic_torque(&omega, &ccw_fast, 3.36e-5, Layout::Plus);
-        let g2 = gyroscopic_torque(&omega, &cw_fast, 3.36e-5, Layout::Plus);
+        let g1 = gyroscopic_torque(&omega, &ccw_fast, 3.36e-5, &PLUS);
+        let g2 = gyroscopic_torque(&omega, &cw_fast, 3.36e-5, &PLUS);
         assert!(g1.norm() > 0.0);
         assert!((g1 + g2).norm() < 1e-15, "{g1} vs {g2}");
         // (Omega x e_z) = (q, -p, 0): no yaw component, and zero for a pure yaw rate.
         assert_eq!(g1.z, 0.0);
         let balanced = Vector4::repeat(650.0);
         assert_eq!(
-            gyroscopic_torque(&omega, &balanced, 3.36e-5, Layout::Plus),
+            gyroscopic_torque(&omega, &balanced, 3.36e-5, &PLUS),
             Vector3::zeros()
         );
         assert_eq!(
-            gyroscopic_torque(&Vector3::z(), &ccw_fast, 3.36e-5, Layout::Plus),
+            gyroscopic_torque(&Vector3::z(), &ccw_fast, 3.36e-5, &PLUS),
             Vector3::zeros()
         );
     }
@@ -394,11 +598,8 @@ mod tests {
     fn the_x_gyroscopic_term_counts_rotors_1_and_2_as_counter_clockwise() {
         let omega = Vector3::new(0.5, -0.2, 0.1);
         let w = Vector4::new(700.0, 700.0, 600.0, 600.0);
-        assert!(gyroscopic_torque(&omega, &w, 1e-5, Layout::X).norm() > 0.0);
-        assert_eq!(
-            gyroscopic_torque(&omega, &w, 1e-5, Layout::Plus),
-            Vector3::zeros()
-        );
+        assert!(gyroscopic_torque(&omega, &w, 1e-5, &X).norm() > 0.0);
+        assert_eq!(gyroscopic_torque(&omega, &w, 1e-5, &PLUS), Vector3::zeros());
     }
 
     #[test]

@@ -151,17 +151,28 @@ airframe_param!(
     "Correlation time of the position, velocity and attitude noise, s (0: white)."
 );
 
-/// Where the rotors sit: 0 the paper's "+", 1 PX4's X (a value of 0.5 or more reads as X).
+/// Where the rotors sit: 0 the paper's "+", 1 PX4's X, 2 placed one by one (values round to
+/// the nearest). The positions of layout 2 are not parameters: a client needs the airframe
+/// file.
 pub const LAYOUT: AirframeParam = AirframeParam {
     name: "SIM_LAYOUT",
     min: 0.0,
-    max: 1.0,
+    max: 2.0,
     role: Role::Model,
     get: |a| match a.layout {
         Layout::Plus => 0.0,
         Layout::X => 1.0,
+        Layout::Rotors => 2.0,
     },
-    set: |a, v| a.layout = if v >= 0.5 { Layout::X } else { Layout::Plus },
+    set: |a, v| {
+        a.layout = if v >= 1.5 {
+            Layout::Rotors
+        } else if v >= 0.5 {
+            Layout::X
+        } else {
+            Layout::Plus
+        }
+    },
 };
 
 /// The thrust curve: 0 the paper's `b w^2`, 1 linear in the command (SIH's).

@@ -179,3 +179,22 @@ def test_a_nan_or_out_of_range_actuator_message_is_refused_with_a_clear_log(simu
     actuators(conn, t, 0.5)
     m = conn.recv_match(type="HIL_SENSOR", blocking=True, timeout=5)
     assert m is not None and m.time_usec == t + 4000
+
+
+def test_in_lockstep_the_simulator_keeps_real_time_by_default(simulator):
+    """PX4 answers each step at once, and yet simulated time does not outrun the wall clock
+    (as Gazebo's lockstep at a real-time factor of 1): PX4's link timeouts run on simulated
+    time, and a ground station's heartbeats come once a wall second. A busy machine can only
+    make the steps slower, so the bound holds under any load."""
+    conn, _, read_log = simulator
+    t = establish(conn)
+    t_start, wall_start = t, time.monotonic()
+    for k in range(100):
+        actuators(conn, t, 0.0)
+        m = conn.recv_match(type="HIL_SENSOR", blocking=True, timeout=5)
+        assert m is not None, f"no HIL_SENSOR after answer {k}: {read_log()}"
+        t = m.time_usec
+    wall = time.monotonic() - wall_start
+    simulated = (t - t_start) * 1e-6
+    assert simulated == pytest.approx(0.4)
+    assert wall >= simulated - 0.02, (wall, simulated)

@@ -386,3 +386,37 @@ async fn a_scenarios_failure_is_injected_at_its_time_and_the_vehicle_acts_on_it(
     let _ = std::fs::remove_dir_all(dir);
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_iris_flies_from_its_file_and_without_it_the_offboard_says_why() -> Result<()> {
+    // PX4's Iris places its rotors one by one (the rear arms are shorter): its parameters
+    // cannot carry the positions, so the offboard asks for the file, and flies with it.
+    let iris = protocol::Airframe::named("px4-none-iris").unwrap();
+    let v = spawn_vehicle(|c| {
+        c.lockstep = true;
+        c.settings.airframe = iris.clone();
+    })
+    .await?;
+    let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
+    c.duration = Some(2.0);
+    match fly_within(c, 60 * S).await? {
+        Err(FlyError::Client(e @ ClientError::PlacedRotors)) => {
+            assert_eq!(e.exit_code(), 3);
+            assert!(e.to_string().contains("--airframe"), "{e}");
+        }
+        other => panic!("flew without the rotors' positions: {other:?}"),
+    }
+    let mut c = lockstep_config(&v, SetpointKind::RotorSpeed);
+    c.airframe = Some(iris);
+    c.duration = Some(25.0);
+    let r = fly_within(c, 120 * S).await??;
+    v.stop().await?;
+    println!(
+        "iris: rms {:.4} m, max {:.4} m, tilt {:.1} deg",
+        r.figures.pos_rms_m, r.figures.pos_max_m, r.figures.tilt_max_deg
+    );
+    assert!(r.landed && r.figures.stable);
+    // The paper's gains, tuned for Table 1's 0.468 kg, on a 1.535 kg Iris: 0.38 m here.
+    assert!(r.figures.pos_rms_m < 0.5, "{}", r.figures.pos_rms_m);
+    Ok(())
+}

@@ -346,3 +346,86 @@ async fn browsers_that_stop_reading_do_not_slow_the_physics_and_are_let_go() -> 
     reader.abort();
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_vehicle_px4_flies_shows_its_truth_on_the_page() -> Result<()> {
+    // `vehicle-sim --flight-stack px4 --view`: PX4's telemetry goes to PX4's ports, so the page
+    // shows the simulator's truth. A client in PX4's place: the hello, then armed full-throttle
+    // motor commands in lockstep, each answering the newest HIL_SENSOR.
+    use mavlink::{MavHeader, MavlinkVersion};
+    use vehicle_sim::hil::{Hil, HilConfig};
+    tests::init_tracing();
+    let mut settings = vehicle_sim::params::Settings::default();
+    settings.simulation.speed = 1000.0; // as fast as the client answers
+    let mut c = HilConfig::for_instance(0, 0, settings, vehicle_sim::Home::default());
+    c.listen = "127.0.0.1:0".parse()?;
+    let mut hil = Hil::bind(vec![c]).await?;
+    let sim = hil.local_addrs()[0];
+    let server = ViewServer::bind(
+        "127.0.0.1:0".parse()?,
+        Source::Live(Feed::new(hil.attach_view())),
+    )
+    .await?;
+    let view: SocketAddr = server.url()["http://".len()..]
+        .trim_end_matches('/')
+        .parse()?;
+    tokio::spawn(server.run(std::future::pending::<()>()));
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let run = tokio::spawn(hil.run(async move {
+        let _ = stopped.await;
+    }));
+
+    let px4 = std::net::TcpStream::connect(sim)?;
+    px4.set_read_timeout(Some(2 * S))?;
+    let (mut rd, mut wr) = (px4.try_clone()?, px4);
+    let header = MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    let send = move |wr: &mut std::net::TcpStream, m: &MavMessage| {
+        mavlink::write_versioned_msg(wr, MavlinkVersion::V2, header, m).map(|_| ())
+    };
+    let answer = |t: u64| {
+        MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+            time_usec: t,
+            controls: [1.0; 16],
+            mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+            flags: HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+        })
+    };
+    let exchange = tokio::task::spawn_blocking(move || -> Result<u64> {
+        use protocol::wire::{scan_datagram, Item, StreamDecoder};
+        use std::io::Read;
+        let (mut decoder, mut buf, mut steps) = (StreamDecoder::default(), [0u8; 4096], 0);
+        while steps < 1000 {
+            let n = rd.read(&mut buf)?;
+            anyhow::ensure!(n > 0, "the simulator closed the connection");
+            decoder.push(&buf[..n]);
+            while let Some(bytes) = decoder.next_frame() {
+                let Some(Item::Frame(f)) = scan_datagram(&bytes).next() else {
+                    continue;
+                };
+                if let Ok(MavMessage::HIL_SENSOR(s)) = f.decode() {
+                    send(&mut wr, &answer(s.time_usec))?;
+                    steps += 1;
+                }
+            }
+        }
+        Ok(steps)
+    });
+    assert_eq!(timeout(30 * S, exchange).await???, 1000);
+    // 4 s of full throttle from the ground: armed, and well up.
+    let mut events = Events::open(view).await?;
+    let f = events
+        .until("frame", 3 * S, |f| {
+            let v = &f["vehicles"][0];
+            (v["armed"] == true && v["pos"][2].as_f64()? > 5.0).then(|| v.clone())
+        })
+        .await?;
+    assert!(f["pos"][0].as_f64().unwrap().abs() < 0.1, "{f}");
+    let _ = stop.send(());
+    let summaries = timeout(5 * S, run).await???;
+    assert_eq!(summaries[0].refused, 0);
+    Ok(())
+}

@@ -39,7 +39,7 @@ struct Args {
     #[arg(long)]
     sysid: Option<u8>,
     /// Airframe: an embedded one by name (`zuo-table1`, the paper's Table 1, the default;
-    /// `px4-sih-quadx`, PX4's SIH plant) or a TOML file.
+    /// `px4-sih-quadx`, PX4's SIH plant; `px4-none-iris`, PX4 SITL's Iris) or a TOML file.
     #[arg(long)]
     airframe: Option<String>,
     /// Plant integration rate, Hz.
@@ -153,6 +153,14 @@ enum Sub {
     },
     /// Print the manual page (roff; `vehicle-sim man | man -l -`).
     Man,
+    /// Print the PX4 parameters that make PX4's mixer match an airframe, as the
+    /// PX4_PARAM_<NAME>=<value> variables PX4's SITL start script reads (`env $(vehicle-sim
+    /// px4-params --airframe zuo-table1) bin/px4 ...`).
+    Px4Params {
+        /// An embedded airframe's name or a TOML file.
+        #[arg(long, default_value = "zuo-table1")]
+        airframe: String,
+    },
 }
 
 fn parse_home(s: &str) -> Result<Home, String> {
@@ -182,20 +190,27 @@ fn main() -> Result<()> {
             let man = clap_mangen::Man::new(<Args as clap::CommandFactory>::command());
             return Ok(man.render(&mut std::io::stdout())?);
         }
+        Some(Sub::Px4Params { airframe }) => {
+            let a = Airframe::named_or_load(&airframe).context("vehicle-sim px4-params")?;
+            let lines: Vec<String> = protocol::px4_params::mixer_params(&a)
+                .iter()
+                .map(|p| p.env())
+                .collect();
+            let text = format!("{}\n", lines.join("\n"));
+            return Ok(std::io::Write::write_all(
+                &mut std::io::stdout(),
+                text.as_bytes(),
+            )?);
+        }
         None => {}
     }
     let (view, verbose) = (args.view, args.verbose);
     let (stack, sim_port_base) = (args.flight_stack, args.sim_port_base);
     if stack == FlightStack::Px4 {
         anyhow::ensure!(
-            !args.lockstep && args.speed == 1.0,
-            "--flight-stack px4: PX4 sets the pace (lockstep when its build has it), so \
-             --lockstep and --speed do not apply"
-        );
-        anyhow::ensure!(
-            view.is_none(),
-            "--flight-stack px4 does not serve the live view yet: record PX4's own MAVLink \
-             (its .ulg or a .tlog) and replay it with `vehicle-sim view`"
+            !args.lockstep,
+            "--flight-stack px4: PX4 answers each step itself (lockstep when its build has \
+             it), so --lockstep does not apply; --speed sets the pace"
         );
     }
     let reset = args.reset.then_some(args.reset_logs);
@@ -208,7 +223,11 @@ fn main() -> Result<()> {
         }
     }
     if stack == FlightStack::Px4 {
-        return protocol::cli::runtime(configs.len(), 0)?.block_on(run_px4(configs, sim_port_base));
+        return protocol::cli::runtime(configs.len(), 0)?.block_on(run_px4(
+            configs,
+            sim_port_base,
+            view,
+        ));
     }
     if configs.len() > 1 {
         tracing::info!("{}", vehicle_sim::swarm::describe(&configs));
@@ -291,18 +310,26 @@ fn plan(args: Args) -> Result<Plan> {
 }
 
 /// `--flight-stack px4`: the simulators, each waiting for its PX4 instance.
-async fn run_px4(configs: Vec<Config>, port_base: u16) -> Result<()> {
+async fn run_px4(configs: Vec<Config>, port_base: u16, view: Option<SocketAddr>) -> Result<()> {
     let hil = configs
         .into_iter()
         .map(|c| {
             vehicle_sim::hil::HilConfig::for_instance(c.instance, port_base, c.settings, c.home)
         })
         .collect();
-    let summaries = vehicle_sim::hil::run(hil, async {
-        let _ = tokio::signal::ctrl_c().await;
-    })
-    .await
-    .context("vehicle-sim --flight-stack px4")?;
+    let mut hil = vehicle_sim::hil::Hil::bind(hil)
+        .await
+        .context("vehicle-sim --flight-stack px4")?;
+    if let Some(addr) = view {
+        let feed = vehicle_sim::view::live::Feed::new(hil.attach_view());
+        cli_view::serve(addr, vehicle_sim::view::http::Source::Live(feed)).await?;
+    }
+    let summaries = hil
+        .run(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await
+        .context("vehicle-sim --flight-stack px4")?;
     for s in &summaries {
         tracing::info!(
             "instance {} stopped: {} connections, {} motor commands, {} refused",

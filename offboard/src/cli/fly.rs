@@ -38,7 +38,7 @@ pub struct FlightArgs {
     #[arg(long, default_value_t = 2.0)]
     altitude: f64,
     /// Airframe, for a vehicle that does not publish its airframe parameters: an embedded one
-    /// by name (`px4-sih-quadx` for PX4 SIH, `zuo-table1`) or a TOML file.
+    /// by name (`px4-sih-quadx` for PX4 SIH, `px4-none-iris`, `zuo-table1`) or a TOML file.
     #[arg(long)]
     airframe: Option<String>,
     /// Print exactly one JSON object with the figures.

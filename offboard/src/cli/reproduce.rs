@@ -26,8 +26,8 @@ pub struct ReproduceArgs {
     /// Plant integration rate, Hz (a whole multiple of the control rate).
     #[arg(long)]
     physics_hz: Option<f64>,
-    /// Airframe: an embedded one by name (`zuo-table1`, the default; `px4-sih-quadx`) or a
-    /// TOML file.
+    /// Airframe: an embedded one by name (`zuo-table1`, the default; `px4-sih-quadx`,
+    /// `px4-none-iris`) or a TOML file.
     #[arg(long)]
     airframe: Option<String>,
     /// Print exactly one JSON object instead of the table.

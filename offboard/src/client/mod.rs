@@ -66,6 +66,13 @@ pub enum ClientError {
         /// The parameter asked for.
         param: String,
     },
+    /// The vehicle places its rotors one by one (SIM_LAYOUT 2), and its parameters do not carry
+    /// the positions.
+    #[error(
+        "the vehicle's rotors are placed one by one (SIM_LAYOUT 2), which its parameters do not \
+         carry; give --airframe FILE (the file the vehicle flies)"
+    )]
+    PlacedRotors,
     /// The vehicle's airframe parameters are unusable.
     #[error("the vehicle's airframe parameters")]
     BadAirframe(#[source] protocol::Error),
@@ -82,6 +89,7 @@ impl ClientError {
             ClientError::NoHeartbeat { .. } => 2,
             ClientError::Refused { .. }
             | ClientError::NoAirframe { .. }
+            | ClientError::PlacedRotors
             | ClientError::BadAirframe(_) => 3,
             ClientError::NoAnswer { .. } | ClientError::Link(_) => 4,
         }

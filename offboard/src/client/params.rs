@@ -18,7 +18,8 @@ fn value_of(m: &MavMessage, name: &str) -> Option<f32> {
 /// A parameter read's or write's patience, in tries of [`PARAM_TIMEOUT`].
 pub const PARAM_ATTEMPTS: u32 = 5;
 
-/// The longest wait for one PARAM_VALUE (the request timer's, before it has measured the vehicle).
+/// A parameter's patience is this times [`PARAM_ATTEMPTS`] (3.5 s); each try waits as long as
+/// the request timer says (`protocol::link::resend::REQUESTS`: 0.5 s at most).
 pub const PARAM_TIMEOUT: Duration = Duration::from_millis(700);
 
 impl Client {
@@ -86,6 +87,9 @@ impl Client {
         for p in sim_params::with_role(sim_params::Role::Model) {
             let value = self.read_param(p.name).await?;
             (p.set)(&mut a, value as f64);
+        }
+        if a.layout == protocol::airframe::Layout::Rotors {
+            return Err(ClientError::PlacedRotors);
         }
         a.validate().map_err(ClientError::BadAirframe)?;
         Ok(a)

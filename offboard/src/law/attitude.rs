@@ -12,7 +12,6 @@
 //! `W^-1 K3 W = K3`.
 
 use nalgebra::{Matrix3, Vector3, Vector4};
-use protocol::airframe::Layout;
 use protocol::frames::wrap_pi;
 use protocol::model::{
     euler_rate_matrix, euler_rate_matrix_dot, euler_rate_matrix_inverse, gyroscopic_torque,
@@ -57,8 +56,8 @@ pub struct AttitudeLaw {
     pub inertia: Vector3<f64>,
     /// `I_r`, kg m^2.
     pub rotor_inertia: f64,
-    /// Which rotors spin which way, for (6).
-    pub layout: Layout,
+    /// Each rotor's spin sign (+1 counter-clockwise seen from above), for (6).
+    pub spins: [f64; 4],
 }
 
 impl AttitudeLaw {
@@ -95,7 +94,7 @@ impl AttitudeLaw {
             shaped += x.command_accel + self.k3.component_mul(&x.command_rate);
         }
         let coriolis = omega.cross(&(i_f * omega)); // Omega x I_f Omega
-        let gyroscopic = gyroscopic_torque(omega, &x.rotor_speeds, self.rotor_inertia, self.layout); // G_a (6)
+        let gyroscopic = gyroscopic_torque(omega, &x.rotor_speeds, self.rotor_inertia, &self.spins); // G_a (6)
         let rate_damping = i_f * self.k3.component_mul(omega); // I_f K3 Omega
         coriolis + gyroscopic - rate_damping + i_f * (w_inv * shaped)
     }
@@ -115,7 +114,7 @@ mod tests {
             feed_forward: ff,
             inertia: Vector3::from(a.inertia),
             rotor_inertia: a.rotor_inertia,
-            layout: a.layout,
+            spins: a.spins(),
         }
     }
 

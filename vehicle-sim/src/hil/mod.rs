@@ -7,12 +7,15 @@
 //!
 //! - [`session`]: one connection's exchange, without I/O (lockstep, the motor commands);
 //! - [`sensors`]: HIL_SENSOR, HIL_GPS, HIL_STATE_QUATERNION from the simulator, without I/O;
+//! - [`view`]: the live view's frame of the truth, without I/O;
 //! - this module: the TCP listeners, one a PX4 instance, and the exchange's timing.
 
 pub mod sensors;
 pub mod session;
+pub mod view;
 
 use crate::params::Settings;
+use crate::view::{Board, Publisher};
 use crate::{Error, Home};
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
@@ -20,6 +23,7 @@ use protocol::wire::{self, Item, StreamDecoder};
 use session::{Received, Session};
 use std::future::Future;
 use std::net::SocketAddr;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
@@ -77,7 +81,14 @@ pub struct HilSummary {
 
 /// Bound listeners, ready to serve.
 pub struct Hil {
-    listeners: Vec<(HilConfig, TcpListener)>,
+    listeners: Vec<Instance>,
+}
+
+/// One PX4 instance's listener, and its publisher to the live view if one is attached.
+struct Instance {
+    config: HilConfig,
+    listener: TcpListener,
+    view: Option<Publisher>,
 }
 
 impl Hil {
@@ -89,16 +100,36 @@ impl Hil {
             let l = TcpListener::bind(c.listen)
                 .await
                 .map_err(|e| Error::Config(format!("cannot listen on TCP {}: {e}", c.listen)))?;
-            listeners.push((c, l));
+            listeners.push(Instance {
+                config: c,
+                listener: l,
+                view: None,
+            });
         }
         Ok(Self { listeners })
+    }
+
+    /// A live view of every instance (`--view`): the simulator's truth, published as the
+    /// plant moves.
+    pub fn attach_view(&mut self) -> Arc<Board> {
+        let vehicles: Vec<_> = self
+            .listeners
+            .iter()
+            .map(|i| (i.config.system_id, i.config.home))
+            .collect();
+        let board = Board::new(&vehicles);
+        for (k, i) in self.listeners.iter_mut().enumerate() {
+            let (id, home) = vehicles[k];
+            i.view = Some(board.publisher(k, id, home));
+        }
+        board
     }
 
     /// The addresses listened on (port 0 resolved).
     pub fn local_addrs(&self) -> Vec<SocketAddr> {
         self.listeners
             .iter()
-            .filter_map(|(_, l)| l.local_addr().ok())
+            .filter_map(|i| i.listener.local_addr().ok())
             .collect()
     }
 
@@ -106,9 +137,9 @@ impl Hil {
     pub async fn run(self, shutdown: impl Future) -> Result<Vec<HilSummary>, Error> {
         let (stop_tx, stop_rx) = watch::channel(false);
         let mut tasks = Vec::new();
-        for (c, l) in self.listeners {
+        for i in self.listeners {
             let stop = stop_rx.clone();
-            tasks.push(tokio::spawn(serve_instance(c, l, stop)));
+            tasks.push(tokio::spawn(serve_instance(i, stop)));
         }
         shutdown.await;
         let _ = stop_tx.send(true);
@@ -127,11 +158,12 @@ pub async fn run(configs: Vec<HilConfig>, shutdown: impl Future) -> Result<Vec<H
     Hil::bind(configs).await?.run(shutdown).await
 }
 
-async fn serve_instance(
-    c: HilConfig,
-    l: TcpListener,
-    mut stop: watch::Receiver<bool>,
-) -> HilSummary {
+async fn serve_instance(instance: Instance, mut stop: watch::Receiver<bool>) -> HilSummary {
+    let Instance {
+        config: c,
+        listener: l,
+        mut view,
+    } = instance;
     let mut summary = HilSummary {
         instance: c.instance,
         ..HilSummary::default()
@@ -153,7 +185,7 @@ async fn serve_instance(
         summary.connections += 1;
         tracing::info!(instance = c.instance, "PX4 connected from {peer}");
         let mut session = Session::new(c.settings.clone(), c.home);
-        let end = exchange(stream, &mut session, &c, &mut stop, &mut summary).await;
+        let end = exchange(stream, &mut session, &c, &mut stop, &mut summary, &mut view).await;
         summary.actuator_messages += session.actuator_messages();
         summary.sim_time = session.time_us() as f64 * 1e-6;
         tracing::info!(
@@ -208,6 +240,7 @@ async fn exchange(
     c: &HilConfig,
     stop: &mut watch::Receiver<bool>,
     summary: &mut HilSummary,
+    view: &mut Option<Publisher>,
 ) -> End {
     let _ = stream.set_nodelay(true);
     let (mut rd, mut wr) = stream.into_split();
@@ -220,7 +253,14 @@ async fn exchange(
         },
         out: Vec::with_capacity(1024),
     };
-    let mut timer = tokio::time::interval(Duration::from_micros(session.step_us()));
+    // The pace: simulated time runs `--speed` times the wall clock (1: real time, as Gazebo's
+    // lockstep runs), before lockstep on the timer, in lockstep by holding each step until
+    // its wall time. PX4's own timeouts of its links run on its clock, the simulator's: a
+    // ground station's heartbeat once a wall second is lost at more than ten times.
+    let speed = c.settings.simulation.speed;
+    let mut pace = Pace::new(speed, session.time_us());
+    let period = Duration::from_secs_f64(session.step_us() as f64 * 1e-6 / speed);
+    let mut timer = tokio::time::interval(period);
     timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut buf = vec![0u8; 8192];
     let mut last_log: Option<Instant> = None;
@@ -265,12 +305,92 @@ async fn exchange(
             _ = stop.changed() => return End::Stopped,
         }
         if step {
+            if session.lockstep() {
+                let due = pace.due(session.time_us() + session.step_us(), Instant::now());
+                tokio::time::sleep_until(due.into()).await;
+            } else {
+                pace = Pace::new(speed, session.time_us());
+            }
             let messages = session.advance();
             enc.push(&messages);
             if wr.write_all(&enc.out).await.is_err() {
                 return End::Disconnected;
             }
             enc.out.clear();
+            if let Some(p) = view {
+                publish(p, session);
+            }
         }
+    }
+}
+
+/// When a step of simulated time is due on the wall clock: simulated time `t` (us) runs `speed`
+/// times the wall clock from an epoch. A step that comes late (PX4 slower than the pace) moves
+/// the epoch, so the pace never hurries to catch up.
+#[derive(Debug, Clone, Copy)]
+struct Pace {
+    speed: f64,
+    epoch: Instant,
+    epoch_us: u64,
+}
+
+/// Late by more than this, the pace starts again from now.
+const PACE_SLACK: Duration = Duration::from_millis(20);
+
+impl Pace {
+    fn new(speed: f64, t_us: u64) -> Self {
+        Self {
+            speed,
+            epoch: Instant::now(),
+            epoch_us: t_us,
+        }
+    }
+
+    /// The wall time at which simulated time `t_us` is due, seen at `now`.
+    fn due(&mut self, t_us: u64, now: Instant) -> Instant {
+        let ahead = t_us.saturating_sub(self.epoch_us) as f64 * 1e-6 / self.speed;
+        let due = self.epoch + Duration::from_secs_f64(ahead);
+        if now > due + PACE_SLACK {
+            *self = Self {
+                speed: self.speed,
+                epoch: now,
+                epoch_us: t_us,
+            };
+            return now;
+        }
+        due
+    }
+}
+
+/// The view's frame of the simulator's truth, if one is due.
+fn publish(p: &mut Publisher, session: &Session) {
+    let (t, now) = (session.sim.time(), std::time::Instant::now());
+    if p.due(t, now) {
+        let messages = view::frame(
+            &session.sim,
+            session.armed(),
+            &session.settings().battery,
+            session.time_us(),
+            p.slow_due(t),
+        );
+        p.publish(t, now, messages.iter(), None);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pace_holds_steps_to_the_wall_clock_and_never_hurries_after_a_late_one() {
+        let mut p = Pace::new(2.0, 1_000_000);
+        let t0 = p.epoch;
+        // At 2x, 1 s of simulated time after the epoch is due half a wall second after it.
+        assert_eq!(p.due(2_000_000, t0), t0 + Duration::from_millis(500));
+        assert_eq!(p.due(1_004_000, t0), t0 + Duration::from_millis(2));
+        // A step seen a second late is due now, and the pace counts from it.
+        let late = t0 + Duration::from_secs(2);
+        assert_eq!(p.due(2_000_000, late), late);
+        assert_eq!(p.due(2_010_000, late), late + Duration::from_millis(5));
     }
 }

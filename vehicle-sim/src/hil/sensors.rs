@@ -14,6 +14,7 @@ use crate::simulator::{pressure_hpa, Simulator};
 use crate::Home;
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
+use protocol::airframe::Axes;
 use protocol::frames;
 use protocol::Px4Sensors;
 
@@ -47,11 +48,11 @@ impl SensorNoise {
         }
     }
 
-    fn vec(&mut self, std: f64) -> Vector3<f64> {
-        if std == 0.0 {
-            Vector3::zeros()
-        } else {
-            self.rng.normal3() * std
+    fn vec(&mut self, std: Axes) -> Vector3<f64> {
+        match std {
+            Axes::Same(0.0) => Vector3::zeros(),
+            Axes::Same(s) => self.rng.normal3() * s,
+            Axes::Each(s) => self.rng.normal3().component_mul(&Vector3::from(s)),
         }
     }
 
@@ -65,7 +66,8 @@ impl SensorNoise {
 }
 
 /// HIL_SENSOR at simulated time `time_us` with the fields in `fields` (of [`bits`]) fresh; a
-/// sensor failed off in the simulator (a scenario's failure) is left out of `fields_updated`.
+/// sensor failed off in the simulator is left out of `fields_updated`. `at_rest` (every motor
+/// command zero) picks the IMU's noise at rest.
 pub fn hil_sensor(
     sim: &Simulator,
     home: &Home,
@@ -73,18 +75,20 @@ pub fn hil_sensor(
     noise: &mut SensorNoise,
     time_us: u64,
     fields: u32,
+    at_rest: bool,
 ) -> HIL_SENSOR_DATA {
     let imu = sim.imu();
     let mut updated = fields;
-    let mut take = |v: Option<Vector3<f64>>, bit: u32, std: f64, n: &mut SensorNoise| match v {
+    let mut take = |v: Option<Vector3<f64>>, bit: u32, std: Axes, n: &mut SensorNoise| match v {
         Some(v) if fields & bit != 0 => v + n.vec(std),
         _ => {
             updated &= !bit;
             Vector3::zeros()
         }
     };
-    let acc = take(imu.accel, bits::ACCEL, p.accel_noise, noise);
-    let gyro = take(imu.gyro, bits::GYRO, p.gyro_noise, noise);
+    let (accel_noise, gyro_noise) = p.imu_noise(at_rest);
+    let acc = take(imu.accel, bits::ACCEL, accel_noise, noise);
+    let gyro = take(imu.gyro, bits::GYRO, gyro_noise, noise);
     let mag = take(imu.mag, bits::MAG, p.mag_noise, noise);
     let (pressure, alt) = match imu.baro_height {
         Some(h) if fields & bits::BARO != 0 => {
@@ -218,16 +222,63 @@ mod tests {
         let n = 2000;
         let mut mean = Vector3::zeros();
         for _ in 0..n {
-            let m = hil_sensor(&sim, &Home::default(), &p, &mut noise, 4000, u32::MAX);
+            let m = hil_sensor(&sim, &Home::default(), &p, &mut noise, 4000, u32::MAX, true);
             let a = Vector3::new(m.xacc, m.yacc, m.zacc).cast::<f64>();
-            assert!(
-                (a - Vector3::new(0.0, 0.0, -g)).norm() < 6.0 * p.accel_noise,
-                "{a}"
-            );
+            let std = p.accel_noise.each()[0];
+            assert!((a - Vector3::new(0.0, 0.0, -g)).norm() < 6.0 * std, "{a}");
             mean += a / n as f64;
         }
         assert!((mean.z + g).abs() < 0.01, "{mean}");
         assert!(mean.xy().norm() < 0.01, "{mean}");
+    }
+
+    #[test]
+    fn sihs_sensors_have_their_noise_on_each_axis_and_less_at_rest() {
+        // px4-sih-quadx carries SIH's sensors: accelerometer noise 0.5, 1.7, 1.4 m/s^2 with
+        // thrust, 0.1 at rest; GPS 0.2 m north and east, 0.5 m down.
+        let (sim, _) = at_rest();
+        let p = protocol::Airframe::named("px4-sih-quadx")
+            .unwrap()
+            .px4_sensors;
+        let (home, mut noise) = (Home::default(), SensorNoise::new(3));
+        let n = 4000;
+        let std_of = |samples: &[Vector3<f64>]| {
+            let mean = samples.iter().sum::<Vector3<f64>>() / samples.len() as f64;
+            let var = samples
+                .iter()
+                .map(|s| (s - mean).component_mul(&(s - mean)))
+                .sum::<Vector3<f64>>()
+                / samples.len() as f64;
+            var.map(f64::sqrt)
+        };
+        let accel = |rest: bool, noise: &mut SensorNoise| -> Vec<Vector3<f64>> {
+            (0..n)
+                .map(|_| {
+                    let m = hil_sensor(&sim, &home, &p, noise, 0, u32::MAX, rest);
+                    Vector3::new(m.xacc, m.yacc, m.zacc).cast::<f64>()
+                })
+                .collect()
+        };
+        let flying = std_of(&accel(false, &mut noise));
+        let want = Vector3::new(0.5, 1.7, 1.4);
+        assert!(
+            (flying - want).abs().max() < 0.05 * 1.7,
+            "{flying} vs {want}"
+        );
+        let resting = std_of(&accel(true, &mut noise));
+        assert!(
+            (resting - Vector3::repeat(0.1)).abs().max() < 0.01,
+            "{resting}"
+        );
+        let gps: Vec<Vector3<f64>> = (0..n)
+            .map(|_| {
+                let g = hil_gps(&sim, &home, &p, &mut noise, 0);
+                let (north, east) = home.local(g.lat as f64 * 1e-7, g.lon as f64 * 1e-7);
+                Vector3::new(north, east, -(g.alt as f64 * 1e-3 - home.altitude))
+            })
+            .collect();
+        let g = std_of(&gps);
+        assert!((g - Vector3::new(0.2, 0.2, 0.5)).abs().max() < 0.03, "{g}");
     }
 
     #[test]
@@ -236,15 +287,23 @@ mod tests {
         let p = Px4Sensors::default();
         let mut noise = SensorNoise::new(1);
         let home = Home::default();
-        let m = hil_sensor(&sim, &home, &p, &mut noise, 0, bits::ACCEL | bits::GYRO);
+        let m = hil_sensor(
+            &sim,
+            &home,
+            &p,
+            &mut noise,
+            0,
+            bits::ACCEL | bits::GYRO,
+            true,
+        );
         assert_eq!(m.fields_updated.bits(), 0b11_1111);
         let all = bits::ACCEL | bits::GYRO | bits::MAG | bits::BARO;
-        let m = hil_sensor(&sim, &home, &p, &mut noise, 0, all);
+        let m = hil_sensor(&sim, &home, &p, &mut noise, 0, all, true);
         assert_eq!(m.fields_updated.bits(), all);
         // At home's altitude the standard atmosphere, within the barometer's noise.
         assert!((m.abs_pressure as f64 - pressure_hpa(488.0)).abs() < 0.1);
         sim.failures.baro = crate::failure::Fault::Off;
-        let m = hil_sensor(&sim, &home, &p, &mut noise, 0, all);
+        let m = hil_sensor(&sim, &home, &p, &mut noise, 0, all, true);
         assert_eq!(m.fields_updated.bits(), all & !bits::BARO);
     }
 

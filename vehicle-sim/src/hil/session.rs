@@ -69,6 +69,9 @@ pub struct Session {
     lockstep: bool,
     /// Actuator messages taken.
     actuator_messages: u64,
+    /// PX4 is armed, as its last motor commands said (HIL_ACTUATOR_CONTROLS mode, MAV_MODE
+    /// flag SAFETY_ARMED).
+    armed: bool,
     next_mag_us: u64,
     next_baro_us: u64,
     next_gps_us: u64,
@@ -94,6 +97,7 @@ impl Session {
             controls: [0.0; 4],
             lockstep: false,
             actuator_messages: 0,
+            armed: false,
             next_mag_us: 0,
             next_baro_us: 0,
             next_gps_us: 0,
@@ -121,6 +125,16 @@ impl Session {
         self.lockstep
     }
 
+    /// Whether PX4 is armed, as its last motor commands said.
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    /// The settings the world was made with (airframe, battery, physics rate).
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
     /// HIL_ACTUATOR_CONTROLS taken so far.
     pub fn actuator_messages(&self) -> u64 {
         self.actuator_messages
@@ -140,6 +154,7 @@ impl Session {
                 }
                 self.controls = controls;
                 self.actuator_messages += 1;
+                self.armed = m.mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
                 // The first answer ends the free run; from then on only an answer to the newest
                 // sensors steps (PX4 answers each in turn; its clock is their time).
                 self.lockstep = m
@@ -232,6 +247,7 @@ impl Session {
             &mut self.noise,
             t,
             fields,
+            self.controls.iter().all(|&u| u == 0.0),
         ))];
         if gps && self.sim.failures.gps != crate::failure::Fault::Off {
             out.push(MavMessage::HIL_GPS(sensors::hil_gps(

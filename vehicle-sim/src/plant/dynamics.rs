@@ -20,7 +20,7 @@
 
 use super::state::{Derivative, State};
 use nalgebra::{Quaternion, Vector3, Vector4};
-use protocol::model::{gyroscopic_torque, Mixer};
+use protocol::model::{gyroscopic_torque, wrench};
 use protocol::Airframe;
 
 /// Eqs. (1)-(7): the state derivative under rotor-speed commands `w_cmd` (rad/s, already
@@ -38,7 +38,7 @@ pub fn derivative(
     wind: &Vector3<f64>,
 ) -> Derivative {
     let w = &state.rotor_speeds;
-    let wrench = Mixer::new(a).forward(w);
+    let wrench = wrench(a, w);
     let omega = &state.body_rates;
     let inertia = Vector3::new(a.inertia[0], a.inertia[1], a.inertia[2]);
 
@@ -51,7 +51,7 @@ pub fn derivative(
 
     // (4) with (6) and (7): rotational dynamics in the body frame.
     let i_omega = inertia.component_mul(omega);
-    let gyro = gyroscopic_torque(omega, w, a.rotor_inertia, a.layout);
+    let gyro = gyroscopic_torque(omega, w, a.rotor_inertia, &a.spins());
     let damping = omega * a.angular_drag;
     let omega_dot =
         (-omega.cross(&i_omega) - gyro + wrench.torque - damping).component_div(&inertia);
