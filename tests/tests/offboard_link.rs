@@ -420,3 +420,42 @@ async fn the_iris_flies_from_its_file_and_without_it_the_offboard_says_why() -> 
     assert!(r.figures.pos_rms_m < 0.5, "{}", r.figures.pos_rms_m);
     Ok(())
 }
+
+/// Arming requests the fake autopilot of the next test has answered.
+static ARM_ASKED: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn arming_temporarily_rejected_is_asked_again_until_the_vehicle_is_ready() -> Result<()> {
+    // PX4 a few seconds after start: "Preflight Fail: heading estimate not stable" and
+    // TEMPORARILY_REJECTED, until its estimator converges.
+    use std::sync::atomic::Ordering;
+    let (addr, fake) = fake_autopilot(
+        |cmd| match cmd {
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM
+                if ARM_ASKED.fetch_add(1, Ordering::SeqCst) < 2 =>
+            {
+                (
+                    MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+                    Some("Preflight Fail: heading estimate not stable"),
+                )
+            }
+            _ => (MavResult::MAV_RESULT_ACCEPTED, None),
+        },
+        Duration::from_secs(5),
+        None,
+    )
+    .await?;
+    let e = fly_within(real_time_config(addr), 15 * S)
+        .await?
+        .unwrap_err();
+    // Armed on the third request, it flew until the fake's telemetry ended.
+    assert!(matches!(e, FlyError::TelemetryLost { .. }), "{e}");
+    let got = fake.await?;
+    let arms: Vec<_> = got
+        .iter()
+        .filter(|c| c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM && c.param1 == 1.0)
+        .collect();
+    assert!(arms.len() >= 3, "{} arming requests", arms.len());
+    assert!(got.iter().any(|c| c.command == MavCmd::MAV_CMD_DO_SET_MODE));
+    Ok(())
+}

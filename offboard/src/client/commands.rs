@@ -8,8 +8,8 @@ use super::*;
 /// out, until its ACK or `COMMAND_ATTEMPTS * COMMAND_TIMEOUT`.
 pub const COMMAND_ATTEMPTS: u8 = 5;
 
-/// The longest wait for one COMMAND_ACK (the request timer's, before it has measured the
-/// vehicle).
+/// A command's patience is this times [`COMMAND_ATTEMPTS`] (5 s); each try waits as long as the
+/// request timer says (`protocol::link::resend::REQUESTS`: 0.5 s at most).
 pub const COMMAND_TIMEOUT: Duration = Duration::from_millis(1000);
 
 /// DO_SET_MODE's parameters for a PX4 mode: CUSTOM_MODE_ENABLED, main mode, sub mode.
@@ -27,6 +27,12 @@ pub fn arm_disarm(arm: bool) -> (MavCmd, [f32; 7]) {
         [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     )
 }
+
+/// How long arming is asked again while the vehicle answers TEMPORARILY_REJECTED.
+pub const ARM_PATIENCE: Duration = Duration::from_secs(30);
+
+/// How often it is asked again.
+pub const ARM_RETRY: Duration = Duration::from_secs(1);
 
 impl Client {
     /// Sends COMMAND_LONG and waits for its ACK, for [`COMMAND_ATTEMPTS`] times
@@ -110,10 +116,35 @@ impl Client {
         })
     }
 
-    /// Arms, failing unless the vehicle accepts.
+    /// Arms, failing unless the vehicle accepts. TEMPORARILY_REJECTED (what PX4 answers while
+    /// its preflight checks still fail, such as an estimator that has not converged a few
+    /// seconds after start) is asked again every [`ARM_RETRY`] for up to [`ARM_PATIENCE`], as
+    /// a MAVSDK script waits for the vehicle's health first; any other refusal is final.
     pub async fn arm(&mut self) -> Result<(), ClientError> {
         let (command, params) = arm_disarm(true);
-        self.require("arming", command, params).await
+        let deadline = Instant::now() + ARM_PATIENCE;
+        loop {
+            let (result, reason) = self.command(command, params).await?;
+            let reason = reason.map(|r| format!(": {r}")).unwrap_or_default();
+            match result {
+                MavResult::MAV_RESULT_ACCEPTED => return Ok(()),
+                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+                    if Instant::now() + ARM_RETRY < deadline =>
+                {
+                    tracing::info!("the vehicle is not ready to arm yet{reason}; asking again");
+                    let next = Instant::now() + ARM_RETRY;
+                    while Instant::now() < next {
+                        self.pump(next - Instant::now()).await?;
+                    }
+                }
+                _ => {
+                    return Err(ClientError::Refused {
+                        what: "arming".into(),
+                        reason: format!("{result:?}{reason}"),
+                    })
+                }
+            }
+        }
     }
 
     /// Switches to `mode` (DO_SET_MODE in PX4's encoding), failing unless the vehicle accepts.
