@@ -50,7 +50,8 @@ struct Args {
     lockstep: bool,
     /// Real time N times faster (or slower) than the wall clock, as PX4's PX4_SIM_SPEED_FACTOR:
     /// physics, streams, HEARTBEAT, failsafes, missions and the protocol timeouts all run on
-    /// simulated time (SIM_SPEED). A client's own timeouts do not: see the README.
+    /// simulated time (SIM_SPEED). A client's own timeouts do not: see the README. With
+    /// --flight-stack px4, the pace PX4's lockstep is held to.
     #[arg(long, default_value_t = 1.0, value_name = "N")]
     speed: f64,
     /// Lockstep, one vehicle: poll awake for the next setpoint at most US microseconds after an
@@ -321,13 +322,10 @@ async fn run_px4(configs: Vec<Config>, port_base: u16, view: Option<SocketAddr>)
         .await
         .context("vehicle-sim --flight-stack px4")?;
     if let Some(addr) = view {
-        let feed = vehicle_sim::view::live::Feed::new(hil.attach_view());
-        cli_view::serve(addr, vehicle_sim::view::http::Source::Live(feed)).await?;
+        serve_view(addr, hil.attach_view()).await?;
     }
     let summaries = hil
-        .run(async {
-            let _ = tokio::signal::ctrl_c().await;
-        })
+        .run(ctrl_c())
         .await
         .context("vehicle-sim --flight-stack px4")?;
     for s in &summaries {
@@ -342,21 +340,28 @@ async fn run_px4(configs: Vec<Config>, port_base: u16, view: Option<SocketAddr>)
     Ok(())
 }
 
+/// Serves the live view of `board` at `addr` (the URL goes to stdout).
+async fn serve_view(
+    addr: SocketAddr,
+    board: std::sync::Arc<vehicle_sim::view::Board>,
+) -> Result<()> {
+    let feed = vehicle_sim::view::live::Feed::new(board);
+    cli_view::serve(addr, vehicle_sim::view::http::Source::Live(feed)).await
+}
+
+/// Completes on Ctrl-C (SIGINT).
+async fn ctrl_c() {
+    let _ = tokio::signal::ctrl_c().await;
+}
+
 async fn run(configs: Vec<Config>, view: Option<SocketAddr>, verbose: bool) -> Result<()> {
     let mut swarm = vehicle_sim::swarm::Swarm::bind(configs)
         .await
         .context("vehicle-sim")?;
     if let Some(addr) = view {
-        let board = swarm.attach_view();
-        let feed = vehicle_sim::view::live::Feed::new(board);
-        cli_view::serve(addr, vehicle_sim::view::http::Source::Live(feed)).await?;
+        serve_view(addr, swarm.attach_view()).await?;
     }
-    let summaries = swarm
-        .run(async {
-            let _ = tokio::signal::ctrl_c().await;
-        })
-        .await
-        .context("vehicle-sim")?;
+    let summaries = swarm.run(ctrl_c()).await.context("vehicle-sim")?;
     if summaries.len() == 1 || verbose {
         for summary in &summaries {
             tracing::info!(
