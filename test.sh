@@ -28,6 +28,25 @@ if [ "${#need[@]}" -gt 0 ]; then
     fi
 fi
 
+# The real-client suite's virtual environment, made (pinned) while the Rust side builds.
+PY="${PYTHON:-python3}"
+VENV=.venv
+REQ=tests/python/requirements.txt
+logs="$(mktemp -d)"
+make_venv() {
+    local want
+    want=$(sha256sum "$REQ" | cut -d' ' -f1)
+    if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.requirements.sha256" 2>/dev/null)" != "$want" ]; then
+        echo "creating $VENV from $REQ (pinned)"
+        rm -rf "$VENV"
+        "$PY" -m venv "$VENV"
+        "$VENV/bin/pip" install --quiet --disable-pip-version-check -r "$REQ"
+        echo "$want" > "$VENV/.requirements.sha256"
+    fi
+}
+make_venv >"$logs/venv" 2>&1 &
+venv=$!
+
 # One build for the tests and the binaries they run: `cargo test` builds vehicle-sim's and
 # offboard's executables into target/debug/ for their own integration tests, with the same
 # features as everything else, so nothing is compiled twice (a separate `cargo build --bins`
@@ -40,20 +59,22 @@ for bin in vehicle-sim offboard; do
         exit 1
     fi
 done
+wait "$venv" || { cat "$logs/venv"; echo "the Python environment could not be made" >&2; exit 1; }
+cat "$logs/venv"
+
+# The Rust tests and the real-client suite run side by side: most of both wait on flights in
+# simulated real time, and every test keeps its verdict on a loaded machine (they pass beside
+# two CPU hogs), so together they take little longer than the longer of the two.
+echo "== Python real-client suite (beside the Rust tests; its output follows them) =="
+VEHICLE_SIM_BIN="$PWD/target/debug/vehicle-sim" OFFBOARD_BIN="$PWD/target/debug/offboard" \
+    "$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider -n 2 >"$logs/pytest" 2>&1 &
+pytest=$!
 
 echo "== cargo test (workspace) =="
-cargo test --workspace --all-targets --locked
+status=0
+cargo test --workspace --all-targets --locked || status=$?
 
 echo "== Python real-client suite =="
-PY="${PYTHON:-python3}"
-VENV=.venv
-REQ=tests/python/requirements.txt
-want=$(sha256sum "$REQ" | cut -d' ' -f1)
-if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.requirements.sha256" 2>/dev/null)" != "$want" ]; then
-    echo "creating $VENV from $REQ (pinned)"
-    rm -rf "$VENV"
-    "$PY" -m venv "$VENV"
-    "$VENV/bin/pip" install --quiet --disable-pip-version-check -r "$REQ"
-    echo "$want" > "$VENV/.requirements.sha256"
-fi
-VEHICLE_SIM_BIN="$PWD/target/debug/vehicle-sim" OFFBOARD_BIN="$PWD/target/debug/offboard" "$VENV/bin/python" -m pytest tests/python -q -p no:cacheprovider -n 2
+wait "$pytest" || status=1
+cat "$logs/pytest"
+exit "$status"
