@@ -147,8 +147,7 @@ fn rotor_matrix(a: &Airframe) -> Matrix4<f64> {
     let (b, k) = (a.thrust_coefficient, a.drag_torque_coefficient);
     let spins = a.spins();
     let mut m = Matrix4::zeros();
-    for (i, r) in a.rotors.iter().take(4).enumerate() {
-        let [x, y] = r.position;
+    for (i, [x, y]) in a.rotor_positions().into_iter().enumerate() {
         m[(0, i)] = b;
         m[(1, i)] = b * y;
         m[(2, i)] = -b * x;

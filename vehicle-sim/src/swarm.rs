@@ -230,10 +230,9 @@ impl Swarm {
             .iter()
             .map(|s| (s.system_id(), s.home()))
             .collect();
-        let board = crate::view::Board::new(&vehicles);
-        for (i, s) in self.servers.iter_mut().enumerate() {
-            let (id, home) = vehicles[i];
-            s.attach_view(board.publisher(i, id, home));
+        let (board, publishers) = crate::view::Board::with_publishers(&vehicles);
+        for (s, p) in self.servers.iter_mut().zip(publishers) {
+            s.attach_view(p);
         }
         board
     }

@@ -34,6 +34,17 @@ pub const ARM_PATIENCE: Duration = Duration::from_secs(30);
 /// How often it is asked again.
 pub const ARM_RETRY: Duration = Duration::from_secs(1);
 
+/// A command the vehicle did not accept, with its result and its STATUSTEXT reason if any.
+fn refused(what: &str, result: MavResult, reason: Option<String>) -> ClientError {
+    ClientError::Refused {
+        what: what.into(),
+        reason: format!(
+            "{result:?}{}",
+            reason.map(|r| format!(": {r}")).unwrap_or_default()
+        ),
+    }
+}
+
 impl Client {
     /// Sends COMMAND_LONG and waits for its ACK, for [`COMMAND_ATTEMPTS`] times
     /// [`COMMAND_TIMEOUT`], resent with `confirmation` counting up (the command protocol's
@@ -107,13 +118,7 @@ impl Client {
         if result == MavResult::MAV_RESULT_ACCEPTED {
             return Ok(());
         }
-        Err(ClientError::Refused {
-            what: what.into(),
-            reason: format!(
-                "{result:?}{}",
-                reason.map(|r| format!(": {r}")).unwrap_or_default()
-            ),
-        })
+        Err(refused(what, result, reason))
     }
 
     /// Arms, failing unless the vehicle accepts. TEMPORARILY_REJECTED (what PX4 answers while
@@ -125,24 +130,19 @@ impl Client {
         let deadline = Instant::now() + ARM_PATIENCE;
         loop {
             let (result, reason) = self.command(command, params).await?;
-            let reason = reason.map(|r| format!(": {r}")).unwrap_or_default();
             match result {
                 MavResult::MAV_RESULT_ACCEPTED => return Ok(()),
                 MavResult::MAV_RESULT_TEMPORARILY_REJECTED
                     if Instant::now() + ARM_RETRY < deadline =>
                 {
-                    tracing::info!("the vehicle is not ready to arm yet{reason}; asking again");
+                    let why = reason.map(|r| format!(": {r}")).unwrap_or_default();
+                    tracing::info!("the vehicle is not ready to arm yet{why}; asking again");
                     let next = Instant::now() + ARM_RETRY;
                     while Instant::now() < next {
                         self.pump(next - Instant::now()).await?;
                     }
                 }
-                _ => {
-                    return Err(ClientError::Refused {
-                        what: "arming".into(),
-                        reason: format!("{result:?}{reason}"),
-                    })
-                }
+                _ => return Err(refused("arming", result, reason)),
             }
         }
     }

@@ -117,10 +117,9 @@ impl Hil {
             .iter()
             .map(|i| (i.config.system_id, i.config.home))
             .collect();
-        let board = Board::new(&vehicles);
-        for (k, i) in self.listeners.iter_mut().enumerate() {
-            let (id, home) = vehicles[k];
-            i.view = Some(board.publisher(k, id, home));
+        let (board, publishers) = Board::with_publishers(&vehicles);
+        for (i, p) in self.listeners.iter_mut().zip(publishers) {
+            i.view = Some(p);
         }
         board
     }
@@ -277,27 +276,8 @@ async fn exchange(
                     let Some(Item::Frame(f)) = wire::scan_datagram(&bytes).next() else {
                         continue;
                     };
-                    let Ok(msg) = f.decode() else { continue };
-                    let was = session.lockstep();
-                    match session.receive(&msg) {
-                        Ok(Received::Actuators { step: now }) => {
-                            if was != session.lockstep() {
-                                let t = session.time_us() as f64 * 1e-6;
-                                match session.lockstep() {
-                                    true => tracing::info!(instance = c.instance, "lockstep with PX4 from {t:.3} s"),
-                                    false => tracing::info!(instance = c.instance, "PX4 left lockstep at {t:.3} s: real time"),
-                                }
-                            }
-                            step |= now;
-                        }
-                        Ok(Received::Nothing) => {}
-                        Err(refusal) => {
-                            summary.refused += 1;
-                            if last_log.is_none_or(|t| t.elapsed() >= REFUSAL_LOG_EVERY) {
-                                tracing::warn!(instance = c.instance, "{refusal} (nothing moved; {} refused so far)", summary.refused);
-                                last_log = Some(Instant::now());
-                            }
-                        }
+                    if let Ok(msg) = f.decode() {
+                        step |= take(session, &msg, c.instance, summary, &mut last_log);
                     }
                 }
             }
@@ -320,6 +300,44 @@ async fn exchange(
             if let Some(p) = view {
                 publish(p, session);
             }
+        }
+    }
+}
+
+/// Takes one message from PX4 into the session: whether to step now (motor commands that
+/// answer the newest sensors in lockstep). A change of lockstep is logged; a refusal is
+/// counted and logged at most every [`REFUSAL_LOG_EVERY`].
+fn take(
+    session: &mut Session,
+    msg: &MavMessage,
+    instance: u8,
+    summary: &mut HilSummary,
+    last_log: &mut Option<Instant>,
+) -> bool {
+    let was = session.lockstep();
+    match session.receive(msg) {
+        Ok(Received::Actuators { step }) => {
+            if was != session.lockstep() {
+                let t = session.time_us() as f64 * 1e-6;
+                match session.lockstep() {
+                    true => tracing::info!(instance, "lockstep with PX4 from {t:.3} s"),
+                    false => tracing::info!(instance, "PX4 left lockstep at {t:.3} s: real time"),
+                }
+            }
+            step
+        }
+        Ok(Received::Nothing) => false,
+        Err(refusal) => {
+            summary.refused += 1;
+            if last_log.is_none_or(|t| t.elapsed() >= REFUSAL_LOG_EVERY) {
+                tracing::warn!(
+                    instance,
+                    "{refusal} (nothing moved; {} refused so far)",
+                    summary.refused
+                );
+                *last_log = Some(Instant::now());
+            }
+            false
         }
     }
 }

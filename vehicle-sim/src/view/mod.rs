@@ -64,6 +64,17 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl Board {
+    /// A board for vehicles with these `(system id, home)` and a publisher for each, in order.
+    pub fn with_publishers(vehicles: &[(u8, Home)]) -> (Arc<Self>, Vec<Publisher>) {
+        let board = Self::new(vehicles);
+        let publishers = vehicles
+            .iter()
+            .enumerate()
+            .map(|(i, &(id, home))| board.publisher(i, id, home))
+            .collect();
+        (board, publishers)
+    }
+
     /// A board for vehicles with these `(system id, home)`; the map's origin is the first's home.
     pub fn new(vehicles: &[(u8, Home)]) -> Arc<Self> {
         let origin = vehicles.first().map_or_else(Home::default, |v| v.1);
