@@ -42,7 +42,7 @@ def main():
     # A model airframe 20 % lighter than the plant: Table 1 with another mass.
     import pathlib, re, tomllib  # noqa: E401 (kept beside its one use)
 
-    table1 = pathlib.Path(__file__).resolve().parents[2] / "protocol" / "airframes" / "zuo-table1.toml"
+    table1 = pathlib.Path(__file__).resolve().parents[2] / "plant" / "airframes" / "zuo-table1.toml"
     text = re.sub(r"(?m)^mass = [0-9.]+", f"mass = {0.8 * tomllib.loads(table1.read_text())['mass']}", table1.read_text())
     pathlib.Path(light).write_text(text)
     try:

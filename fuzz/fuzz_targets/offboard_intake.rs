@@ -18,7 +18,7 @@ fuzz_target!(|data: &[u8]| {
             Item::Frame(f) => {
                 covered += f.bytes.len();
                 if let Ok(MavMessage::ODOMETRY(o)) = f.decode() {
-                    if let Ok(s) = protocol::VehicleState::from_odometry(&o) {
+                    if let Ok(s) = protocol::state::from_odometry(&o) {
                         assert!(s.is_finite(), "{s:?}");
                         assert!((s.attitude.norm() - 1.0).abs() < 1e-9);
                     }

@@ -36,7 +36,7 @@ fuzz_target!(|data: &[u8]| {
     server.ingest(datagram, from, (steps % 64) as usize);
     let after = server.counters();
     let v = server.vehicle();
-    assert!(v.sim.plant.state.is_finite(), "non-finite state: {:?}", v.sim.plant.state);
+    assert!(v.sim.truth().is_finite(), "non-finite state: {:?}", v.sim.truth());
     assert_eq!(
         after.acks_sent - before.acks_sent,
         after.commands - before.commands,

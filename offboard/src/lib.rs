@@ -11,9 +11,9 @@
 //! - [`fly`]: the flight over MAVLink (rotor-speed or attitude setpoints, lockstep or real time).
 //! - `demo` (feature `sim`): vehicle-sim and the offboard side by side over loopback UDP (the
 //!   main job).
-//! - `reproduce` (feature `sim`): the closed loop of Section 5 in one process on
-//!   `vehicle-sim`'s plant.
-//! - `sweep` (feature `sim`): grids of scenario keys across cores, shards and their merge.
+//! - [`reproduce`]: the closed loop of Section 5 in one process on the plant crate's [`plant::Body`]
+//!   (no vehicle-sim).
+//! - [`sweep`]: grids of scenario keys across cores, shards and their merge.
 //! - [`report`], [`plot`]: figures, CSV, and Fig. 3 as PNG/SVG.
 //!
 //! The library knows nothing of the command line: the `offboard` binary (`main.rs` and `cli/`,
@@ -27,10 +27,8 @@ pub mod fly;
 pub mod law;
 pub mod plot;
 pub mod report;
-#[cfg(feature = "sim")]
 pub mod reproduce;
 pub mod scenario;
-#[cfg(feature = "sim")]
 pub mod sweep;
 pub mod trajectory;
 

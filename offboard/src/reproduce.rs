@@ -1,5 +1,5 @@
-//! An experiment in one process: the controller at `h` with zero-order hold on `vehicle-sim`'s
-//! plant at `physics_hz`, from rest at the origin — the paper's Section 5, or any
+//! An experiment in one process: the controller at `h` with zero-order hold on the plant crate's
+//! [`Body`] (the plant and its sensors) at `physics_hz`, from rest at the origin — the paper's Section 5, or any
 //! [`Scenario`].
 //!
 //! Each control sample: the true state is checked against the divergence rule, measured (with
@@ -12,8 +12,8 @@ use crate::report::{Figures, Sample};
 use crate::scenario::{Override, Scenario, ScenarioError, Source};
 use crate::Error;
 use nalgebra::Vector4;
+use plant::Body;
 use std::collections::VecDeque;
-use vehicle_sim::plant::{Plant, Sensors};
 
 /// The names of the paper's three comparisons, in order.
 pub const PAPER_CASES: [&str; 3] = ["proposed", "algorithm-a", "algorithm-a-proposed-gains"];
@@ -112,9 +112,7 @@ pub fn simulate(s: &Scenario) -> Result<Run, Error> {
         // The paper's rotors have no speed limit.
         airframe.rotor_speed_max = f64::INFINITY;
     }
-    let noise = airframe.sensor_noise;
-    let mut plant = Plant::new(airframe).with_seed(s.seed);
-    let mut sensors = Sensors::new(s.seed);
+    let mut body = Body::new(airframe, s.seed);
     let mut controller = Controller::new(s.controller, &s.model)?;
     // Before the first command arrives the rotors run at the model's hover speed.
     let mut pipeline: VecDeque<Vector4<f64>> = std::iter::repeat_n(
@@ -127,13 +125,13 @@ pub fn simulate(s: &Scenario) -> Result<Run, Error> {
     let mut diverged = None;
     for k in 0..steps {
         let t = k as f64 * h;
-        let truth = plant.state.observed(t);
+        let truth = body.truth().observed(t);
         let r = s.trajectory.sample(t);
         if let Some(d) = divergence(&truth, &r) {
             diverged = Some((t, d));
             break;
         }
-        let measured = sensors.measure(&truth, &noise, h);
+        let measured = body.measure(h);
         let cmd = match controller.update(&measured, &r) {
             Ok(c) => c,
             Err(_) => {
@@ -145,7 +143,7 @@ pub fn simulate(s: &Scenario) -> Result<Run, Error> {
         pipeline.push_back(cmd.rotor_speeds);
         let w = pipeline.pop_front().expect("one command was just queued");
         for _ in 0..substeps {
-            plant.step(&w, dt);
+            body.step(&w, dt);
         }
     }
     let figures = Figures::compute(&s.name, &samples, h, diverged.map(|d| d.0), &*s.trajectory);

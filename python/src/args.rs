@@ -8,11 +8,11 @@
 use nalgebra::{UnitQuaternion, Vector3, Vector4};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use offboard::trajectory::Reference;
+use plant::State;
 use protocol::VehicleState;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
-use vehicle_sim::plant::State;
 
 /// Length of the state vector.
 pub const STATE_LEN: usize = 13;

@@ -3,11 +3,11 @@
 
 use crate::args::{self, invalid, state_row, STATE_LEN};
 use crate::laws::Controller;
-use crate::plant::Body;
 use nalgebra::Vector4;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use offboard::controller::{divergence, Divergence};
 use offboard::trajectory::Trajectory;
+use plant::Body;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -107,7 +107,7 @@ impl Flight {
             let row = state_row(&b.plant.state);
             let w = commands.at(py, i, b.plant.time, &row)?;
             self.commands.extend_from_slice(w.as_slice());
-            b.step(&w, dt, 1);
+            b.step(&w, dt);
             self.record(&b);
         }
         *body = b;
@@ -157,7 +157,7 @@ impl Flight {
             };
             for _ in 0..sub.min(self.n - k * sub) {
                 self.commands.extend_from_slice(out.rotor_speeds.as_slice());
-                b.step(&out.rotor_speeds, dt, 1);
+                b.step(&out.rotor_speeds, dt);
                 self.record(&b);
             }
             c.last = Some(out);

@@ -12,8 +12,9 @@
 //! stepping loop calls again well within that), and only then blocks.
 
 use crate::args::{state_row, STATE_LEN};
-use crate::plant::Body;
+use crate::plant::advance;
 use nalgebra::Vector4;
+use plant::Body;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender, TryRecvError};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -88,7 +89,12 @@ fn claim_and_step(i: usize, chunks: &[Mutex<Chunk>], round: &Round) -> bool {
     c.states.clear();
     for (k, b) in c.bodies.iter_mut().enumerate() {
         let w = &round.commands[4 * (first + k)..4 * (first + k) + 4];
-        b.step(&Vector4::new(w[0], w[1], w[2], w[3]), round.dt, round.steps);
+        advance(
+            b,
+            &Vector4::new(w[0], w[1], w[2], w[3]),
+            round.dt,
+            round.steps,
+        );
         c.states.extend_from_slice(&state_row(&b.plant.state));
     }
     true

@@ -1,5 +1,5 @@
 //! `zuo_quad._native`: the extension module of the `zuo_quad` Python package. It wraps
-//! vehicle-sim's plant, attitude loop and MAVLink endpoint, and the offboard's laws and
+//! the plant crate's body, vehicle-sim's attitude loop and MAVLink endpoint, and the offboard's laws and
 //! `reproduce`; it computes nothing of its own. The Python side (`zuo_quad/`) adds the
 //! Gymnasium environments and the `VehicleSim` context manager.
 //!

@@ -1,5 +1,5 @@
-//! `Plant` and `VecPlant`: vehicle-sim's plant (eqs. 1-7, RK4, gusts, the ground) with its
-//! sensors, one at a time or `n` at once. Both step the same [`Body`], so each plant of a
+//! `Plant` and `VecPlant`: the plant crate's [`Body`] (eqs. 1-7, RK4, gusts, the ground, with its
+//! sensors), one at a time or `n` at once. Both step the same [`Body`], so each plant of a
 //! `VecPlant` is a lone `Plant` with the same seed, bit for bit.
 
 use crate::args::{self, invalid, state_row, STATE_LEN};
@@ -10,56 +10,26 @@ use crate::trajectory::Trajectory;
 use crate::vehicle_loop::AttitudeLoop;
 use nalgebra::Vector4;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
-use protocol::{Airframe, SensorNoise, VehicleState};
+use plant::{Airframe, Body, Ground, State};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use vehicle_sim::plant::{Gusts, Plant as RustPlant, Sensors, State};
 
-/// One simulated quadrotor and its sensors: what `Plant` wraps and `VecPlant` holds `n` of.
-#[derive(Debug, Clone)]
-pub struct Body {
-    /// vehicle-sim's plant: state, airframe, gusts, ground, time.
-    pub plant: RustPlant,
-    sensors: Sensors,
-    noise: SensorNoise,
+/// The plant crate's [`Body`] for the constructors' arguments: free space, or solid ground at
+/// z = 0.
+pub fn body(airframe: Airframe, seed: u64, ground: bool) -> Body {
+    let b = Body::new(airframe, seed);
+    if ground {
+        b.with_ground(Ground::default())
+    } else {
+        b
+    }
 }
 
-impl Body {
-    /// At rest at the origin, rotors stopped, gusts and noise drawn from `seed`.
-    pub fn new(airframe: Airframe, seed: u64, ground: bool) -> Self {
-        let noise = airframe.sensor_noise;
-        let plant = RustPlant::new(airframe).with_seed(seed);
-        Self {
-            plant: if ground { plant.with_ground() } else { plant },
-            sensors: Sensors::new(seed),
-            noise,
-        }
-    }
-
-    /// Restarts the gust and noise streams from `seed`.
-    pub fn reseed(&mut self, seed: u64) {
-        self.plant.gusts = Gusts::new(seed);
-        self.sensors = Sensors::new(seed);
-    }
-
-    /// Puts the plant in `state` at time 0.
-    pub fn reset(&mut self, state: State) {
-        self.plant.state = state;
-        self.plant.time = 0.0;
-    }
-
-    /// `steps` RK4 steps of `dt` s under the held command `w` (rad/s).
-    #[inline]
-    pub fn step(&mut self, w: &Vector4<f64>, dt: f64, steps: usize) {
-        for _ in 0..steps {
-            self.plant.step(w, dt);
-        }
-    }
-
-    /// What the sensors measure now, `dt` s after the last measurement.
-    pub fn measure(&mut self, dt: f64) -> VehicleState {
-        let truth = self.plant.state.observed(self.plant.time);
-        self.sensors.measure(&truth, &self.noise, dt)
+/// `steps` RK4 steps of `dt` s under the held command `w` (rad/s).
+#[inline]
+pub fn advance(b: &mut Body, w: &Vector4<f64>, dt: f64, steps: usize) {
+    for _ in 0..steps {
+        b.step(w, dt);
     }
 }
 
@@ -117,7 +87,7 @@ impl Plant {
     ) -> PyResult<Self> {
         let seed = seed.unwrap_or(0);
         Ok(Self {
-            body: Body::new(airframe_of(airframe, disturbance)?, seed, ground),
+            body: body(airframe_of(airframe, disturbance)?, seed, ground),
             seed,
         })
     }
@@ -168,7 +138,7 @@ impl Plant {
         )?;
         let dt = args::time_step(dt, "dt")?;
         let steps = args::steps(steps, "steps")?;
-        self.body.step(&w, dt, steps);
+        advance(&mut self.body, &w, dt, steps);
         Ok(state_array(py, &self.body.plant.state))
     }
 
@@ -192,7 +162,7 @@ impl Plant {
         for _ in 0..steps {
             let truth = self.body.plant.state.observed(self.body.plant.time);
             let w = attitude_loop.fly(target, &truth, dt);
-            self.body.step(&w, dt, 1);
+            self.body.step(&w, dt);
         }
         Ok(state_array(py, &self.body.plant.state))
     }
@@ -371,10 +341,7 @@ impl VecPlant {
         let n = n as usize;
         let seeds = seeds_of(n, seeds)?;
         let a = airframe_of(airframe, disturbance)?;
-        let bodies = seeds
-            .iter()
-            .map(|s| Body::new(a.clone(), *s, ground))
-            .collect();
+        let bodies = seeds.iter().map(|s| body(a.clone(), *s, ground)).collect();
         Ok(Self {
             bodies: Lanes::new(bodies),
             seeds,

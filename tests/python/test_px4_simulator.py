@@ -198,3 +198,53 @@ def test_in_lockstep_the_simulator_keeps_real_time_by_default(simulator):
     simulated = (t - t_start) * 1e-6
     assert simulated == pytest.approx(0.4)
     assert wall >= simulated - 0.02, (wall, simulated)
+
+
+def px4_gps(hil_gps, failure, held):
+    """What PX4's SimulatorMavlink publishes as `sensor_gps` for one HIL_GPS under PX4's own GPS
+    failure (`failure gps -t stuck|wrong`, handled on PX4's side of the link): stuck republishes
+    the fix it held, wrong adds 1 deg to latitude and longitude and 100 m to the altitude."""
+    if failure == "stuck":
+        return held
+    fix = (hil_gps.lat * 1e-7, hil_gps.lon * 1e-7, hil_gps.alt * 1e-3)
+    if failure == "wrong":
+        fix = (fix[0] + 1.0, fix[1] + 1.0, fix[2] + 100.0)
+    return fix
+
+
+def test_px4s_own_gps_failures_act_on_a_hil_gps_that_keeps_coming(simulator):
+    """PX4 fails its GPS itself, on what the simulator sends: a stuck GPS is republished only as
+    HIL_GPS arrives, a wrong one is offset from it. So the simulator must keep sending HIL_GPS at
+    its GPS rate while the vehicle moves, in lockstep, whatever PX4 does with it."""
+    conn, _, read_log = simulator
+    t = establish(conn)
+    per_phase = {}
+    held = None
+    for phase in ("working", "stuck", "wrong"):
+        fixes, raw = [], []
+        for _ in range(250):  # 1 s of simulated time at full throttle: climbing
+            actuators(conn, t, 1.0)
+            while True:
+                m = conn.recv_match(blocking=True, timeout=5)
+                assert m is not None, f"no answer in phase {phase}: {read_log()}"
+                if m.get_type() == "HIL_GPS":
+                    raw.append(m)
+                    held = px4_gps(m, phase, held)
+                    fixes.append(held)
+                if m.get_type() == "HIL_SENSOR":
+                    t = m.time_usec
+                    break
+        per_phase[phase] = (fixes, raw)
+    for phase, (fixes, raw) in per_phase.items():
+        # The airframe's GPS rate (5 Hz, SIH's) in simulated time: 5 fixes a second, every phase.
+        assert 4 <= len(raw) <= 6, (phase, len(raw))
+        ts = [m.time_usec for m in raw]
+        assert all(196_000 <= b - a <= 204_000 for a, b in zip(ts, ts[1:])), (phase, ts)
+    working, stuck, wrong = (per_phase[p] for p in ("working", "stuck", "wrong"))
+    # The plant climbs all along, and HIL_GPS says so ...
+    alts = [m.alt for m in working[1] + stuck[1] + wrong[1]]
+    assert alts[-1] - alts[0] > 1000, alts
+    # ... while PX4's stuck GPS holds one fix and its wrong one is a degree off.
+    assert len(set(stuck[0])) == 1 and stuck[0][0] == working[0][-1]
+    lat, lon, alt = wrong[0][0]
+    assert abs(lat - wrong[1][0].lat * 1e-7 - 1.0) < 1e-9 and abs(alt - wrong[1][0].alt * 1e-3 - 100) < 1e-6

@@ -3,12 +3,12 @@
 //! delay plus uniform jitter, which also reorders), and duplicates datagrams with its own seeded
 //! generator, so a run's impairments repeat exactly for a seed (their timing does not).
 
+use plant::Rng;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::UdpSocket;
-use vehicle_sim::plant::Rng;
 
 /// What one direction of the link does to each datagram.
 #[derive(Debug, Clone, Copy, PartialEq)]

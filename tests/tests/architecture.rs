@@ -1,6 +1,12 @@
 //! The invariants of ARCHITECTURE.md that a later change could break quietly, checked on the
-//! sources and on the dependency graph:
-//! - the vehicle's domain (plant, autopilot, mission, battery, home, params, vehicle) and the
+//! sources (their `use` paths and the names in their code, comments left out) and on the
+//! dependency graph (`cargo tree`):
+//! - the plant crate links no MAVLink codec, no tokio and no crate above it; no code line of it
+//!   or of the simulator's files names MAVLink; the offboard's `reproduce` and `sweep` use it,
+//!   not vehicle-sim;
+//! - the flight stack names neither the plant nor the simulator nor their types; params imports
+//!   nothing of the stack or the vehicle; no degrees x 1e7 are scaled outside `frames`;
+//! - the vehicle's domain (autopilot, mission, battery, home, params, vehicle) and the
 //!   view's folds (`view::track`, `view::plan`, `view::replay`) name no `crate::server` and no
 //!   `tokio`: no I/O, no clock, no wire endpoint;
 //! - `offboard` without its `sim` feature links no simulator, and the libraries built without
@@ -15,6 +21,16 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+/// The workspace's crates, by folder.
+const CRATES: [&str; 6] = [
+    "plant",
+    "protocol",
+    "vehicle-sim",
+    "offboard",
+    "tests",
+    "python",
+];
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -116,7 +132,6 @@ fn the_protocol_state_machines_do_no_io() {
 fn the_vehicles_domain_names_no_server_and_no_tokio() {
     let src = root().join("vehicle-sim/src");
     let domain = [
-        "plant",
         "autopilot",
         "mission",
         "vehicle",
@@ -142,7 +157,7 @@ fn the_vehicles_domain_names_no_server_and_no_tokio() {
             checked += 1;
         }
     }
-    assert!(checked >= 30, "only {checked} domain files found: moved?");
+    assert!(checked >= 25, "only {checked} domain files found: moved?");
     // The check itself catches what it is for.
     assert_eq!(
         forbidden_in("use crate::server::Home;"),
@@ -228,7 +243,7 @@ fn offboard_without_sim_links_no_simulator_and_libraries_compile_no_clap() {
 
 #[test]
 fn the_libraries_link_no_pyo3_and_the_binding_writes_no_unsafe() {
-    for lib in ["protocol", "vehicle-sim", "offboard"] {
+    for lib in ["plant", "protocol", "vehicle-sim", "offboard"] {
         for features in [&["--no-default-features"][..], &[]] {
             let mut args = vec!["-p", lib];
             args.extend_from_slice(features);
@@ -301,7 +316,7 @@ fn lines_outside_tests(text: &str) -> usize {
 #[test]
 fn no_source_file_over_600_lines_and_the_offboard_binary_is_thin() {
     let mut longest = (0, PathBuf::new());
-    for krate in ["protocol", "vehicle-sim", "offboard", "tests", "python"] {
+    for krate in CRATES {
         for f in rust_files(&root().join(krate).join("src")) {
             let text = std::fs::read_to_string(&f).expect("readable");
             let n = lines_outside_tests(&text);
@@ -329,7 +344,7 @@ fn no_source_file_over_600_lines_and_the_offboard_binary_is_thin() {
 /// modules in their own `tests.rs` files left out: they are their module's).
 fn modules() -> Vec<String> {
     let mut out = Vec::new();
-    for krate in ["protocol", "vehicle-sim", "offboard", "tests", "python"] {
+    for krate in CRATES {
         for f in rust_files(&root().join(krate).join("src")) {
             if f.file_name().is_some_and(|n| n == "tests.rs") {
                 continue;
@@ -389,8 +404,8 @@ fn swaps_by_hand(code: &str) -> bool {
 
 #[test]
 fn no_file_swaps_north_and_east_by_hand_and_the_stack_reads_only_measurements() {
-    let frames = root().join("protocol/src/frames.rs");
-    for krate in ["protocol", "vehicle-sim", "offboard"] {
+    let frames = root().join("plant/src/frames.rs");
+    for krate in ["plant", "protocol", "vehicle-sim", "offboard"] {
         for f in rust_files(&root().join(krate).join("src")) {
             if f == frames {
                 continue;
@@ -407,21 +422,6 @@ fn no_file_swaps_north_and_east_by_hand_and_the_stack_reads_only_measurements() 
         "let (north, east) = home.local(a, b);\n[east, north]"
     ));
     assert!(!swaps_by_hand("let [east, north] = home.enu(a, b);"));
-    // The stack names no plant and no simulator: it flies what it measures.
-    for f in rust_files(&root().join("vehicle-sim/src/stack")) {
-        let text = std::fs::read_to_string(&f).expect("readable");
-        let code = code_of(&text);
-        let words: Vec<&str> = code
-            .split(|c: char| !(c.is_alphanumeric() || c == '_'))
-            .collect();
-        for w in ["Plant", "Simulator", "simulator"] {
-            assert!(
-                !words.contains(&w),
-                "{} names {w}: the stack reads only Measurements",
-                f.display()
-            );
-        }
-    }
 }
 
 /// The type of each inherent `impl` block of `code` (trait impls left out), by its last name.
@@ -461,7 +461,7 @@ fn fields_of(code: &str, name: &str) -> usize {
 
 #[test]
 fn each_type_is_implemented_in_at_most_three_files_and_the_big_two_are_small() {
-    for krate in ["protocol", "vehicle-sim", "offboard", "tests"] {
+    for krate in ["plant", "protocol", "vehicle-sim", "offboard", "tests"] {
         let mut files_of: std::collections::BTreeMap<String, Vec<PathBuf>> = Default::default();
         for f in rust_files(&root().join(krate).join("src")) {
             let text = std::fs::read_to_string(&f).expect("readable");
@@ -498,4 +498,178 @@ fn each_type_is_implemented_in_at_most_three_files_and_the_big_two_are_small() {
         ),
         2
     );
+}
+
+/// The identifiers and paths (`a::b`) of `code`.
+fn words_of(code: &str) -> Vec<&str> {
+    code.split(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+        .filter(|w| !w.is_empty())
+        .collect()
+}
+
+/// Whether `code` names `name`, as a word or as a segment of a path.
+fn names(code: &str, name: &str) -> bool {
+    words_of(code)
+        .iter()
+        .any(|w| w.split("::").any(|segment| segment == name))
+}
+
+/// A file's code before its inline test module, comments left out.
+fn code_before_tests(f: &Path) -> String {
+    let text = std::fs::read_to_string(f).expect("readable");
+    code_of(text.split("\n#[cfg(test)]").next().unwrap_or(""))
+}
+
+/// The types the plant crate defines for the world it simulates: every `pub struct` and
+/// `pub enum` but those of the model a flight stack shares with it (`model.rs`, `frames.rs`),
+/// the crate's error and the measured state (`VehicleState`, what a stack reads).
+fn plant_types() -> Vec<String> {
+    let mut out = Vec::new();
+    for f in rust_files(&root().join("plant/src")) {
+        let file = f.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if ["model.rs", "frames.rs", "lib.rs"].contains(&file) {
+            continue;
+        }
+        for line in code_before_tests(&f).lines() {
+            for keyword in ["pub struct ", "pub enum "] {
+                if let Some(rest) = line.trim().strip_prefix(keyword) {
+                    let name: String = rest
+                        .chars()
+                        .take_while(|c| c.is_alphanumeric() || *c == '_')
+                        .collect();
+                    if name != "VehicleState" {
+                        out.push(name);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_plant_crate_links_no_codec_no_runtime_and_nothing_above_it() {
+    let deps = cargo_tree(&["-p", "plant"]);
+    assert!(deps.iter().any(|p| p == "nalgebra"), "{deps:?}");
+    for above in ["mavlink", "tokio", "protocol", "vehicle-sim", "offboard"] {
+        assert!(
+            !deps.iter().any(|p| p == above),
+            "the plant crate links {above}: {deps:?}"
+        );
+    }
+    // What the paper's reproduction needs is the plant, not the simulator: without `sim` the
+    // offboard library has the plant and no vehicle-sim, and its reproduction names none.
+    let offboard = cargo_tree(&["-p", "offboard", "--no-default-features"]);
+    assert!(offboard.iter().any(|p| p == "plant"), "{offboard:?}");
+    for f in ["offboard/src/reproduce.rs", "offboard/src/sweep.rs"] {
+        let code = code_of(&std::fs::read_to_string(root().join(f)).expect("readable"));
+        assert!(!names(&code, "vehicle_sim"), "{f} uses vehicle-sim");
+    }
+    let reproduce = code_of(
+        &std::fs::read_to_string(root().join("offboard/src/reproduce.rs")).expect("readable"),
+    );
+    assert!(
+        names(&reproduce, "Body"),
+        "reproduce steps the plant crate's Body"
+    );
+}
+
+#[test]
+fn no_code_line_of_the_plant_or_the_simulator_names_mavlink() {
+    let mut files = rust_files(&root().join("plant/src"));
+    for f in ["simulator.rs", "battery.rs", "failure.rs"] {
+        files.push(root().join("vehicle-sim/src").join(f));
+    }
+    assert!(files.len() >= 14, "{files:?}");
+    for f in files {
+        let code = code_of(&std::fs::read_to_string(&f).expect("readable")).to_lowercase();
+        assert!(
+            !code.contains("mavlink"),
+            "{} names MAVLink: the simulator's side has no wire format",
+            f.display()
+        );
+    }
+}
+
+#[test]
+fn the_stack_names_neither_the_plant_nor_the_simulator_nor_their_types() {
+    let types = plant_types();
+    for t in [
+        "Plant", "Body", "Contact", "Ground", "State", "Faults", "Airframe",
+    ] {
+        assert!(types.iter().any(|n| n == t), "{t} not found in {types:?}");
+    }
+    let mut forbidden: Vec<&str> = vec!["plant", "simulator", "Simulator"];
+    forbidden.extend(types.iter().map(String::as_str));
+    let files = rust_files(&root().join("vehicle-sim/src/stack"));
+    assert!(files.len() >= 8, "{files:?}");
+    for f in files {
+        let code = code_of(&std::fs::read_to_string(&f).expect("readable"));
+        for name in &forbidden {
+            assert!(
+                !names(&code, name),
+                "{} names {name}: the stack reads only its measurements",
+                f.display()
+            );
+        }
+    }
+    // The check catches what it is for, in a path or as a word, and not in a comment.
+    assert!(names("use plant::Contact;", "plant"));
+    assert!(names(
+        "fn f(c: crate::simulator::Simulator) {}",
+        "Simulator"
+    ));
+    assert!(names("let g = Ground::default();", "Ground"));
+    assert!(!names(&code_of("// the plant's ground"), "plant"));
+    assert!(!names("Demand::GroundIdle", "Ground"));
+}
+
+#[test]
+fn params_imports_nothing_of_the_stack_or_the_vehicle() {
+    let files = rust_files(&root().join("vehicle-sim/src/params"));
+    assert!(files.len() >= 2, "{files:?}");
+    for f in files {
+        let code = code_of(&std::fs::read_to_string(&f).expect("readable"));
+        for w in words_of(&code) {
+            let used = ["crate::stack", "crate::vehicle", "vehicle_sim::stack"]
+                .iter()
+                .any(|p| w.starts_with(p));
+            assert!(
+                !used,
+                "{} uses {w}: params is below the parts that read it",
+                f.display()
+            );
+        }
+    }
+}
+
+/// Whether `code` scales degrees by 1e7 by hand.
+fn scales_degrees_by_hand(code: &str) -> bool {
+    words_of(code)
+        .iter()
+        .any(|w| ["1e7", "1e-7", "1E7", "1E-7"].contains(w))
+        || code.contains("1e-7")
+        || code.contains("1E-7")
+}
+
+#[test]
+fn degrees_e7_are_converted_only_in_frames() {
+    let frames = root().join("plant/src/frames.rs");
+    for krate in CRATES {
+        for f in rust_files(&root().join(krate).join("src")) {
+            if f == frames || f.file_name().is_some_and(|n| n == "tests.rs") {
+                continue;
+            }
+            assert!(
+                !scales_degrees_by_hand(&code_before_tests(&f)),
+                "{}: degrees x 1e7 by hand; use protocol::frames",
+                f.display()
+            );
+        }
+    }
+    assert!(scales_degrees_by_hand("let lat = m.lat as f64 * 1e-7;"));
+    assert!(scales_degrees_by_hand("(lat * 1e7).round() as i32"));
+    assert!(!scales_degrees_by_hand(
+        "let x = frames::e7_to_degrees(m.lat);"
+    ));
 }

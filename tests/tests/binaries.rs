@@ -79,7 +79,7 @@ async fn the_vehicle_binary_answers_unknown_commands_sheds_junk_and_obeys_nothin
     let mut carrier = protocol::wire::encode_v2(h, 385, &payload);
     let k = carrier.len() - 1;
     carrier[k] ^= 0xff;
-    let mut rng = vehicle_sim::plant::Rng::new(3, 0);
+    let mut rng = plant::Rng::new(3, 0);
     for i in 0..20_000 {
         if i % 100 == 0 {
             g.send_raw(&carrier);

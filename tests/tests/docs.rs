@@ -214,6 +214,7 @@ fn names_an_issue(text: &str) -> Option<String> {
 fn no_document_source_or_test_names_an_internal_issue() {
     let mut files = documents();
     for dir in [
+        "plant/src",
         "protocol/src",
         "vehicle-sim/src",
         "offboard/src",

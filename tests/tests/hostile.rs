@@ -108,8 +108,8 @@ async fn a_repeated_lockstep_setpoint_is_answered_again_without_advancing_time()
 /// frames of random (non-commanding) ids with garbage payloads, truncated frames, a valid
 /// command hidden after a bad checksum, MAVLink 1 frames, maximum-length frames.
 fn junk_pool(n: usize) -> Vec<Vec<u8>> {
-    let mut rng = vehicle_sim::plant::Rng::new(99, 0);
-    let bytes = |len: usize, rng: &mut vehicle_sim::plant::Rng| -> Vec<u8> {
+    let mut rng = plant::Rng::new(99, 0);
+    let bytes = |len: usize, rng: &mut plant::Rng| -> Vec<u8> {
         (0..len).map(|_| rng.next_u64() as u8).collect()
     };
     // Telemetry and status ids: garbage in them commands nothing (setpoints and commands from a

@@ -220,11 +220,10 @@ async fn fake_autopilot(
                     }
                     if start.elapsed() < odometry_for {
                         let nan = nan_after.is_some_and(|d| start.elapsed() > d);
-                        let mut odometry = VehicleState {
+                        let mut odometry = protocol::state::to_odometry(&VehicleState {
                             time: start.elapsed().as_secs_f64(),
                             ..VehicleState::default()
-                        }
-                        .to_odometry();
+                        });
                         if nan {
                             odometry.z = f32::NAN;
                         }

@@ -71,7 +71,7 @@ impl Rig {
 /// Hostile datagrams: random bytes, frames with a broken checksum, truncated frames, valid
 /// telemetry frames with garbage payloads (ids that command nothing).
 fn junk(n: usize) -> Vec<Vec<u8>> {
-    let mut rng = vehicle_sim::plant::Rng::new(7, 0);
+    let mut rng = plant::Rng::new(7, 0);
     let h = mavlink::MavHeader {
         system_id: 77,
         component_id: 1,

@@ -2,8 +2,8 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::{Vector3, Vector4};
+use plant::Plant;
 use protocol::Airframe;
-use vehicle_sim::plant::Plant;
 
 fn rk4_step(c: &mut Criterion) {
     let a = Airframe::table1();

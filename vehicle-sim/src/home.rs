@@ -3,9 +3,7 @@
 //! HOME_POSITION and mission items use.
 
 use mavlink::dialects::common::{MavFrame, MISSION_ITEM_INT_DATA};
-
-/// WGS-84 equatorial radius, m.
-const EARTH_RADIUS: f64 = 6_378_137.0;
+use protocol::frames;
 
 /// Where the local origin is on the Earth.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,10 +30,7 @@ impl Default for Home {
 impl Home {
     /// Latitude and longitude (deg) of a local NED offset (m), flat-Earth.
     pub fn geodetic(&self, north: f64, east: f64) -> (f64, f64) {
-        let lat = self.latitude + (north / EARTH_RADIUS).to_degrees();
-        let lon = self.longitude
-            + (east / (EARTH_RADIUS * self.latitude.to_radians().cos())).to_degrees();
-        (lat, lon)
+        frames::north_east_to_geodetic(self.latitude, self.longitude, north, east)
     }
 
     /// MAVLink's integer position of a local NED offset `p` (m): (lat degE7, lon degE7,
@@ -43,27 +38,33 @@ impl Home {
     pub fn global_int(&self, p: &nalgebra::Vector3<f64>) -> (i32, i32, i32) {
         let (lat, lon) = self.geodetic(p.x, p.y);
         (
-            (lat * 1e7).round() as i32,
-            (lon * 1e7).round() as i32,
-            ((self.altitude - p.z) * 1e3).round() as i32,
+            frames::degrees_to_e7(lat),
+            frames::degrees_to_e7(lon),
+            frames::metres_to_mm(self.altitude - p.z),
+        )
+    }
+
+    /// MAVLink's integer position of home itself: (lat degE7, lon degE7, altitude mm above
+    /// mean sea level).
+    pub fn origin_int(&self) -> (i32, i32, i32) {
+        (
+            frames::degrees_to_e7(self.latitude),
+            frames::degrees_to_e7(self.longitude),
+            frames::metres_to_mm(self.altitude),
         )
     }
 
     /// The local NED offset (north, east), m, of a latitude and longitude (deg): the inverse
     /// of [`Home::geodetic`].
     pub fn local(&self, latitude: f64, longitude: f64) -> (f64, f64) {
-        let north = (latitude - self.latitude).to_radians() * EARTH_RADIUS;
-        let east = (longitude - self.longitude).to_radians()
-            * EARTH_RADIUS
-            * self.latitude.to_radians().cos();
-        (north, east)
+        frames::geodetic_to_north_east(self.latitude, self.longitude, latitude, longitude)
     }
 
     /// The local ENU offset `[east, north]`, m, of a latitude and longitude (deg), through
     /// `protocol::frames`.
     pub fn enu(&self, latitude: f64, longitude: f64) -> [f64; 2] {
         let (north, east) = self.local(latitude, longitude);
-        protocol::frames::north_east_to_enu(north, east)
+        frames::north_east_to_enu(north, east)
     }
 
     /// (east, north), m, of a mission, fence or rally item, if it has a finite, non-zero
@@ -72,7 +73,7 @@ impl Home {
         if !is_global(item.frame) || (item.x == 0 && item.y == 0) {
             return None;
         }
-        let p = self.enu(item.x as f64 * 1e-7, item.y as f64 * 1e-7);
+        let p = self.enu(frames::e7_to_degrees(item.x), frames::e7_to_degrees(item.y));
         p.iter().all(|x| x.is_finite()).then_some(p)
     }
 }

@@ -1,7 +1,6 @@
 //! `vehicle-sim`: a simulated quadrotor (Zuo, Section 2, eqs. 1-7) that speaks MAVLink 2 over
 //! UDP like a PX4 SITL vehicle.
 //!
-//! - [`plant`]: the rigid-body and rotor model as pure functions, the mixer, RK4, the ground.
 //! - [`autopilot`]: PX4-like attitude/rate and position/velocity loops.
 //! - [`battery`]: a LiPo battery drained by the rotors' power (for BATTERY_STATUS, SYS_STATUS and
 //!   the low-battery failsafe).
@@ -9,7 +8,8 @@
 //! - [`mission`]: missions (items, validation, flying them, RTL); the transfer protocol is the
 //!   server's.
 //! - [`params`]: every tunable and the PARAM-protocol table.
-//! - [`simulator`]: the plant with its ground, wind, sensors, battery and injected failures:
+//! - [`simulator`]: the plant crate's body (plant and sensors) on the ground, the battery, the
+//!   sensors' and the battery's injected failures:
 //!   rotor commands in, the truth and the measurements out; no modes, no MAVLink.
 //! - [`stack`]: the flight stack that imitates PX4 (commander, navigator, failsafe, loops),
 //!   each part with its own state: measurements in, rotor commands out.
@@ -32,7 +32,6 @@ pub mod hil;
 pub mod home;
 pub mod mission;
 pub mod params;
-pub mod plant;
 pub mod server;
 pub mod simulator;
 pub mod stack;
@@ -58,6 +57,9 @@ pub enum Error {
     /// The shared protocol layer failed (bind, airframe file).
     #[error(transparent)]
     Protocol(#[from] protocol::Error),
+    /// An airframe is unusable (the plant's words).
+    #[error(transparent)]
+    Airframe(#[from] plant::Error),
     /// The data folder: a file that does not load (named with its line), or the disk.
     #[error(transparent)]
     Store(#[from] store::StoreError),

@@ -15,9 +15,7 @@ mod args;
 mod demo;
 mod fly;
 mod output;
-#[cfg(feature = "sim")]
 mod reproduce;
-#[cfg(feature = "sim")]
 mod sweep;
 
 use anyhow::Result;
@@ -51,11 +49,9 @@ pub enum Job {
     Fly(fly::FlyArgs),
     /// Reproduce Section 5 in one process (proposed, algorithm-a, algorithm-a-proposed-gains),
     /// or run one scenario file.
-    #[cfg(feature = "sim")]
     Reproduce(reproduce::ReproduceArgs),
     /// Run a scenario over a grid of key values (--vary) across all cores; tables, JSON, CSV,
     /// plots. `sweep merge FILES...` joins the JSON of --shard parts.
-    #[cfg(feature = "sim")]
     Sweep(sweep::SweepArgs),
     /// Print a shell's completion script (e.g. `offboard completions bash >
     /// /etc/bash_completion.d/offboard`).
@@ -73,9 +69,7 @@ pub fn run(job: Job) -> Result<ExitCode> {
         #[cfg(feature = "sim")]
         Job::Demo(args) => demo::run(args),
         Job::Fly(args) => fly::run(args),
-        #[cfg(feature = "sim")]
         Job::Reproduce(args) => reproduce::run(args),
-        #[cfg(feature = "sim")]
         Job::Sweep(args) => sweep::run(args),
         Job::Completions { shell } => {
             // Into a buffer first: the generator panics on a write error (a closed pipe).

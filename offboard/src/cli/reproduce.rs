@@ -1,5 +1,5 @@
 //! `offboard reproduce`: the paper's Section 5 (its three cases, or those `--case` names) or one
-//! scenario file, in one process on vehicle-sim's plant; the table or JSON, Fig. 3 and CSV.
+//! scenario file, in one process on the plant crate's body; the table or JSON, Fig. 3 and CSV.
 
 use super::args::{Gains, ScenarioArgs};
 use anyhow::{bail, Context, Result};

@@ -91,7 +91,8 @@ impl Client {
         if a.layout == protocol::airframe::Layout::Rotors {
             return Err(ClientError::PlacedRotors);
         }
-        a.validate().map_err(ClientError::BadAirframe)?;
+        a.validate()
+            .map_err(|e| ClientError::BadAirframe(e.into()))?;
         Ok(a)
     }
 }

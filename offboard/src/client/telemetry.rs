@@ -59,7 +59,7 @@ impl Telemetry {
             return;
         }
         match &r.message {
-            MavMessage::ODOMETRY(o) => match VehicleState::from_odometry(o) {
+            MavMessage::ODOMETRY(o) => match protocol::state::from_odometry(o) {
                 Ok(s) if self.state.is_some_and(|held| is_stale(s.time, held.time)) => {
                     self.stale_states += 1;
                 }

@@ -103,8 +103,8 @@ impl AttitudeLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use plant::{dynamics::derivative, State};
     use protocol::Airframe;
-    use vehicle_sim::plant::{dynamics::derivative, State};
 
     fn law(ff: FeedForward) -> AttitudeLaw {
         let a = Airframe::table1();

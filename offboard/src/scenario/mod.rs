@@ -11,7 +11,7 @@
 //! duration = 60.0            # s
 //! physics_hz = 1000.0        # Hz, a whole multiple of 1 / controller.h
 //! seed = 1
-//! airframe = "../protocol/airframes/zuo-table1.toml"   # or an inline [airframe] table
+//! airframe = "../plant/airframes/zuo-table1.toml"   # or an inline [airframe] table
 //!
 //! [controller]
 //! law = "td"                 # td (law 22 + TD) | timescale (law 20, algorithm A)

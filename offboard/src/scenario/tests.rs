@@ -84,7 +84,7 @@ fn inline_airframe_and_airframe_file() {
     let here = Path::new(env!("CARGO_MANIFEST_DIR"));
     let s = Source::from_text(
         "s.toml",
-        "airframe = \"../protocol/airframes/zuo-table1.toml\"",
+        "airframe = \"../plant/airframes/zuo-table1.toml\"",
         here,
     )
     .scenario(&[])

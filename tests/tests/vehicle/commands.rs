@@ -198,7 +198,10 @@ async fn an_orbit_reports_its_execution_status_as_px4_does_and_only_while_orbiti
     let s = g.wait_for(2 * S, status).await?;
     assert_eq!(s.radius, -4.0, "signed as DO_ORBIT's velocity");
     assert_eq!(s.frame, MavFrame::MAV_FRAME_GLOBAL);
-    let (lat, lon) = (f64::from(s.x) / 1e7, f64::from(s.y) / 1e7);
+    let (lat, lon) = (
+        protocol::frames::e7_to_degrees(s.x),
+        protocol::frames::e7_to_degrees(s.y),
+    );
     let (north, east) = home.local(lat, lon);
     assert!(
         north.hypot(east) < 0.5,

@@ -136,7 +136,7 @@ impl AttitudeController {
 mod tests {
     use super::*;
     use crate::autopilot::allocate;
-    use crate::plant::Plant;
+    use plant::Plant;
     use protocol::model::Wrench;
     use protocol::Airframe;
 

@@ -84,21 +84,11 @@ impl PositionController {
         self.last_velocity = None;
     }
 
-    /// The attitude target (thrust in N) for mass `m` (kg), gravity `g`, largest thrust
-    /// `t_max` (N), after `dt` s.
-    #[allow(clippy::too_many_arguments)]
-    pub fn update(
-        &mut self,
-        p: &Vector3<f64>,
-        v: &Vector3<f64>,
-        t: &PositionTarget,
-        m: f64,
-        g: f64,
-        t_max: f64,
-        dt: f64,
-    ) -> AttitudeTarget {
-        let gains = self.gains;
-        // Position P -> velocity setpoint (+ feed-forward).
+    /// Position P -> the velocity setpoint (m/s, ENU) for the position `p`: the target's
+    /// feed-forward added, limited horizontally to MPC_XY_VEL_MAX (or the target's cap) and
+    /// vertically to MPC_Z_VEL_MAX_UP / _DN (or the target's climb cap).
+    fn velocity_setpoint(&self, p: &Vector3<f64>, t: &PositionTarget) -> Vector3<f64> {
+        let gains = &self.gains;
         let mut vel_sp = Vector3::zeros();
         for i in 0..3 {
             vel_sp[i] = match (t.position[i], t.velocity[i]) {
@@ -120,9 +110,25 @@ impl PositionController {
             .climb_rate_max
             .map_or(gains.z_vel_max_up, |c| c.min(gains.z_vel_max_up));
         vel_sp.z = vel_sp.z.clamp(-gains.z_vel_max_down, up);
+        vel_sp
+    }
 
+    /// The attitude target (thrust in N) for mass `m` (kg), gravity `g`, largest thrust
+    /// `t_max` (N), after `dt` s.
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        &mut self,
+        p: &Vector3<f64>,
+        v: &Vector3<f64>,
+        t: &PositionTarget,
+        m: f64,
+        g: f64,
+        t_max: f64,
+        dt: f64,
+    ) -> AttitudeTarget {
+        let gains = self.gains;
         // Velocity PID -> acceleration setpoint.
-        let err = vel_sp - v;
+        let err = self.velocity_setpoint(p, t) - v;
         let accel_dot = match self.last_velocity {
             Some(prev) if dt > 0.0 => (v - prev) / dt,
             _ => Vector3::zeros(),
@@ -187,7 +193,7 @@ mod tests {
     use super::super::attitude::{AttitudeController, AttitudeGains};
     use super::*;
     use crate::autopilot::allocate;
-    use crate::plant::Plant;
+    use plant::Plant;
     use protocol::model::Wrench;
     use protocol::Airframe;
 

@@ -6,14 +6,15 @@
 //! - HIL_STATE_QUATERNION: the truth (what PX4 logs as ground truth).
 //!
 //! The magnetometer reads the Earth's field at PX4 SITL's default home (Zurich:
-//! [`crate::simulator::EARTH_FIELD_NED`], declination 4.1 deg east, inclination 63.4 deg down,
+//! [`plant::sensors::EARTH_FIELD_NED`], declination 4.1 deg east, inclination 63.4 deg down,
 //! 0.47 gauss), the barometer the standard atmosphere at the home's altitude plus the height.
 
-use crate::plant::disturbance::Rng;
-use crate::simulator::{pressure_hpa, Simulator};
+use crate::simulator::Simulator;
 use crate::Home;
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
+use plant::sensors::{pressure_hpa, GpsFix};
+use plant::Rng;
 use protocol::airframe::Axes;
 use protocol::frames;
 use protocol::Px4Sensors;
@@ -125,24 +126,25 @@ fn cm(x: f64) -> i16 {
     (x * 100.0).round().clamp(-32_767.0, 32_767.0) as i16
 }
 
-/// HIL_GPS: a 3D fix with 10 satellites at the true position and velocity plus the GPS noise.
+/// HIL_GPS: a 3D fix with 10 satellites from the simulator's receiver (the same fix GPS_RAW_INT
+/// reports: stuck or wrong as it is failed) plus the GPS noise.
 pub fn hil_gps(
-    sim: &Simulator,
+    fix: &GpsFix,
     home: &Home,
     p: &Px4Sensors,
     noise: &mut SensorNoise,
     time_us: u64,
 ) -> HIL_GPS_DATA {
-    let s = sim.truth();
-    let pos = frames::enu_to_ned(&s.position) + noise.vec(p.gps_position_noise);
-    let v = frames::enu_to_ned(&s.velocity) + noise.vec(p.gps_velocity_noise);
+    let pos = frames::enu_to_ned(&fix.position) + noise.vec(p.gps_position_noise);
+    let v = frames::enu_to_ned(&fix.velocity) + noise.vec(p.gps_velocity_noise);
     let (lat, lon, alt) = home.global_int(&pos);
+    let shift = frames::degrees_to_e7(fix.offset_degrees);
     let course = v.y.atan2(v.x).to_degrees().rem_euclid(360.0);
     let moving = v.xy().norm() > 0.05;
     HIL_GPS_DATA {
         time_usec: time_us,
-        lat,
-        lon,
+        lat: lat.saturating_add(shift),
+        lon: lon.saturating_add(shift),
         alt,
         eph: (p.gps_eph * 100.0).round().min(65_534.0) as u16,
         epv: (p.gps_epv * 100.0).round().min(65_534.0) as u16,
@@ -208,7 +210,7 @@ mod tests {
         let s = Settings::default();
         let mut sim = Simulator::new(&s);
         for _ in 0..10 {
-            sim.step(&Vector4::zeros(), 1e-3, &s);
+            sim.step(&Vector4::zeros(), 1e-3, &s.battery);
         }
         (sim, s)
     }
@@ -272,9 +274,10 @@ mod tests {
         );
         let gps: Vec<Vector3<f64>> = (0..n)
             .map(|_| {
-                let g = hil_gps(&sim, &home, &p, &mut noise, 0);
-                let (north, east) = home.local(g.lat as f64 * 1e-7, g.lon as f64 * 1e-7);
-                Vector3::new(north, east, -(g.alt as f64 * 1e-3 - home.altitude))
+                let g = hil_gps(&sim.gps().unwrap(), &home, &p, &mut noise, 0);
+                let (north, east) =
+                    home.local(frames::e7_to_degrees(g.lat), frames::e7_to_degrees(g.lon));
+                Vector3::new(north, east, home.altitude - frames::mm_to_metres(g.alt))
             })
             .collect();
         let g = std_of(&gps);
@@ -302,7 +305,12 @@ mod tests {
         assert_eq!(m.fields_updated.bits(), all);
         // At home's altitude the standard atmosphere, within the barometer's noise.
         assert!((m.abs_pressure as f64 - pressure_hpa(488.0)).abs() < 0.1);
-        sim.failures.baro = crate::failure::Fault::Off;
+        sim.inject(crate::failure::Injection {
+            unit: crate::failure::Unit::Sensor(plant::sensors::Sensor::Baro),
+            kind: crate::failure::Kind::Off,
+            instance: 0,
+        })
+        .unwrap();
         let m = hil_sensor(&sim, &home, &p, &mut noise, 0, all, true);
         assert_eq!(m.fields_updated.bits(), all & !bits::BARO);
     }
@@ -310,14 +318,17 @@ mod tests {
     #[test]
     fn gps_and_truth_agree_with_the_plant_in_ned() {
         let (mut sim, _) = at_rest();
-        sim.plant.ground = None;
+        sim.plant_mut().ground = None;
         // 10 m east, 20 m north, 5 m up, moving north at 2 m/s.
-        sim.plant.state.position = Vector3::new(10.0, 20.0, 5.0);
-        sim.plant.state.velocity = Vector3::new(0.0, 2.0, 0.0);
+        sim.plant_mut().state.position = Vector3::new(10.0, 20.0, 5.0);
+        sim.plant_mut().state.velocity = Vector3::new(0.0, 2.0, 0.0);
         let home = Home::default();
         let p = Px4Sensors::default();
-        let gps = hil_gps(&sim, &home, &p, &mut SensorNoise::new(1), 0);
-        let (north, east) = home.local(gps.lat as f64 * 1e-7, gps.lon as f64 * 1e-7);
+        let gps = hil_gps(&sim.gps().unwrap(), &home, &p, &mut SensorNoise::new(1), 0);
+        let (north, east) = home.local(
+            frames::e7_to_degrees(gps.lat),
+            frames::e7_to_degrees(gps.lon),
+        );
         assert!((north - 20.0).abs() < 0.02 && (east - 10.0).abs() < 0.02);
         assert_eq!(gps.alt, 493_000);
         assert_eq!((gps.vn, gps.ve, gps.vd), (200, 0, 0));
@@ -329,5 +340,52 @@ mod tests {
         // Facing east (ENU yaw 0) is NED yaw +90 deg: q = (cos 45, 0, 0, sin 45).
         let q = t.attitude_quaternion;
         assert!((q[0] - q[3]).abs() < 1e-6 && q[0] > 0.7, "{q:?}");
+    }
+
+    #[test]
+    fn a_stuck_or_wrong_gps_reaches_hil_gps() {
+        use crate::failure::{Injection, Kind, Unit};
+        use plant::sensors::Sensor;
+        let (mut sim, _) = at_rest();
+        let home = Home::default();
+        let p = Px4Sensors::default();
+        let gps =
+            |sim: &Simulator| hil_gps(&sim.gps().unwrap(), &home, &p, &mut SensorNoise::new(1), 0);
+        let fail = |sim: &mut Simulator, kind| {
+            let unit = Unit::Sensor(Sensor::Gps);
+            sim.inject(Injection {
+                unit,
+                kind,
+                instance: 0,
+            })
+            .unwrap();
+        };
+        let here = gps(&sim);
+        fail(&mut sim, Kind::Stuck);
+        sim.plant_mut().ground = None;
+        sim.plant_mut().state.position = Vector3::new(30.0, 40.0, 10.0);
+        assert_eq!(gps(&sim).lat, here.lat, "stuck where it was");
+        assert_eq!(gps(&sim).alt, here.alt);
+        fail(&mut sim, Kind::Ok);
+        let right = gps(&sim);
+        assert_ne!(
+            right.lat, here.lat,
+            "working again, it reads where the vehicle is"
+        );
+        fail(&mut sim, Kind::Wrong);
+        let wrong = gps(&sim);
+        // PX4's wrong GPS: 1 deg off in latitude and longitude, 100 m up, (+5, -8, +2) m/s
+        // (the same noise drawn for both).
+        assert_eq!(wrong.lat - right.lat, frames::degrees_to_e7(1.0));
+        assert_eq!(wrong.lon - right.lon, frames::degrees_to_e7(1.0));
+        assert_eq!(wrong.alt - right.alt, 100_000);
+        let dv = (
+            wrong.vn - right.vn,
+            wrong.ve - right.ve,
+            wrong.vd - right.vd,
+        );
+        assert_eq!(dv, (500, -800, 200));
+        fail(&mut sim, Kind::Off);
+        assert_eq!(sim.gps(), None, "off: no HIL_GPS at all");
     }
 }

@@ -185,20 +185,12 @@ impl Session {
         }
     }
 
-    /// The rotor-speed commands of the held motor commands (rad/s): `u w_max`, a motor the
-    /// simulator stopped (a scenario's motor failure) at 0.
+    /// The rotor-speed commands of the held motor commands (rad/s): `u w_max`. A motor's
+    /// failure is the flight stack's (PX4's failure injector and CA_FAILURE_MODE, on its side of
+    /// the link): the simulator flies what it is sent.
     pub fn rotor_commands(&self) -> Vector4<f64> {
         let w_max = self.settings.airframe.rotor_speed_max;
-        // A scenario's motor failure is the plant's: the motor stops whatever PX4 commands (PX4's
-        // own CA_FAILURE_MODE is on its side of the link).
-        let stopped = self.sim.failures.motors_off;
-        Vector4::from_fn(|i, _| {
-            if stopped & (1 << i) != 0 {
-                0.0
-            } else {
-                self.controls[i] * w_max
-            }
-        })
+        Vector4::from_fn(|i, _| self.controls[i] * w_max)
     }
 
     /// One IMU period of simulated time under the held motor commands (in steps of the physics
@@ -211,7 +203,7 @@ impl Session {
         let substeps = ((step as f64 * 1e-6 * hz).round() as u64).max(1);
         let dt = step as f64 * 1e-6 / substeps as f64;
         for _ in 0..substeps {
-            self.sim.step(&w, dt, &self.settings);
+            self.sim.step(&w, dt, &self.settings.battery);
         }
         self.time_us += step;
         self.messages_due()
@@ -249,9 +241,9 @@ impl Session {
             fields,
             self.controls.iter().all(|&u| u == 0.0),
         ))];
-        if gps && self.sim.failures.gps != crate::failure::Fault::Off {
+        if let Some(fix) = self.sim.gps().filter(|_| gps) {
             out.push(MavMessage::HIL_GPS(sensors::hil_gps(
-                &self.sim,
+                &fix,
                 &self.home,
                 &p,
                 &mut self.noise,
@@ -369,13 +361,10 @@ mod tests {
     }
 
     #[test]
-    fn motor_commands_map_to_rotor_speeds_linearly_and_a_stopped_motor_reads_zero() {
+    fn motor_commands_map_to_rotor_speeds_linearly() {
         let mut s = session();
         s.receive(&actuators(0.5, true)).unwrap();
         let w_max = Settings::default().airframe.rotor_speed_max;
         assert_eq!(s.rotor_commands(), Vector4::repeat(0.5 * w_max));
-        s.sim.failures.motors_off = 0b0100;
-        assert_eq!(s.rotor_commands()[2], 0.0);
-        assert_eq!(s.rotor_commands()[1], 0.5 * w_max);
     }
 }

@@ -79,8 +79,9 @@ mod tests {
         // +30 deg), read as 2 m north, 1 m east, 3 m up in NED and a NED yaw of 60 deg.
         let s = Settings::default();
         let mut sim = Simulator::new(&s);
-        sim.plant.state.position = Vector3::new(1.0, 2.0, 3.0);
-        sim.plant.state.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, 30f64.to_radians());
+        sim.plant_mut().state.position = Vector3::new(1.0, 2.0, 3.0);
+        sim.plant_mut().state.attitude =
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 30f64.to_radians());
         let m = frame(&sim, true, &s.battery, 2_500_000, true);
         let MavMessage::LOCAL_POSITION_NED(p) = &m[1] else {
             panic!("{m:?}")

@@ -195,8 +195,8 @@ fn position_of(
 ) -> Result<Vector3<f64>, MavMissionResult> {
     use MavMissionResult::*;
     let altitude = frame_kind(item.frame)?;
-    let lat = item.x as f64 * 1e-7;
-    let lon = item.y as f64 * 1e-7;
+    let lat = protocol::frames::e7_to_degrees(item.x);
+    let lon = protocol::frames::e7_to_degrees(item.y);
     if !(-90.0..=90.0).contains(&lat) {
         return Err(MAV_MISSION_INVALID_PARAM5_X);
     }
@@ -236,8 +236,8 @@ pub(crate) mod tests {
             param2: 0.5,
             param3: 0.0,
             param4: f32::NAN,
-            x: (lat * 1e7).round() as i32,
-            y: (lon * 1e7).round() as i32,
+            x: protocol::frames::degrees_to_e7(lat),
+            y: protocol::frames::degrees_to_e7(lon),
             z: up,
             seq,
             command: MavCmd::MAV_CMD_NAV_WAYPOINT,
@@ -275,7 +275,7 @@ pub(crate) mod tests {
         use MavMissionResult::*;
         let home = Home::default();
         let mut i = waypoint(0, 0.0, 0.0, 5.0);
-        i.x = 95 * 10_000_000;
+        i.x = protocol::frames::degrees_to_e7(95.0);
         assert_eq!(step_of(&i, &home), Err(MAV_MISSION_INVALID_PARAM5_X));
         let mut i = waypoint(0, 0.0, 0.0, 5.0);
         i.z = f32::NAN;

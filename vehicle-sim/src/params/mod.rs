@@ -8,6 +8,7 @@
 
 use crate::autopilot::{AttitudeGains, PositionGains};
 use crate::battery::BatterySettings;
+use protocol::model::Mixer;
 use protocol::Airframe;
 
 mod table;
@@ -108,7 +109,9 @@ pub struct Settings {
     /// The geofence and where a return goes.
     pub safety: Safety,
     /// Follow target (FLW_TGT_*).
-    pub follow: crate::vehicle::follow::FollowSettings,
+    pub follow: FollowSettings,
+    /// The land detector (LNDMC_*).
+    pub land: LandDetection,
 }
 
 impl Default for Settings {
@@ -123,7 +126,8 @@ impl Default for Settings {
             low_battery_action: 3.0,
             log_mode: 1.0,
             safety: Safety::default(),
-            follow: Default::default(),
+            follow: FollowSettings::default(),
+            land: LandDetection::default(),
         }
     }
 }
@@ -157,6 +161,106 @@ impl Default for Safety {
             rtl_type: 0.0,
             failure_injection: 1.0,
             motor_failure_mode: 0.0,
+        }
+    }
+}
+
+/// The follow parameters (PX4's names and defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FollowSettings {
+    /// FLW_TGT_HT: height above home (or the target), m.
+    pub height: f64,
+    /// FLW_TGT_DST: horizontal distance to the target, m.
+    pub distance: f64,
+    /// FLW_TGT_FA: angle from the target's course, deg (0 in front, 180 behind, 90 right).
+    pub angle_deg: f64,
+    /// FLW_TGT_ALT_M: 0 constant height above home, 1 above the ground (flat here: as 0),
+    /// 2 above the target.
+    pub altitude_mode: f64,
+    /// FLW_TGT_MAX_VEL: fastest motion around the target, m/s.
+    pub max_velocity: f64,
+    /// FLW_TGT_RS: 0.1 (responsive) to 1 (smooth): how much of a new report is not believed.
+    pub responsiveness: f64,
+}
+
+impl Default for FollowSettings {
+    fn default() -> Self {
+        Self {
+            height: 8.0,
+            distance: 8.0,
+            angle_deg: 180.0,
+            altitude_mode: 0.0,
+            max_velocity: 5.0,
+            responsiveness: 0.1,
+        }
+    }
+}
+
+/// The land detector's thresholds (PX4's `LNDMC_*` names and defaults; the rotation in rad/s
+/// here, deg/s as a parameter, as PX4's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LandDetection {
+    /// LNDMC_Z_VEL_MAX: largest vertical speed while landed, m/s.
+    pub z_vel_max: f64,
+    /// LNDMC_XY_VEL_MAX: largest horizontal speed while landed, m/s.
+    pub xy_vel_max: f64,
+    /// LNDMC_ROT_MAX: largest body rate about any axis while landed, rad/s.
+    pub rot_max: f64,
+    /// LNDMC_TRIG_TIME: how long every landed condition must hold, s.
+    pub trigger_time: f64,
+    /// LNDMC_LOW_T_THR: below this fraction of the weight the thrust is low.
+    pub low_thrust: f64,
+}
+
+impl Default for LandDetection {
+    fn default() -> Self {
+        Self {
+            z_vel_max: 0.25,
+            xy_vel_max: 1.5,
+            rot_max: 20f64.to_radians(),
+            trigger_time: 1.0,
+            low_thrust: 0.3,
+        }
+    }
+}
+
+/// The vehicle as the flight stack's loops model it: what a PX4 vehicle keeps in its own
+/// parameters (mass and thrust for the hover, the inertia for the rate loop, the rotors for the
+/// allocator). Built from the parameters (the `SIM_*` airframe values), never from the plant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleModel {
+    /// kg.
+    pub mass: f64,
+    /// m/s^2.
+    pub gravity: f64,
+    /// Principal moments of inertia, kg m^2 (FLU).
+    pub inertia: [f64; 3],
+    /// The largest total thrust, N.
+    pub max_thrust: f64,
+    /// The largest rotor speed, rad/s.
+    pub rotor_speed_max: f64,
+    /// The allocator's mixer (eqs. 5 and 7).
+    pub mixer: Mixer,
+}
+
+impl VehicleModel {
+    /// The weight, N.
+    pub fn weight(&self) -> f64 {
+        self.mass * self.gravity
+    }
+}
+
+impl Settings {
+    /// The model the flight stack flies with, from the parameters.
+    pub fn vehicle_model(&self) -> VehicleModel {
+        let a = &self.airframe;
+        VehicleModel {
+            mass: a.mass,
+            gravity: a.gravity,
+            inertia: a.inertia,
+            max_thrust: a.max_thrust(),
+            rotor_speed_max: a.rotor_speed_max,
+            mixer: Mixer::new(a),
         }
     }
 }

@@ -216,6 +216,11 @@ pub static PARAMS: &[ParamDef] = &[
         3000.0,
         deg | s | s.attitude.rate_max.z
     ),
+    param!("LNDMC_Z_VEL_MAX", 0.01, 10.0, |s| s.land.z_vel_max),
+    param!("LNDMC_XY_VEL_MAX", 0.01, 20.0, |s| s.land.xy_vel_max),
+    param!("LNDMC_ROT_MAX", 1.0, 360.0, deg | s | s.land.rot_max),
+    param!("LNDMC_TRIG_TIME", 0.1, 10.0, |s| s.land.trigger_time),
+    param!("LNDMC_LOW_T_THR", 0.05, 0.9, |s| s.land.low_thrust),
 ];
 
 /// Why a parameter write was refused.

@@ -10,6 +10,7 @@ use super::params::ParamRequest;
 use super::setpoints::Taken;
 use super::{io, Server};
 use mavlink::dialects::common::*;
+use protocol::frames;
 use protocol::link::Received;
 use protocol::mode::FlightMode;
 use protocol::setpoint::{self, BodySetpoint, PositionTarget, Setpoint, SetpointError};
@@ -124,7 +125,7 @@ impl FollowReport {
     /// Checks a FOLLOW_TARGET: a position that is none, or a non-finite altitude, is refused
     /// (the target keeps its last report).
     pub fn from_mavlink(m: &FOLLOW_TARGET_DATA) -> Result<FollowReport, String> {
-        let (lat, lon) = (m.lat as f64 * 1e-7, m.lon as f64 * 1e-7);
+        let (lat, lon) = (frames::e7_to_degrees(m.lat), frames::e7_to_degrees(m.lon));
         if !((-90.0..=90.0).contains(&lat) && (-180.0..=180.0).contains(&lon)) {
             return Err(format!("follow target at {lat}, {lon}: invalid"));
         }
@@ -160,15 +161,71 @@ pub enum Parsed {
 
 /// Parses one message for the vehicle `us`.
 pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
-    let for_us = |target_system: u8, request: Request| {
-        if us.is_our_system(target_system) {
-            Parsed::Request(request)
-        } else {
-            Parsed::Foreign
-        }
-    };
+    if let Some(parsed) = parse_setpoint(message, us) {
+        return parsed;
+    }
     match message {
+        MavMessage::COMMAND_LONG(m) => command(us, m.target_system, m.target_component, m.into()),
+        MavMessage::COMMAND_INT(m) => command(us, m.target_system, m.target_component, m.into()),
+        #[allow(deprecated)]
+        MavMessage::SET_MODE(m) => for_us(
+            us,
+            m.target_system,
+            Request::SetMode {
+                custom_mode: m.custom_mode,
+            },
+        ),
+        MavMessage::PARAM_REQUEST_LIST(m) => {
+            for_us(us, m.target_system, Request::Param(ParamRequest::List))
+        }
+        MavMessage::PARAM_REQUEST_READ(m) => for_us(us, m.target_system, Request::Param(m.into())),
+        MavMessage::PARAM_SET(m) => for_us(us, m.target_system, Request::Param(m.into())),
+        MavMessage::TIMESYNC(m) if m.tc1 == 0 => Parsed::Request(Request::TimeSync { ts1: m.ts1 }),
+        MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
+            for_us(us, m.target_system, Request::Ftp(Box::new(m.clone())))
+        }
+        MavMessage::LOGGING_ACK(m) => addressed(
+            us,
+            m.target_system,
+            m.target_component,
+            Request::LoggingAck(m.sequence),
+        ),
+        MavMessage::MANUAL_CONTROL(m) => match sticks_from_mavlink(m) {
+            Ok(s) => for_us(us, m.target, Request::ManualControl(s)),
+            Err(e) => for_us(us, m.target, Request::Rejected("MANUAL_CONTROL", e)),
+        },
+        // FOLLOW_TARGET has no target fields: heard from any peer, as PX4 hears it.
+        MavMessage::FOLLOW_TARGET(m) => match FollowReport::from_mavlink(m) {
+            Ok(r) => Parsed::Request(Request::FollowTarget(r)),
+            Err(e) => Parsed::Request(Request::Rejected("FOLLOW_TARGET", e)),
+        },
+        _ => {
+            if let Some((request, system, component)) = MissionRequest::parse(message) {
+                addressed(us, system, component, Request::Mission(request))
+            } else if let Some((request, system, component)) = LogRequest::parse(message) {
+                addressed(us, system, component, Request::Log(request))
+            } else {
+                Parsed::Ignored
+            }
+        }
+    }
+}
+
+/// `request` when `target_system` is ours (or 0), else foreign.
+fn for_us(us: Identity, target_system: u8, request: Request) -> Parsed {
+    if us.is_our_system(target_system) {
+        Parsed::Request(request)
+    } else {
+        Parsed::Foreign
+    }
+}
+
+/// The setpoint messages (attitude, rotor speeds, position), each checked into a request; `None`
+/// for any other message.
+fn parse_setpoint(message: &MavMessage, us: Identity) -> Option<Parsed> {
+    Some(match message {
         MavMessage::SET_ATTITUDE_TARGET(m) => for_us(
+            us,
             m.target_system,
             Request::Setpoint(
                 "SET_ATTITUDE_TARGET",
@@ -191,51 +248,10 @@ pub fn parse(message: &MavMessage, us: Identity) -> Parsed {
                 }
                 Err(e) => Request::Setpoint(SET_POSITION_TARGET, stamp, Err(e)),
             };
-            for_us(m.target_system, request)
+            for_us(us, m.target_system, request)
         }
-        MavMessage::COMMAND_LONG(m) => command(us, m.target_system, m.target_component, m.into()),
-        MavMessage::COMMAND_INT(m) => command(us, m.target_system, m.target_component, m.into()),
-        #[allow(deprecated)]
-        MavMessage::SET_MODE(m) => for_us(
-            m.target_system,
-            Request::SetMode {
-                custom_mode: m.custom_mode,
-            },
-        ),
-        MavMessage::PARAM_REQUEST_LIST(m) => {
-            for_us(m.target_system, Request::Param(ParamRequest::List))
-        }
-        MavMessage::PARAM_REQUEST_READ(m) => for_us(m.target_system, Request::Param(m.into())),
-        MavMessage::PARAM_SET(m) => for_us(m.target_system, Request::Param(m.into())),
-        MavMessage::TIMESYNC(m) if m.tc1 == 0 => Parsed::Request(Request::TimeSync { ts1: m.ts1 }),
-        MavMessage::FILE_TRANSFER_PROTOCOL(m) => {
-            for_us(m.target_system, Request::Ftp(Box::new(m.clone())))
-        }
-        MavMessage::LOGGING_ACK(m) => addressed(
-            us,
-            m.target_system,
-            m.target_component,
-            Request::LoggingAck(m.sequence),
-        ),
-        MavMessage::MANUAL_CONTROL(m) => match sticks_from_mavlink(m) {
-            Ok(s) => for_us(m.target, Request::ManualControl(s)),
-            Err(e) => for_us(m.target, Request::Rejected("MANUAL_CONTROL", e)),
-        },
-        // FOLLOW_TARGET has no target fields: heard from any peer, as PX4 hears it.
-        MavMessage::FOLLOW_TARGET(m) => match FollowReport::from_mavlink(m) {
-            Ok(r) => Parsed::Request(Request::FollowTarget(r)),
-            Err(e) => Parsed::Request(Request::Rejected("FOLLOW_TARGET", e)),
-        },
-        _ => {
-            if let Some((request, system, component)) = MissionRequest::parse(message) {
-                addressed(us, system, component, Request::Mission(request))
-            } else if let Some((request, system, component)) = LogRequest::parse(message) {
-                addressed(us, system, component, Request::Log(request))
-            } else {
-                Parsed::Ignored
-            }
-        }
-    }
+        _ => return None,
+    })
 }
 
 fn command(us: Identity, target_system: u8, target_component: u8, raw: RawCommand) -> Parsed {

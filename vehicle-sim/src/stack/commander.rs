@@ -1,12 +1,12 @@
 //! The commander (PX4's commander): the mode and arming state, the preconditions of each, the
-//! land detector (fed by the ground contact) with the landed disarm, and the offboard setpoint
-//! in force. It knows no other part: what it needs of them (a mission uploaded, descending to
+//! landed state the land detector reports with the landed disarm, and the offboard setpoint in
+//! force. It knows no other part: what it needs of them (a mission uploaded, descending to
 //! land) comes in as arguments, and what it refuses comes back as a [`Refusal`] for the
 //! COMMAND_ACK and a STATUSTEXT.
 
+use super::land_detector::Change;
 use super::{text, Event, Refusal};
 use crate::params::Settings;
-use crate::plant::Contact;
 use mavlink::dialects::common::MavSeverity;
 use protocol::mode::FlightMode;
 use protocol::setpoint::Setpoint;
@@ -196,35 +196,29 @@ impl Commander {
         Ok(alt)
     }
 
-    /// The land detector, fed the ground contact of a step ending at `now` (s): lift-off,
-    /// touchdown, a hard impact (reported, and disarmed), and the disarm after landing
-    /// (COM_DISARM_LAND) once the vehicle has flown and is `landing` (descending to land, as
-    /// the navigator says). `true` when it disarmed.
-    pub fn on_contact(
+    /// What the land detector found at a step ending at `now` (s): lift-off, touchdown, a hard
+    /// impact (reported, and disarmed), and the disarm after landing (COM_DISARM_LAND) once the
+    /// vehicle has flown and is `landing` (descending to land, as the navigator says). `true`
+    /// when it disarmed.
+    pub fn on_land(
         &mut self,
-        contact: Contact,
+        change: Change,
         now: f64,
         landing: bool,
         settings: &Settings,
         events: &mut Vec<Event>,
     ) -> bool {
         let mut disarmed = false;
-        match contact {
-            Contact::Airborne => {
-                if self.landed {
-                    tracing::debug!("lift-off at t = {now:.3} s");
-                }
+        match change {
+            Change::LiftOff => {
+                tracing::debug!("lift-off at t = {now:.3} s");
                 self.landed = false;
-                if self.armed {
-                    self.flown_since_arming = true;
-                }
             }
-            Contact::Resting => self.landed = true,
-            Contact::Touchdown { speed } => {
+            Change::Touchdown => {
                 self.landed = true;
-                tracing::info!("touchdown at {speed:.2} m/s");
+                tracing::info!("landed at t = {now:.3} s");
             }
-            Contact::Impact { speed } => {
+            Change::Impact { speed } => {
                 self.landed = true;
                 text(
                     events,
@@ -236,6 +230,10 @@ impl Commander {
                     disarmed = true;
                 }
             }
+            Change::None => {}
+        }
+        if !self.landed && self.armed {
+            self.flown_since_arming = true;
         }
         if self.landed && self.armed && self.flown_since_arming && landing {
             let since = *self.touchdown_time.get_or_insert(now);
@@ -314,23 +312,23 @@ mod tests {
         let mut c = Commander::default();
         let mut ev = Vec::new();
         c.arm(0.0, None, &s, &mut ev).unwrap();
-        // Landing on the ground before any flight: stays armed.
-        assert!(!c.on_contact(Contact::Resting, 5.0, true, &s, &mut ev));
+        // Landed before any flight: stays armed.
+        assert!(!c.on_land(Change::None, 5.0, true, &s, &mut ev));
         assert!(c.armed());
         assert!(c.disarm(false, &mut ev).is_ok_and(|now| now));
         c.arm(6.0, None, &s, &mut ev).unwrap();
-        c.on_contact(Contact::Airborne, 7.0, false, &s, &mut ev);
+        c.on_land(Change::LiftOff, 7.0, false, &s, &mut ev);
         assert!(c.flying());
         assert!(c.disarm(false, &mut ev).is_err(), "no disarm in the air");
-        c.on_contact(Contact::Touchdown { speed: 0.5 }, 8.0, true, &s, &mut ev);
+        c.on_land(Change::Touchdown, 8.0, true, &s, &mut ev);
         assert!(c.armed(), "not yet: COM_DISARM_LAND");
         let later = 8.0 + s.navigation.disarm_after_land;
-        assert!(c.on_contact(Contact::Resting, later, true, &s, &mut ev));
+        assert!(c.on_land(Change::None, later, true, &s, &mut ev));
         assert!(!c.armed());
         c.arm(20.0, None, &s, &mut ev).unwrap();
-        c.on_contact(Contact::Airborne, 21.0, false, &s, &mut ev);
+        c.on_land(Change::LiftOff, 21.0, false, &s, &mut ev);
         ev.clear();
-        assert!(c.on_contact(Contact::Impact { speed: 9.0 }, 22.0, false, &s, &mut ev));
+        assert!(c.on_land(Change::Impact { speed: 9.0 }, 22.0, false, &s, &mut ev));
         assert!(ev.iter().any(
             |e| matches!(e, Event::Text(MavSeverity::MAV_SEVERITY_CRITICAL, t) if t.contains("impact"))
         ));

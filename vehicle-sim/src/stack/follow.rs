@@ -9,6 +9,7 @@
 //! Angles here are PX4's: from north, clockwise (NED); positions are ENU like the rest.
 
 use crate::autopilot::PositionTarget;
+use crate::params::FollowSettings;
 use nalgebra::Vector3;
 use std::f64::consts::PI;
 
@@ -18,37 +19,6 @@ pub const STALE_AFTER: f64 = 3.0;
 const COURSE_DEADZONE: f64 = 0.3;
 /// Closer than this the heading is kept (PX4's minimum distance for yaw control), m.
 const YAW_MIN_DISTANCE: f64 = 1.0;
-
-/// The follow parameters (PX4's names and defaults).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FollowSettings {
-    /// FLW_TGT_HT: height above home (or the target), m.
-    pub height: f64,
-    /// FLW_TGT_DST: horizontal distance to the target, m.
-    pub distance: f64,
-    /// FLW_TGT_FA: angle from the target's course, deg (0 in front, 180 behind, 90 right).
-    pub angle_deg: f64,
-    /// FLW_TGT_ALT_M: 0 constant height above home, 1 above the ground (flat here: as 0),
-    /// 2 above the target.
-    pub altitude_mode: f64,
-    /// FLW_TGT_MAX_VEL: fastest motion around the target, m/s.
-    pub max_velocity: f64,
-    /// FLW_TGT_RS: 0.1 (responsive) to 1 (smooth): how much of a new report is not believed.
-    pub responsiveness: f64,
-}
-
-impl Default for FollowSettings {
-    fn default() -> Self {
-        Self {
-            height: 8.0,
-            distance: 8.0,
-            angle_deg: 180.0,
-            altitude_mode: 0.0,
-            max_velocity: 5.0,
-            responsiveness: 0.1,
-        }
-    }
-}
 
 /// One report of the target: where it is (ENU, m from home) and how it moves (ENU, m/s).
 #[derive(Debug, Clone, Copy, PartialEq)]

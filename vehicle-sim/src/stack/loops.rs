@@ -4,11 +4,11 @@
 
 use crate::autopilot::PositionTarget;
 use crate::autopilot::{allocate, AttitudeController, AttitudeTarget, PositionController};
-use crate::params::Settings;
-use nalgebra::{Vector3, Vector4};
-use protocol::model::{Mixer, Wrench};
+use crate::params::{Settings, VehicleModel};
+use nalgebra::{UnitQuaternion, Vector3, Vector4};
+use protocol::model::Wrench;
 use protocol::setpoint::{AttitudeSetpoint, RotorSetpoint};
-use protocol::{Airframe, VehicleState};
+use protocol::VehicleState;
 
 /// What the loops fly this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,9 +30,9 @@ pub enum Demand {
 pub struct Loops {
     attitude: AttitudeController,
     position: PositionController,
-    /// The airframe the loops are tuned for (mass, thrust, inertia), and its mixer.
-    airframe: Airframe,
-    mixer: Mixer,
+    /// The vehicle the loops are tuned for (mass, thrust, inertia, the mixer), from the
+    /// parameters.
+    model: VehicleModel,
     rotor_command: Vector4<f64>,
     attitude_target: Option<AttitudeTarget>,
     /// What the position loop flew at the last step (`None`: it did not run).
@@ -40,25 +40,35 @@ pub struct Loops {
 }
 
 impl Loops {
-    /// Loops with `settings`' gains, for its airframe.
+    /// Loops with `settings`' gains, for the vehicle its parameters model.
     pub fn new(settings: &Settings) -> Self {
         Self {
             attitude: AttitudeController::new(settings.attitude),
             position: PositionController::new(settings.position),
-            mixer: Mixer::new(&settings.airframe),
-            airframe: settings.airframe.clone(),
+            model: settings.vehicle_model(),
             rotor_command: Vector4::zeros(),
             attitude_target: None,
             position_target: None,
         }
     }
 
-    /// Takes changed gains and airframe (after a parameter write).
+    /// Takes changed gains and vehicle model (after a parameter write).
     pub fn apply(&mut self, settings: &Settings) {
         self.attitude.gains = settings.attitude;
         self.position.gains = settings.position;
-        self.mixer = Mixer::new(&settings.airframe);
-        self.airframe = settings.airframe.clone();
+        self.model = settings.vehicle_model();
+    }
+
+    /// The weight the model carries, N.
+    pub fn weight(&self) -> f64 {
+        self.model.weight()
+    }
+
+    /// The lift of the last rotor command at `attitude`: its thrust through the model's mixer,
+    /// along the world's up, N.
+    pub fn lift(&self, attitude: &UnitQuaternion<f64>) -> f64 {
+        let thrust = self.model.mixer.forward(&self.rotor_command).thrust;
+        thrust * (attitude * Vector3::z()).z
     }
 
     /// Clears the integrators.
@@ -96,7 +106,7 @@ impl Loops {
     }
 
     fn idle(&self, settings: &Settings) -> Vector4<f64> {
-        Vector4::repeat(settings.navigation.idle_fraction * self.airframe.rotor_speed_max)
+        Vector4::repeat(settings.navigation.idle_fraction * self.model.rotor_speed_max)
     }
 
     /// One step of `dt` s: `demand` flown on the estimate `s`, `landed` as the land detector
@@ -110,8 +120,8 @@ impl Loops {
         settings: &Settings,
         dt: f64,
     ) -> Vector4<f64> {
-        let a = &self.airframe;
-        let (m, g, t_max) = (a.mass, a.gravity, a.max_thrust());
+        let a = &self.model;
+        let (m, g, t_max) = (a.mass, a.gravity, a.max_thrust);
         self.position_target = None;
         let target = match demand {
             Demand::Rotors(r) => {
@@ -135,16 +145,16 @@ impl Loops {
             }
         };
         self.attitude_target = Some(target);
-        let inertia = Vector3::from(self.airframe.inertia);
+        let inertia = Vector3::from(self.model.inertia);
         let torque = self
             .attitude
             .update(&s.attitude, &s.body_rates, &inertia, &target, dt);
-        if landed && target.thrust < self.airframe.weight() {
+        if landed && target.thrust < self.model.weight() {
             // Still on the ground: keep the integrators from winding up against it.
             self.reset();
         }
         allocate(
-            &self.mixer,
+            &self.model.mixer,
             &Wrench {
                 thrust: target.thrust,
                 torque,

@@ -5,10 +5,12 @@
 //!
 //! | part | PX4's | owns |
 //! |---|---|---|
-//! | [`commander::Commander`] | commander, land detector | mode, arming, landed, the offboard setpoint |
+//! | [`commander::Commander`] | commander | mode, arming, landed, the offboard setpoint |
+//! | [`land_detector::LandDetector`] | land detector | landed or flying, from the measurements |
 //! | [`navigator::Navigator`] | navigator, flight tasks | the point held, mission, RTL, orbit, follow, sticks |
 //! | [`failsafe::Failsafe`] | failsafe | what was acted on: geofence breach, battery level |
 //! | [`loops::Loops`] | mc_pos_control, mc_att_control, allocator | the controllers' integrators, what they flew |
+//! | [`MotorFailures`] | commander's failure injector | the motors failed, and their ESC telemetry |
 //!
 //! [`FlightStack`] composes them: it asks each part, and makes the mode changes they ask for.
 //! No I/O and no clock: time is the measurements' (simulated time).
@@ -16,6 +18,7 @@
 pub mod commander;
 pub mod failsafe;
 pub mod follow;
+pub mod land_detector;
 pub mod loops;
 pub mod manual;
 pub mod navigator;
@@ -25,11 +28,12 @@ pub use navigator::{OrbitRequest, Reposition};
 
 use crate::autopilot::{AttitudeTarget, PositionTarget};
 use crate::battery::Charge;
+use crate::failure::{Injection, MotorFailures, Unsupported};
 use crate::mission::Mission;
 use crate::params::Settings;
-use crate::plant::Contact;
 use commander::{Commander, ModeInputs};
 use failsafe::{Action, Failsafe};
+use land_detector::{LandDetector, Sample};
 use loops::{Demand, Loops};
 use mavlink::dialects::common::{MavLandedState, MavSeverity};
 use nalgebra::{Vector3, Vector4};
@@ -76,11 +80,8 @@ pub struct Measurements {
     pub now: f64,
     /// The estimate of the state (ENU, FLU).
     pub state: VehicleState,
-    /// An injected sensor failure the preflight checks see.
+    /// A sensor the simulator reports failed (off or stuck), which the preflight checks see.
     pub failed_sensor: Option<&'static str>,
-    /// Motors failed off that the allocator stops (bit `i`: motor `i + 1`), as
-    /// CA_FAILURE_MODE lets a failure act.
-    pub stopped_motors: u8,
 }
 
 /// What every part may read: the measurements, the commander's state, the settings.
@@ -107,6 +108,8 @@ pub struct FlightStack {
     navigator: Navigator,
     failsafe: Failsafe,
     loops: Loops,
+    land: LandDetector,
+    motors: MotorFailures,
     events: Vec<Event>,
 }
 
@@ -118,6 +121,8 @@ impl FlightStack {
             navigator: Navigator::new(settings),
             failsafe: Failsafe::default(),
             loops: Loops::new(settings),
+            land: LandDetector::default(),
+            motors: MotorFailures::default(),
             events: Vec::new(),
         }
     }
@@ -196,8 +201,9 @@ impl FlightStack {
         if !armed {
             self.loops.disarmed();
         }
+        let stopped = self.motors.stopped(settings.safety.motor_failure_mode);
         for i in 0..4 {
-            if m.stopped_motors & (1 << i) != 0 {
+            if stopped & (1 << i) != 0 {
                 cmd[i] = 0.0;
             }
         }
@@ -226,19 +232,30 @@ impl FlightStack {
         target.map_or(Demand::GroundIdle, Demand::Position)
     }
 
-    /// After the physics step: the land detector on the step's ground `contact`, and the
-    /// battery failsafe on its `charge` (`percent` remaining). `m` is measured after the step.
+    /// After the physics step: the land detector on the measurements `m` (taken after the
+    /// step) and the thrust commanded, and the battery failsafe on its `charge` (`percent`
+    /// remaining).
     pub fn after_step(
         &mut self,
-        contact: Contact,
         m: &Measurements,
         (charge, percent): (Charge, f64),
         settings: &Settings,
     ) {
-        let landing = self.navigator.landing(self.commander.mode());
-        let disarmed =
-            self.commander
-                .on_contact(contact, m.now, landing, settings, &mut self.events);
+        let mode = self.commander.mode();
+        let down = |t: PositionTarget| t.velocity[2].is_some_and(|v| v < 0.0);
+        let sample = Sample {
+            state: &m.state,
+            lift: self.loops.lift(&m.state.attitude),
+            weight: self.loops.weight(),
+            descending: self.navigator.landing(mode)
+                || self.loops.position_target().is_some_and(down),
+        };
+        let impact = settings.simulation.hard_impact_speed;
+        let change = self.land.update(sample, &settings.land, impact);
+        let landing = self.navigator.landing(mode);
+        let disarmed = self
+            .commander
+            .on_land(change, m.now, landing, settings, &mut self.events);
         if disarmed {
             self.loops.set_rotor_command(Vector4::zeros());
         }
@@ -252,6 +269,16 @@ impl FlightStack {
     /// A STATUSTEXT from outside the stack (failure injection).
     pub fn say(&mut self, severity: MavSeverity, words: impl Into<String>) {
         text(&mut self.events, severity, words);
+    }
+
+    /// A motor's failure, injected as PX4's commander takes it ([`MotorFailures::inject`]).
+    pub fn inject_motor_failure(&mut self, i: Injection) -> Result<String, Unsupported> {
+        self.motors.inject(i)
+    }
+
+    /// The motors' failures in force.
+    pub fn motor_failures(&self) -> &MotorFailures {
+        &self.motors
     }
 
     /// Accepts a validated setpoint at `now` (s); the caller checked the target system.

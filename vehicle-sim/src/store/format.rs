@@ -6,6 +6,7 @@ use super::StoreError;
 use crate::home::is_global;
 use mavlink::dialects::common::{MavCmd, MavFrame, MavMissionType, MISSION_ITEM_INT_DATA};
 use num_traits::FromPrimitive;
+use protocol::frames;
 
 /// The first line of a QGC WPL 110 file.
 pub const WPL_HEADER: &str = "QGC WPL 110";
@@ -45,12 +46,26 @@ pub fn parse_params(file: &str, text: &str) -> Result<Vec<(String, f64, usize)>,
     Ok(out)
 }
 
-/// MISSION_ITEM_INT's x and y scale: 1e7 per degree in a global frame, 1e4 per metre otherwise.
-fn scale(frame: MavFrame) -> f64 {
+/// MISSION_ITEM_INT's scale of x and y in a local frame: 1e4 per metre (in a global frame they
+/// are degrees x 1e7, converted by `protocol::frames`).
+const LOCAL_SCALE: f64 = 1e4;
+
+/// MISSION_ITEM_INT's x or y as the file writes it: degrees, or metres in a local frame.
+fn to_text(frame: MavFrame, v: i32) -> f64 {
     if is_global(frame) {
-        1e7
+        frames::e7_to_degrees(v)
     } else {
-        1e4
+        f64::from(v) / LOCAL_SCALE
+    }
+}
+
+/// The file's degrees (or metres) as MISSION_ITEM_INT's x or y; `None` beyond an `i32`.
+fn from_text(frame: MavFrame, v: f64) -> Option<i32> {
+    if is_global(frame) {
+        frames::degrees_to_e7_checked(v)
+    } else {
+        let x = (v * LOCAL_SCALE).round();
+        (x.is_finite() && x.abs() <= f64::from(i32::MAX)).then_some(x as i32)
     }
 }
 
@@ -58,7 +73,6 @@ fn scale(frame: MavFrame) -> f64 {
 pub fn plan_text(items: &[MISSION_ITEM_INT_DATA]) -> String {
     let mut s = format!("{WPL_HEADER}\n");
     for it in items {
-        let k = scale(it.frame);
         s.push_str(&format!(
             "{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{:.7}\t{:.7}\t{}\t{}\n",
             it.seq,
@@ -69,8 +83,8 @@ pub fn plan_text(items: &[MISSION_ITEM_INT_DATA]) -> String {
             it.param2,
             it.param3,
             it.param4,
-            f64::from(it.x) / k,
-            f64::from(it.y) / k,
+            to_text(it.frame, it.x),
+            to_text(it.frame, it.y),
             it.z,
             it.autocontinue
         ));
@@ -112,14 +126,8 @@ pub fn parse_plan(
             .ok_or_else(|| at(format!("field 3: no MAV_FRAME {}", f[2])))?;
         let command =
             MavCmd::from_f64(num(3)?).ok_or_else(|| at(format!("field 4: no MAV_CMD {}", f[3])))?;
-        let k = scale(frame);
         let int = |v: f64, field: usize| -> Result<i32, StoreError> {
-            let x = (v * k).round();
-            if x.is_finite() && x.abs() <= f64::from(i32::MAX) {
-                Ok(x as i32)
-            } else {
-                Err(at(format!("field {field}: {v} is out of range")))
-            }
+            from_text(frame, v).ok_or_else(|| at(format!("field {field}: {v} is out of range")))
         };
         items.push(MISSION_ITEM_INT_DATA {
             param1: num(4)? as f32,

@@ -143,7 +143,7 @@ fn local_position(s: &Snapshot, f: &mut dyn Fields) {
         yaw_ned(&m.attitude),
     );
     // The acceleration: what the accelerometer reads, rotated to the world, less gravity.
-    let g = v.sim.plant.airframe.gravity;
+    let g = v.sim.airframe().gravity;
     let a = frames::enu_to_ned(&(m.attitude * v.specific_force() - Vector3::z() * g));
     f.f32("ax", a.x);
     f.f32("ay", a.y);
@@ -163,7 +163,7 @@ fn local_position(s: &Snapshot, f: &mut dyn Fields) {
 }
 
 fn local_position_groundtruth(s: &Snapshot, f: &mut dyn Fields) {
-    let st = &s.vehicle.sim.plant.state;
+    let st = s.vehicle.sim.truth();
     local(
         f,
         s.t_us(),
@@ -225,7 +225,7 @@ fn attitude(s: &Snapshot, f: &mut dyn Fields) {
 
 /// Collective thrust along body z (FRD: up is negative), normalised by the airframe's maximum.
 fn thrust_body(v: &Vehicle, thrust_n: f64) -> [f64; 3] {
-    [0.0, 0.0, -thrust_n / v.sim.plant.airframe.max_thrust()]
+    [0.0, 0.0, -thrust_n / v.sim.airframe().max_thrust()]
 }
 
 fn attitude_setpoint(s: &Snapshot, f: &mut dyn Fields) {
@@ -270,7 +270,7 @@ fn rates_setpoint(s: &Snapshot, f: &mut dyn Fields) {
 /// The rotors' commands, normalised (0..1 of the maximum rotor speed); NaN for the 8 PX4
 /// motors a quadrotor lacks.
 fn motors(v: &Vehicle) -> [f64; 12] {
-    let w = v.rotor_command() / v.sim.plant.airframe.rotor_speed_max;
+    let w = v.rotor_command() / v.sim.airframe().rotor_speed_max;
     let mut c = [f64::NAN; 12];
     c[..4].copy_from_slice(w.as_slice());
     c

@@ -4,16 +4,17 @@
 //! (time is the plant's simulated time), so the same inputs give bit-identical results.
 //!
 //! Each step the stack reads only the simulator's measurements and gives it rotor commands;
-//! the simulator steps the physics and reports the ground contact and the battery back.
+//! the simulator steps the physics, and the stack reads its measurements and the battery back.
 
 use crate::battery::Battery;
-use crate::failure::{Failures, Injection};
+use crate::failure::{Injection, MotorFailures, Unit};
 use crate::mission::Mission;
 use crate::params::Settings;
 use crate::simulator::Simulator;
 use crate::stack::{FlightStack, Measurements};
 use mavlink::dialects::common::{MavLandedState, MavSeverity};
 use nalgebra::{Vector3, Vector4};
+use plant::sensors::Faults;
 use protocol::mode::FlightMode;
 use protocol::setpoint::Setpoint;
 use protocol::VehicleState;
@@ -50,42 +51,44 @@ impl Vehicle {
 
     /// What the stack reads now.
     fn measurements(&self) -> Measurements {
-        let f = &self.sim.failures;
         Measurements {
             now: self.sim.time(),
             state: self.sim.measured(),
-            failed_sensor: f.failed_sensor(),
-            stopped_motors: f.stopped_motors(self.settings.safety.motor_failure_mode),
+            failed_sensor: self.sim.faults().unhealthy().map(|s| s.name()),
         }
     }
 
     /// One physics step of `dt` seconds: the stack's failsafes and loops on the measurements,
-    /// the simulator under its commands, then the land detector and the battery failsafe.
+    /// the simulator under its commands, then the land detector and the battery failsafe on the
+    /// measurements after it.
     pub fn step(&mut self, dt: f64) {
         let m = self.measurements();
         let cmd = self.stack.update(&m, &self.settings, dt);
-        let contact = self.sim.step(&cmd, dt, &self.settings);
+        self.sim.step(&cmd, dt, &self.settings.battery);
         let b = self.sim.battery();
         let battery = (
             b.charge(&self.settings.battery),
             b.remaining(&self.settings.battery) * 100.0,
         );
         let after = self.measurements();
-        self.stack
-            .after_step(contact, &after, battery, &self.settings);
+        self.stack.after_step(&after, battery, &self.settings);
     }
 
-    /// MAV_CMD_INJECT_FAILURE (PX4 SITL's failure injection, [`crate::failure`]): DENIED while
-    /// SYS_FAILURE_EN is 0; what PX4 does not support is UNSUPPORTED (the `Err(None)`). Returns
-    /// PX4's words for it.
+    /// A failure injection (PX4 SITL's, [`crate::failure`]): DENIED while SYS_FAILURE_EN is 0;
+    /// the motors go to the stack's failure injector, the sensors and the battery to the
+    /// simulator; what PX4 does not support is UNSUPPORTED (the `Err(None)`). Returns PX4's
+    /// words for it.
     pub fn inject_failure(&mut self, i: Injection) -> Result<String, Option<Refusal>> {
         if self.settings.safety.failure_injection < 0.5 {
             return Err(Some(Refusal::Denied(
                 "Failure injection disabled: SYS_FAILURE_EN 0".into(),
             )));
         }
-        let now = self.sim.reading();
-        let said = self.sim.failures.inject(i, now).map_err(|_| None)?;
+        let said = match i.unit {
+            Unit::Motor => self.stack.inject_motor_failure(i),
+            _ => self.sim.inject(i),
+        }
+        .map_err(|_| None)?;
         self.stack
             .say(MavSeverity::MAV_SEVERITY_WARNING, said.clone());
         Ok(said)
@@ -103,9 +106,13 @@ impl Vehicle {
     pub fn time(&self) -> f64 {
         self.sim.time()
     }
-    /// What is failed.
-    pub fn failures(&self) -> &Failures {
-        &self.sim.failures
+    /// What is failed of the sensors (the simulator's).
+    pub fn sensor_faults(&self) -> &Faults {
+        self.sim.faults()
+    }
+    /// What is failed of the motors (the stack's failure injector).
+    pub fn motor_failures(&self) -> &MotorFailures {
+        self.stack.motor_failures()
     }
     /// The battery's state.
     pub fn battery(&self) -> &Battery {

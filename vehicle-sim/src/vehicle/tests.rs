@@ -2,7 +2,9 @@
 //! PX4 SITL sees it.
 
 use super::*;
+use crate::failure::{Injection, Kind, Unit};
 use crate::geofence::Geofence;
+use plant::sensors::Sensor;
 use protocol::setpoint::{AttitudeSetpoint, PositionSetpoint, RotorSetpoint};
 
 fn run(v: &mut Vehicle, seconds: f64) {
@@ -16,7 +18,7 @@ fn disarmed_on_the_ground_stays_put() {
     let mut v = Vehicle::new(Settings::default());
     run(&mut v, 1.0);
     assert!(v.landed() && !v.armed());
-    assert_eq!(v.sim.plant.state.position, Vector3::zeros());
+    assert_eq!(v.sim.truth().position, Vector3::zeros());
     assert_eq!(v.mode(), FlightMode::Loiter);
 }
 
@@ -29,7 +31,7 @@ fn offboard_needs_live_setpoints_and_falls_back_to_loiter() {
     ));
     v.arm().unwrap();
     let hover = Setpoint::Rotors(RotorSetpoint {
-        normalized: [v.sim.plant.airframe.hover_rotor_speed() * 1.05 / 1000.0; 4],
+        normalized: [v.sim.airframe().hover_rotor_speed() * 1.05 / 1000.0; 4],
     });
     v.accept_setpoint(hover);
     v.set_mode(FlightMode::Offboard).unwrap();
@@ -49,12 +51,12 @@ fn offboard_needs_live_setpoints_and_falls_back_to_loiter() {
     assert!(ev
         .iter()
         .any(|e| matches!(e, Event::Text(_, t) if t.contains("LOITER"))));
-    let z = v.sim.plant.state.position.z;
+    let z = v.sim.truth().position.z;
     run(&mut v, 3.0);
     assert!(
-        (v.sim.plant.state.position.z - z).abs() < 0.3,
+        (v.sim.truth().position.z - z).abs() < 0.3,
         "holds, no fall: {} vs {z}",
-        v.sim.plant.state.position.z
+        v.sim.truth().position.z
     );
 }
 
@@ -67,9 +69,9 @@ fn takeoff_loiter_land_disarm() {
     run(&mut v, 6.0);
     assert_eq!(v.mode(), FlightMode::Loiter);
     assert!(
-        (v.sim.plant.state.position.z - 2.5).abs() < 0.15,
+        (v.sim.truth().position.z - 2.5).abs() < 0.15,
         "{}",
-        v.sim.plant.state.position.z
+        v.sim.truth().position.z
     );
     assert!(v.disarm(false).is_err(), "no disarm in the air");
     v.set_mode(FlightMode::Land).unwrap();
@@ -78,7 +80,7 @@ fn takeoff_loiter_land_disarm() {
     run(&mut v, 4.0);
     assert!(v.landed());
     assert!(!v.armed(), "disarmed after touchdown");
-    assert!(v.sim.plant.state.position.z == 0.0);
+    assert!(v.sim.truth().position.z == 0.0);
 }
 
 #[test]
@@ -91,17 +93,17 @@ fn sihs_plant_takes_off_and_holds_its_altitude() {
     v.arm().unwrap();
     v.takeoff(None).unwrap();
     run(&mut v, 8.0);
-    let p = v.sim.plant.state.position;
+    let p = v.sim.truth().position;
     assert_eq!(v.mode(), FlightMode::Loiter);
     assert!((p.z - 2.5).abs() < 0.15 && p.xy().norm() < 0.05, "{p}");
-    assert!(v.sim.plant.state.body_rates.norm() < 0.01);
+    assert!(v.sim.truth().body_rates.norm() < 0.01);
 }
 
 #[test]
 fn attitude_setpoint_at_hover_thrust_hovers() {
     let mut v = Vehicle::new(Settings::default());
     v.arm().unwrap();
-    let thrust = v.sim.plant.airframe.weight() / v.sim.plant.airframe.max_thrust();
+    let thrust = v.sim.airframe().weight() / v.sim.airframe().max_thrust();
     let sp = |t: f64| {
         Setpoint::Attitude(AttitudeSetpoint {
             attitude: Some(nalgebra::UnitQuaternion::identity()),
@@ -116,17 +118,17 @@ fn attitude_setpoint_at_hover_thrust_hovers() {
         run(&mut v, 0.01);
     }
     assert!(!v.landed());
-    let vz = v.sim.plant.state.velocity.z;
+    let vz = v.sim.truth().velocity.z;
     assert!(vz > 0.5, "climbing {vz}");
     for _ in 0..100 {
         v.accept_setpoint(sp(thrust));
         run(&mut v, 0.01);
     }
     assert!(
-        (v.sim.plant.state.velocity.z - vz).abs() < 0.01,
+        (v.sim.truth().velocity.z - vz).abs() < 0.01,
         "thrust = weight: no more acceleration"
     );
-    assert!(v.sim.plant.state.tilt() < 1e-3);
+    assert!(v.sim.truth().tilt() < 1e-3);
 }
 
 #[test]
@@ -157,7 +159,7 @@ fn a_drop_is_reported_and_disarms() {
     run(&mut v, 2.0);
     let ev = v.drain_events();
     assert!(ev.iter().any(|e| matches!(e, Event::Text(MavSeverity::MAV_SEVERITY_CRITICAL, t) if t.contains("impact"))), "{ev:?}");
-    assert_eq!(v.sim.plant.state.position.z, 0.0);
+    assert_eq!(v.sim.truth().position.z, 0.0);
 }
 
 fn hovering() -> Vehicle {
@@ -182,9 +184,9 @@ fn reposition_flies_to_the_point_at_most_at_its_speed_and_turns_to_the_heading()
     let mut fastest: f64 = 0.0;
     for _ in 0..15 {
         run(&mut v, 1.0);
-        fastest = fastest.max(v.sim.plant.state.velocity.xy().norm());
+        fastest = fastest.max(v.sim.truth().velocity.xy().norm());
     }
-    let p = v.sim.plant.state.position;
+    let p = v.sim.truth().position;
     assert!(
         (p - nalgebra::Vector3::new(-6.0, 8.0, 5.0)).norm() < 0.1,
         "{p}"
@@ -194,7 +196,7 @@ fn reposition_flies_to_the_point_at_most_at_its_speed_and_turns_to_the_heading()
         fastest > 1.8 && fastest < 2.3,
         "2 m/s (sampled each second): {fastest}"
     );
-    let yaw = v.sim.plant.state.euler().z;
+    let yaw = v.sim.truth().euler().z;
     assert!(
         (yaw - std::f64::consts::FRAC_PI_2).abs() < 0.02,
         "facing north: {yaw}"
@@ -203,7 +205,7 @@ fn reposition_flies_to_the_point_at_most_at_its_speed_and_turns_to_the_heading()
     // HOLD selected again (MAVSDK does before each goto) keeps the point.
     v.set_mode(FlightMode::Loiter).unwrap();
     run(&mut v, 1.0);
-    assert!((v.sim.plant.state.position - p).norm() < 0.05);
+    assert!((v.sim.truth().position - p).norm() < 0.05);
     // Only an altitude: the point held stays, the height changes.
     let only_up = Reposition {
         east_north: None,
@@ -213,7 +215,7 @@ fn reposition_flies_to_the_point_at_most_at_its_speed_and_turns_to_the_heading()
     };
     v.reposition(only_up).unwrap();
     run(&mut v, 8.0);
-    let q = v.sim.plant.state.position;
+    let q = v.sim.truth().position;
     assert!(
         (q - nalgebra::Vector3::new(-6.0, 8.0, 3.0)).norm() < 0.1,
         "{q}"
@@ -234,7 +236,7 @@ fn a_disarmed_vehicle_enters_hold_and_keeps_no_reposition_point() {
     assert_eq!(v.mode(), FlightMode::Loiter);
     v.arm().unwrap();
     run(&mut v, 3.0);
-    let p = v.sim.plant.state.position;
+    let p = v.sim.truth().position;
     assert!(
         p.norm() < 0.01,
         "armed in HOLD on the ground, it stays: {p}"
@@ -268,7 +270,7 @@ fn orbit_circles_the_centre_clockwise_at_its_radius_and_speed_facing_it() {
     let mut angle_before = None;
     for _ in 0..20 {
         run(&mut v, 0.25);
-        let s = v.sim.plant.state;
+        let s = *v.sim.truth();
         let (dx, dy) = (s.position.x - 3.0, s.position.y);
         let d = dx.hypot(dy);
         assert!((d - 5.0).abs() < 0.3, "on the circle: {d}");
@@ -322,22 +324,22 @@ fn follow_target_keeps_behind_a_walking_target_at_its_distance_and_height() {
         t = v.time();
     }
     let target_north = 10.0 + 1.5 * (t - start);
-    let p = v.sim.plant.state.position;
+    let p = v.sim.truth().position;
     assert!(
         (target_north - p.y - 8.0).abs() < 0.5,
         "8 m behind: {p} vs {target_north}"
     );
     assert!(p.x.abs() < 0.5 && (p.z - 8.0).abs() < 0.3, "{p}");
-    let yaw = v.sim.plant.state.euler().z;
+    let yaw = v.sim.truth().euler().z;
     assert!(
         (yaw - std::f64::consts::FRAC_PI_2).abs() < 0.1,
         "facing it (north): {yaw}"
     );
     // Reports stop: after 3 s the target is lost and the vehicle holds.
     run(&mut v, 5.0);
-    let held = v.sim.plant.state.position;
+    let held = v.sim.truth().position;
     run(&mut v, 3.0);
-    assert!((v.sim.plant.state.position - held).norm() < 0.3);
+    assert!((v.sim.truth().position - held).norm() < 0.3);
     assert_eq!(v.mode(), FlightMode::FollowTarget);
 }
 
@@ -346,8 +348,8 @@ fn posctl_flies_the_sticks_and_holds_where_they_centre() {
     use crate::vehicle::manual::Sticks;
     let mut v = hovering();
     v.set_mode(FlightMode::Position).unwrap();
-    let yaw = v.sim.plant.state.euler().z;
-    let start = v.sim.plant.state.position;
+    let yaw = v.sim.truth().euler().z;
+    let start = v.sim.truth().position;
     let centred = Sticks {
         x: 0.0,
         y: 0.0,
@@ -364,9 +366,9 @@ fn posctl_flies_the_sticks_and_holds_where_they_centre() {
     // 0.1) / 0.9 = 0.444, then the expo: 0.4 x 0.444 + 0.6 x 0.444^3 = 0.230 of 10 m/s),
     // built as an acceleration against the drag (time constant 1.7 s): 2.1 m/s at 4 s.
     sticks(&mut v, Sticks { x: 0.5, ..centred }, 4.0);
-    let moved = v.sim.plant.state.position - start;
+    let moved = v.sim.truth().position - start;
     let along = moved.x * yaw.cos() + moved.y * yaw.sin();
-    let speed = v.sim.plant.state.velocity.xy().norm();
+    let speed = v.sim.truth().velocity.xy().norm();
     assert!(
         along > 5.0 && (speed - 2.30).abs() < 0.3,
         "{moved} at {speed} m/s"
@@ -374,17 +376,17 @@ fn posctl_flies_the_sticks_and_holds_where_they_centre() {
     assert!((moved.z).abs() < 0.3, "the height held: {moved}");
     // Centred: it stops and holds.
     sticks(&mut v, centred, 4.0);
-    let stopped = v.sim.plant.state.position;
+    let stopped = v.sim.truth().position;
     sticks(&mut v, centred, 2.0);
-    assert!((v.sim.plant.state.position - stopped).norm() < 0.2);
+    assert!((v.sim.truth().position - stopped).norm() < 0.2);
     // Full throttle climbs at MPC_Z_VEL_MAX_UP; sticks lost (none for 0.5 s): hold.
     sticks(&mut v, Sticks { z: 1.0, ..centred }, 3.0);
-    assert!((v.sim.plant.state.velocity.z - v.settings.position.z_vel_max_up).abs() < 0.3);
+    assert!((v.sim.truth().velocity.z - v.settings.position.z_vel_max_up).abs() < 0.3);
     run(&mut v, 4.0);
     assert!(
-        v.sim.plant.state.velocity.norm() < 0.2,
+        v.sim.truth().velocity.norm() < 0.2,
         "{}",
-        v.sim.plant.state.velocity
+        v.sim.truth().velocity
     );
 }
 
@@ -422,7 +424,7 @@ fn a_breach_holds_by_default_with_px4s_words_once() {
     v.drain_events();
     fly_east(&mut v, 8.0);
     assert_eq!(v.mode(), FlightMode::Loiter, "GF_ACTION 2: HOLD");
-    let x = v.sim.plant.state.position.x;
+    let x = v.sim.truth().position.x;
     assert!(
         (x - 8.0).abs() < 1.0,
         "holding where it crossed the fence: {x}"
@@ -445,7 +447,7 @@ fn gf_action_return_lands_at_the_closest_rally_point_and_none_ignores_the_fence(
     fly_east(&mut v, 8.0);
     assert_eq!(v.mode(), FlightMode::ReturnToLaunch);
     run(&mut v, 40.0);
-    let p = v.sim.plant.state.position;
+    let p = v.sim.truth().position;
     assert!(v.landed(), "landed");
     assert!(
         (p.x - 12.0).hypot(p.y - 3.0) < 1.0,
@@ -457,33 +459,39 @@ fn gf_action_return_lands_at_the_closest_rally_point_and_none_ignores_the_fence(
     v.stack.set_geofence(Geofence::square(8.0));
     fly_east(&mut v, 8.0);
     assert_eq!(v.mode(), FlightMode::Offboard, "GF_ACTION 0: nothing");
-    assert!(v.sim.plant.state.position.x > 12.0);
+    assert!(v.sim.truth().position.x > 12.0);
 }
 
-fn injection(unit: f32, kind: f32, instance: f32) -> crate::failure::Injection {
-    crate::failure::Injection::from_params([unit, kind, instance]).unwrap()
+fn injection(unit: Unit, kind: Kind, instance: u8) -> Injection {
+    Injection {
+        unit,
+        kind,
+        instance,
+    }
 }
 
 #[test]
 fn a_motor_off_stops_only_under_ca_failure_mode_as_px4() {
     // PX4 SITL: CA_FAILURE_MODE 0 (its default) acknowledges the failure and flies on.
     let mut v = hovering_with(Settings::default());
-    v.inject_failure(injection(101.0, 1.0, 1.0)).unwrap();
+    v.inject_failure(injection(Unit::Motor, Kind::Off, 1))
+        .unwrap();
     run(&mut v, 3.0);
-    assert!((v.sim.plant.state.position.z - 2.5).abs() < 0.2 && v.armed());
+    assert!((v.sim.truth().position.z - 2.5).abs() < 0.2 && v.armed());
     // With the allocator acting on failures the motor stops: a quadrotor falls.
     v.settings.safety.motor_failure_mode = 1.0;
     run(&mut v, 0.01);
     assert_eq!(v.rotor_command()[0], 0.0);
     run(&mut v, 3.0);
     assert!(
-        v.landed() || v.sim.plant.state.position.z < 1.0,
+        v.landed() || v.sim.truth().position.z < 1.0,
         "{}",
-        v.sim.plant.state.position
+        v.sim.truth().position
     );
     // OK brings it back.
-    v.inject_failure(injection(101.0, 0.0, 0.0)).unwrap();
-    assert_eq!(v.sim.failures.stopped_motors(1.0), 0);
+    v.inject_failure(injection(Unit::Motor, Kind::Ok, 0))
+        .unwrap();
+    assert_eq!(v.motor_failures().stopped(1.0), 0);
 }
 
 #[test]
@@ -491,7 +499,8 @@ fn an_empty_battery_lands_at_the_emergency_level_as_px4_sitl() {
     // COM_LOW_BAT_ACT 3 (SITL's default): emergency => land.
     let mut v = hovering_with(Settings::default());
     assert_eq!(v.settings.low_battery_action, 3.0);
-    v.inject_failure(injection(100.0, 1.0, 0.0)).unwrap();
+    v.inject_failure(injection(Unit::Battery, Kind::Off, 0))
+        .unwrap();
     run(&mut v, 0.1);
     assert_eq!(v.mode(), FlightMode::Land);
     assert!(v
@@ -506,14 +515,19 @@ fn failure_injection_is_denied_when_disabled_and_a_failed_sensor_blocks_arming()
     settings.safety.failure_injection = 0.0;
     let mut v = Vehicle::new(settings);
     assert!(matches!(
-        v.inject_failure(injection(4.0, 1.0, 0.0)),
+        v.inject_failure(injection(Unit::Sensor(Sensor::Gps), Kind::Off, 0)),
         Err(Some(Refusal::Denied(_)))
     ));
-    assert_eq!(v.sim.failures, crate::failure::Failures::default());
+    assert_eq!(*v.sensor_faults(), plant::sensors::Faults::default());
     v.settings.safety.failure_injection = 1.0;
-    assert_eq!(v.inject_failure(injection(3.0, 4.0, 0.0)), Err(None));
-    v.inject_failure(injection(0.0, 2.0, 0.0)).unwrap();
+    assert_eq!(
+        v.inject_failure(injection(Unit::Sensor(Sensor::Baro), Kind::Wrong, 0)),
+        Err(None)
+    );
+    v.inject_failure(injection(Unit::Sensor(Sensor::Gyro), Kind::Stuck, 0))
+        .unwrap();
     assert!(matches!(v.arm(), Err(Refusal::NotNow(t)) if t.contains("gyro")));
-    v.inject_failure(injection(0.0, 0.0, 0.0)).unwrap();
+    v.inject_failure(injection(Unit::Sensor(Sensor::Gyro), Kind::Ok, 0))
+        .unwrap();
     v.arm().unwrap();
 }

@@ -82,8 +82,8 @@ mod tests {
         MISSION_ITEM_INT_DATA {
             command,
             frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
-            x: (lat * 1e7).round() as i32,
-            y: (lon * 1e7).round() as i32,
+            x: protocol::frames::degrees_to_e7(lat),
+            y: protocol::frames::degrees_to_e7(lon),
             z: 10.0,
             param1,
             ..Default::default()

@@ -168,8 +168,8 @@ impl Builder {
             }
             MavMessage::HOME_POSITION(h) => {
                 let home = Home {
-                    latitude: h.latitude as f64 * 1e-7,
-                    longitude: h.longitude as f64 * 1e-7,
+                    latitude: protocol::frames::e7_to_degrees(h.latitude),
+                    longitude: protocol::frames::e7_to_degrees(h.longitude),
                     altitude: h.altitude as f64 * 1e-3,
                 };
                 placed = v.home != Some(home);
@@ -178,8 +178,8 @@ impl Builder {
             MavMessage::GLOBAL_POSITION_INT(g) if v.home.is_none() => {
                 if let Some((n, e, d)) = v.last_local {
                     let here = Home {
-                        latitude: g.lat as f64 * 1e-7,
-                        longitude: g.lon as f64 * 1e-7,
+                        latitude: protocol::frames::e7_to_degrees(g.lat),
+                        longitude: protocol::frames::e7_to_degrees(g.lon),
                         altitude: g.alt as f64 * 1e-3,
                     };
                     let (lat, lon) = here.geodetic(-n, -e);
@@ -481,9 +481,9 @@ mod tests {
         );
         rec(&mut log, 1, 1, 1, &local(0, 0.0));
         let hp = MavMessage::HOME_POSITION(HOME_POSITION_DATA {
-            latitude: (home.latitude * 1e7).round() as i32,
-            longitude: (home.longitude * 1e7).round() as i32,
-            altitude: (home.altitude * 1e3) as i32,
+            latitude: protocol::frames::degrees_to_e7(home.latitude),
+            longitude: protocol::frames::degrees_to_e7(home.longitude),
+            altitude: protocol::frames::metres_to_mm(home.altitude),
             ..Default::default()
         });
         rec(&mut log, 2, 1, 1, &hp);
@@ -498,8 +498,8 @@ mod tests {
             seq: 0,
             command: MavCmd::MAV_CMD_NAV_WAYPOINT,
             frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
-            x: (lat * 1e7).round() as i32,
-            y: (lon * 1e7).round() as i32,
+            x: protocol::frames::degrees_to_e7(lat),
+            y: protocol::frames::degrees_to_e7(lon),
             z: 5.0,
             ..Default::default()
         });

@@ -3,6 +3,7 @@
 //! COMMAND_ACK (then the requested message, then the reason of a refusal).
 
 mod execute;
+pub mod failure;
 pub mod parse;
 
 pub use parse::RawCommand;

@@ -63,7 +63,7 @@ const NAN_AS_INT: [i32; 2] = [0x7ff8_0000; 2];
 
 /// COMMAND_INT's x, y in degrees, unless they say "ignore".
 fn degrees(xy: [i32; 2]) -> Option<[f64; 2]> {
-    (xy != XY_IGNORED).then_some(xy.map(|v| v as f64 * 1e-7))
+    (xy != XY_IGNORED).then_some(xy.map(protocol::frames::e7_to_degrees))
 }
 
 impl From<&COMMAND_INT_DATA> for RawCommand {
@@ -240,9 +240,9 @@ impl Command {
         Ok(match c.id {
             MavCmd::MAV_CMD_DO_REPOSITION => parse_reposition(c)?,
             MavCmd::MAV_CMD_DO_ORBIT => parse_orbit(c)?,
-            MavCmd::MAV_CMD_INJECT_FAILURE => {
-                Command::InjectFailure(Injection::from_params([p[0], p[1], p[2]]).map_err(denied)?)
-            }
+            MavCmd::MAV_CMD_INJECT_FAILURE => Command::InjectFailure(
+                super::failure::injection([p[0], p[1], p[2]]).map_err(denied)?,
+            ),
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => match p[0] {
                 1.0 => Command::Arm,
                 0.0 => Command::Disarm {
@@ -542,7 +542,10 @@ mod tests {
                 radius: Some(5.0),
                 velocity: Some(2.0),
                 yaw_behaviour: Some(0),
-                latitude_longitude: Some([473_977_421.0 * 1e-7, 85_455_941.0 * 1e-7]),
+                latitude_longitude: Some([
+                    protocol::frames::e7_to_degrees(473_977_421),
+                    protocol::frames::e7_to_degrees(85_455_941),
+                ]),
                 altitude_amsl: Some(492.0),
             })
         );

@@ -22,7 +22,7 @@ pub(super) fn orbit_execution_status(c: &Context) -> Option<MavMessage> {
             frame: MavFrame::MAV_FRAME_GLOBAL,
             x,
             y,
-            z: z as f32 / 1e3,
+            z: frames::mm_to_metres(z) as f32,
         },
     ))
 }

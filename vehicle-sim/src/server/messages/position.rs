@@ -68,7 +68,7 @@ pub(super) fn global_position_int(c: &Context) -> MavMessage {
         lat,
         lon,
         alt,
-        relative_alt: (-p.z * 1e3).round() as i32,
+        relative_alt: frames::metres_to_mm(-p.z),
         vx: cm_s(v.x),
         vy: cm_s(v.y),
         vz: cm_s(v.z),
@@ -78,7 +78,7 @@ pub(super) fn global_position_int(c: &Context) -> MavMessage {
 
 pub(super) fn attitude_target(c: &Context) -> MavMessage {
     let v = c.vehicle;
-    let t_max = v.sim.plant.airframe.max_thrust();
+    let t_max = v.sim.airframe().max_thrust();
     let (q, rates, thrust, mask) = match v.attitude_target() {
         Some(t) => {
             let mut mask = AttitudeTargetTypemask::empty();
@@ -114,10 +114,11 @@ pub(super) fn attitude_target(c: &Context) -> MavMessage {
 }
 
 pub(super) fn home_position(c: &Context) -> MavMessage {
+    let home = c.home.origin_int();
     MavMessage::HOME_POSITION(HOME_POSITION_DATA {
-        latitude: (c.home.latitude * 1e7).round() as i32,
-        longitude: (c.home.longitude * 1e7).round() as i32,
-        altitude: (c.home.altitude * 1e3).round() as i32,
+        latitude: home.0,
+        longitude: home.1,
+        altitude: home.2,
         x: 0.0,
         y: 0.0,
         z: 0.0,
@@ -132,5 +133,5 @@ pub(super) fn home_position(c: &Context) -> MavMessage {
 /// PX4's convention: pose in LOCAL_NED, twist (velocity, rates) in BODY_FRD.
 pub(super) fn odometry(c: &Context) -> MavMessage {
     let v = c.vehicle;
-    MavMessage::ODOMETRY(v.measured().to_odometry())
+    MavMessage::ODOMETRY(protocol::state::to_odometry(&v.measured()))
 }

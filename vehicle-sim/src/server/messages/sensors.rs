@@ -2,37 +2,31 @@
 
 use super::position::centidegrees;
 use super::Context;
-use crate::failure::Fault;
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
+use plant::sensors::{pressure_hpa, Fault};
 use protocol::frames;
 
-/// A simulated GPS: a steady 3D fix with 12 satellites, at the vehicle's true position (the
-/// same latitude, longitude and altitude as GLOBAL_POSITION_INT).
+/// A simulated GPS: a steady 3D fix with 12 satellites from the simulator's receiver
+/// ([`crate::simulator::Simulator::gps`]: the same fix HIL_GPS carries to PX4), with its
+/// failures: off (no fix, no position: MAVLink's "no GPS"), stuck, or wrong.
 pub(super) fn gps_raw_int(c: &Context) -> MavMessage {
-    let (mut v, (mut lat, mut lon, mut alt)) = (c.velocity_ned(), c.global_int());
-    let mut fix = (GpsFixType::GPS_FIX_TYPE_3D_FIX, 12);
-    match c.vehicle.failures().gps {
-        Fault::Ok => {}
-        // No receiver: no fix, no position (PX4 stops publishing; MAVLink's "no GPS").
-        Fault::Off => {
-            (v, lat, lon, alt) = (Vector3::zeros(), 0, 0, 0);
-            fix = (GpsFixType::GPS_FIX_TYPE_NO_GPS, 0);
+    let (v, (lat, lon, alt), fix) = match c.vehicle.sim.gps() {
+        Some(g) => {
+            let (lat, lon, alt) = c.home.global_int(&frames::enu_to_ned(&g.position));
+            let shift = frames::degrees_to_e7(g.offset_degrees);
+            (
+                frames::enu_to_ned(&g.velocity),
+                (lat.saturating_add(shift), lon.saturating_add(shift), alt),
+                (GpsFixType::GPS_FIX_TYPE_3D_FIX, 12),
+            )
         }
-        // The fix it had when it stuck.
-        Fault::Stuck(r) => {
-            v = frames::enu_to_ned(&r.state.velocity);
-            let p = frames::enu_to_ned(&r.state.position);
-            (lat, lon, alt) = c.global_int_at(&p);
-        }
-        // PX4's SimulatorMavlink: +1 deg latitude and longitude, +100 m, velocity (+5, -8, +2).
-        Fault::Wrong => {
-            lat = lat.saturating_add(10_000_000);
-            lon = lon.saturating_add(10_000_000);
-            alt = alt.saturating_add(100_000);
-            v += Vector3::new(5.0, -8.0, 2.0);
-        }
-    }
+        None => (
+            Vector3::zeros(),
+            (0, 0, 0),
+            (GpsFixType::GPS_FIX_TYPE_NO_GPS, 0),
+        ),
+    };
     MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
         time_usec: c.time_us(),
         lat,
@@ -54,7 +48,7 @@ pub(super) fn gps_raw_int(c: &Context) -> MavMessage {
 }
 
 pub(super) fn highres_imu(c: &Context) -> MavMessage {
-    let f = c.vehicle.failures();
+    let f = c.vehicle.sensor_faults();
     // Each sensor reads now, or what it read when it stuck; one that is off reads nothing
     // (zeros, and its bits cleared from fields_updated).
     let imu = c.vehicle.sim.imu();
@@ -62,9 +56,7 @@ pub(super) fn highres_imu(c: &Context) -> MavMessage {
     let rates = imu.gyro.unwrap_or_default();
     let mag = imu.mag.unwrap_or_default();
     let alt = c.home.altitude + imu.baro_height.unwrap_or(0.0);
-    let pressure = imu
-        .baro_height
-        .map_or(0.0, |_| crate::simulator::pressure_hpa(alt));
+    let pressure = imu.baro_height.map_or(0.0, |_| pressure_hpa(alt));
     let mut updated = 0x1fff_u16;
     for (fault, bits) in [
         (f.accel, 0x7),

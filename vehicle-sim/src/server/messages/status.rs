@@ -43,7 +43,7 @@ pub(super) fn sys_status(c: &Context) -> MavMessage {
         | S::MAV_SYS_STATUS_SENSOR_BATTERY
         | S::MAV_SYS_STATUS_PREARM_CHECK;
     // An injected sensor failure (off or stuck) is unhealthy, as PX4's sensor checks say.
-    let f = &c.vehicle.failures();
+    let f = c.vehicle.sensor_faults();
     let mut health = sensors;
     for (fault, bit) in [
         (f.gyro, S::MAV_SYS_STATUS_SENSOR_3D_GYRO),
@@ -56,7 +56,7 @@ pub(super) fn sys_status(c: &Context) -> MavMessage {
             health.remove(bit);
         }
     }
-    if f.battery_empty {
+    if c.vehicle.sim.battery_empty() {
         health.remove(S::MAV_SYS_STATUS_SENSOR_BATTERY);
     }
     MavMessage::SYS_STATUS(SYS_STATUS_DATA {
@@ -148,8 +148,8 @@ pub(super) fn extended_sys_state(c: &Context) -> MavMessage {
 }
 
 pub(super) fn esc_status(c: &Context) -> MavMessage {
-    let w = c.vehicle.sim.plant.state.rotor_speeds;
-    let f = &c.vehicle.failures();
+    let w = c.vehicle.sim.truth().rotor_speeds;
+    let f = c.vehicle.motor_failures();
     let (mut rpm, mut voltage, mut current) = ([0; 4], [16.2; 4], [0.0; 4]);
     for i in 0..4 {
         rpm[i] = rad_s_to_rpm(w[i]);

@@ -10,6 +10,7 @@
 
 use crate::home::is_global;
 use mavlink::dialects::common::{MavMissionResult, MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA};
+use protocol::frames;
 
 /// MISSION_ITEM -> MISSION_ITEM_INT, or the MISSION_ACK error that ends the upload at once: a
 /// latitude or longitude that is NaN, infinite or off the Earth in a global frame
@@ -19,7 +20,7 @@ pub fn item_int(m: &MISSION_ITEM_DATA) -> Result<MISSION_ITEM_INT_DATA, MavMissi
     let (x, y) = if is_global(m.frame) {
         let degrees = |v: f32, limit: f32, err| {
             if v.is_finite() && v.abs() <= limit {
-                Ok((v as f64 * 1e7).round() as i32)
+                Ok(frames::degrees_to_e7(v as f64))
             } else {
                 Err(err)
             }
@@ -61,7 +62,10 @@ pub fn item_int(m: &MISSION_ITEM_DATA) -> Result<MISSION_ITEM_INT_DATA, MavMissi
 /// MISSION_ITEM_INT -> MISSION_ITEM, for a partner downloading with MISSION_REQUEST.
 pub fn item_float(m: &MISSION_ITEM_INT_DATA) -> MISSION_ITEM_DATA {
     let (x, y) = if is_global(m.frame) {
-        ((m.x as f64 * 1e-7) as f32, (m.y as f64 * 1e-7) as f32)
+        (
+            frames::e7_to_degrees(m.x) as f32,
+            frames::e7_to_degrees(m.y) as f32,
+        )
     } else {
         (m.x as f32, m.y as f32)
     };

@@ -5,10 +5,10 @@
 //! weight. Touching down faster than `hard_impact_speed` is reported as an impact, and the
 //! vehicle stops there all the same.
 
-use super::state::State;
+use crate::model::Mixer;
+use crate::state::State;
+use crate::Airframe;
 use nalgebra::{UnitQuaternion, Vector3};
-use protocol::model::Mixer;
-use protocol::Airframe;
 
 /// What happened at the ground during one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,8 +80,8 @@ impl Ground {
 
 #[cfg(test)]
 mod tests {
-    use super::super::Plant;
     use super::*;
+    use crate::Plant;
     use nalgebra::Vector4;
 
     #[test]

@@ -12,16 +12,16 @@
 //! ```
 //! World frame ENU, body frame FLU, "+" layout (reading note 3); the airframe may instead put
 //! the rotors in PX4's X and make thrust linear in the command (SIH's plant: `b w_max w` for
-//! `b w^2` in (5) and (7); see [`protocol::model::Mixer`]), and add SIH's angular drag
+//! `b w^2` in (5) and (7); see [`crate::model::Mixer`]), and add SIH's angular drag
 //! `-c_w Omega`. The attitude is integrated as a
 //! unit quaternion so the model has no singularity at theta = +-90 deg. The pieces the control
 //! laws share — `W` of (2), the gyroscopic torque (6), the mixer (5)/(7) — live in
-//! [`protocol::model`].
+//! [`crate::model`].
 
-use super::state::{Derivative, State};
+use crate::model::{gyroscopic_torque, wrench, Wrench};
+use crate::state::{Derivative, State};
+use crate::Airframe;
 use nalgebra::{Quaternion, Vector3, Vector4};
-use protocol::model::{gyroscopic_torque, wrench, Wrench};
-use protocol::Airframe;
 
 /// Eqs. (1)-(7): the state derivative under rotor-speed commands `w_cmd` (rad/s, already
 /// clamped to `[0, w_max]`) in the air velocity `wind` (m/s, ENU: the steady wind plus gusts;
@@ -124,8 +124,8 @@ pub(crate) fn derivative_from(
 
 #[cfg(test)]
 mod tests {
-    use super::super::Plant;
     use super::*;
+    use crate::Plant;
     use nalgebra::UnitQuaternion;
 
     fn table1() -> Airframe {

@@ -10,10 +10,10 @@
 //!   stationary standard deviation is `sigma` and its autocorrelation `exp(-|t| / tau)`. It starts
 //!   from a draw of the stationary distribution. Gusts add to the steady wind, which acts through
 //!   the linear drag of eq. (3).
-//! - [`Sensors`]: additive white noise on the measured state ([`SensorNoise`]).
+//! - [`StateNoise`]: additive (optionally correlated) noise on the measured state ([`SensorNoise`]).
 
+use crate::{Airframe, SensorNoise, VehicleState};
 use nalgebra::{UnitQuaternion, Vector3};
-use protocol::{Airframe, SensorNoise, VehicleState};
 
 /// A small, fast, seeded pseudo-random generator (xoshiro256++).
 #[derive(Debug, Clone, PartialEq)]
@@ -122,15 +122,15 @@ impl Gusts {
 
 /// The measurement of the state: the truth plus [`SensorNoise`], seeded.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Sensors {
+pub struct StateNoise {
     rng: Rng,
     /// The correlated errors of position (m), velocity (m/s) and attitude (rad, a body
     /// rotation vector) in force, once drawn.
     errors: Option<[Vector3<f64>; 3]>,
 }
 
-impl Sensors {
-    /// Sensors drawing from `seed`.
+impl StateNoise {
+    /// The noise drawn from `seed`.
     pub fn new(seed: u64) -> Self {
         Self {
             rng: Rng::new(seed, SENSOR_STREAM),
@@ -225,7 +225,7 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(
-            Sensors::new(1).measure(&truth, &a.sensor_noise, 1e-3),
+            StateNoise::new(1).measure(&truth, &a.sensor_noise, 1e-3),
             truth
         );
     }
@@ -240,7 +240,7 @@ mod tests {
             correlation_time: 0.0,
         };
         let truth = VehicleState::default();
-        let mut s = Sensors::new(5);
+        let mut s = StateNoise::new(5);
         let ms: Vec<VehicleState> = (0..50_000)
             .map(|_| s.measure(&truth, &noise, 1e-3))
             .collect();
@@ -264,7 +264,7 @@ mod tests {
             correlation_time: 0.5,
         };
         let truth = VehicleState::default();
-        let mut s = Sensors::new(9);
+        let mut s = StateNoise::new(9);
         let dt = 0.01;
         let ms: Vec<VehicleState> = (0..200_000)
             .map(|_| s.measure(&truth, &noise, dt))

@@ -1,6 +1,6 @@
 //! Fixed-step fourth-order Runge-Kutta with quaternion renormalisation.
 
-use super::state::{Derivative, State};
+use crate::state::{Derivative, State};
 
 /// One classical RK4 step of length `h` (s) of `x' = f(x)`. The attitude quaternion is
 /// renormalised at the end of the step, so it stays a unit quaternion (no gimbal lock, no

@@ -1,28 +1,13 @@
-//! The quadrotor plant of the paper (Section 2, eqs. 1-7) as pure functions: no I/O, no clock.
-//!
-//! - [`state`]: the state (position, velocity, attitude, body rates, rotor speeds) and its
-//!   derivative.
-//! - [`dynamics`]: eqs. (1)-(7), `derivative(state, rotor commands, airframe)`, built on the
-//!   shared model in [`protocol::model`] (`W` of eq. (2), the gyroscopic torque (6), the mixer
-//!   (5)/(7)).
-//! - [`integrator`]: fixed-step RK4 with quaternion renormalisation.
-//! - [`disturbance`]: seeded wind gusts and sensor noise (off by default).
-//! - [`Plant`]: state + airframe + gusts + ground contact, stepped by a caller-owned clock.
+//! [`Plant`]: the rigid body and rotors of eqs. (1)-(7) with the airframe's mixer, the gusts and
+//! the ground, stepped by a caller-owned clock.
 
-pub mod disturbance;
-pub mod dynamics;
-pub mod ground;
-pub mod integrator;
-pub mod state;
-
-pub use disturbance::{Gusts, Rng, Sensors};
-pub use dynamics::derivative;
-pub use ground::{Contact, Ground};
-pub use state::{Derivative, State};
-
+use crate::disturbance::Gusts;
+use crate::ground::{Contact, Ground};
+use crate::model::{clamp_rotor_speeds, Mixer, Wrench};
+use crate::state::{Derivative, State};
+use crate::Airframe;
+use crate::{dynamics, integrator};
 use nalgebra::{Vector3, Vector4};
-use protocol::model::{clamp_rotor_speeds, Mixer, Wrench};
-use protocol::Airframe;
 
 /// A simulated quadrotor: the state, its airframe, and the ground it may stand on.
 ///

@@ -1,4 +1,5 @@
-//! Plant state and its time derivative.
+//! The plant's state and its time derivative, and [`VehicleState`]: the state as it is measured
+//! (what a controller reads, and what ODOMETRY carries on the wire).
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector4};
 
@@ -32,8 +33,8 @@ impl Default for State {
 
 impl State {
     /// The state as a controller sees it at time `t` (s), perfectly measured.
-    pub fn observed(&self, t: f64) -> protocol::VehicleState {
-        protocol::VehicleState {
+    pub fn observed(&self, t: f64) -> VehicleState {
+        VehicleState {
             time: t,
             position: self.position,
             velocity: self.velocity,
@@ -44,7 +45,7 @@ impl State {
 
     /// Z-Y-X Euler angles `(phi, theta, psi)` with `R = Rz(psi) Ry(theta) Rx(phi)`, rad.
     pub fn euler(&self) -> Vector3<f64> {
-        protocol::frames::euler_zyx(&self.attitude)
+        crate::frames::euler_zyx(&self.attitude)
     }
 
     /// Angle between the body z axis and the world z axis, rad.
@@ -123,5 +124,53 @@ impl Derivative {
             body_rates: self.body_rates * s,
             rotor_speeds: self.rotor_speeds * s,
         }
+    }
+}
+
+/// Position, velocity, attitude and body rates at one time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// Time of the measurement, s (vehicle time).
+    pub time: f64,
+    /// m, ENU.
+    pub position: Vector3<f64>,
+    /// m/s, ENU.
+    pub velocity: Vector3<f64>,
+    /// Body (FLU) -> world (ENU).
+    pub attitude: UnitQuaternion<f64>,
+    /// rad/s, FLU.
+    pub body_rates: Vector3<f64>,
+}
+
+impl Default for VehicleState {
+    fn default() -> Self {
+        Self {
+            time: 0.0,
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+            attitude: UnitQuaternion::identity(),
+            body_rates: Vector3::zeros(),
+        }
+    }
+}
+
+impl VehicleState {
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.time.is_finite()
+            && self.position.iter().all(|x| x.is_finite())
+            && self.velocity.iter().all(|x| x.is_finite())
+            && self.attitude.coords.iter().all(|x| x.is_finite())
+            && self.body_rates.iter().all(|x| x.is_finite())
+    }
+
+    /// Z-Y-X Euler angles `(phi, theta, psi)`, rad.
+    pub fn euler(&self) -> Vector3<f64> {
+        crate::frames::euler_zyx(&self.attitude)
+    }
+
+    /// Angle between body z and world z, rad.
+    pub fn tilt(&self) -> f64 {
+        (self.attitude * Vector3::z()).z.clamp(-1.0, 1.0).acos()
     }
 }

@@ -198,6 +198,68 @@ pub fn quat_from_wire(q: [f32; 4], tol: f64) -> Option<UnitQuaternion<f64>> {
     Some(UnitQuaternion::from_quaternion(q))
 }
 
+/// WGS-84 equatorial radius, m: the flat-Earth map's scale.
+pub const EARTH_RADIUS: f64 = 6_378_137.0;
+
+/// Degrees as the wire's integer degrees x 1e7 (rounded; saturating; NaN is 0).
+pub fn degrees_to_e7(degrees: f64) -> i32 {
+    (degrees * 1e7).round() as i32
+}
+
+/// Degrees as the wire's integer degrees x 1e7 (rounded), `None` when they are not finite or
+/// beyond an `i32` (about 214.7 deg).
+pub fn degrees_to_e7_checked(degrees: f64) -> Option<i32> {
+    let x = (degrees * 1e7).round();
+    (x.is_finite() && x.abs() <= f64::from(i32::MAX)).then_some(x as i32)
+}
+
+/// The wire's integer degrees x 1e7 as degrees.
+pub fn e7_to_degrees(e7: i32) -> f64 {
+    e7 as f64 * 1e-7
+}
+
+/// A float the wire gives in degrees x 1e7 (MISSION_ITEM_INT's `x` and `y` read as floats) as
+/// degrees.
+pub fn e7_float_to_degrees(e7: f64) -> f64 {
+    e7 * 1e-7
+}
+
+/// Metres as the wire's integer millimetres (rounded; saturating; NaN is 0).
+pub fn metres_to_mm(metres: f64) -> i32 {
+    (metres * 1e3).round() as i32
+}
+
+/// The wire's integer millimetres as metres.
+pub fn mm_to_metres(mm: i32) -> f64 {
+    mm as f64 * 1e-3
+}
+
+/// The latitude and longitude (deg) of a local offset `north`, `east` (m) from the origin at
+/// `latitude0`, `longitude0` (deg): flat-Earth, as PX4 SITL's home is used.
+pub fn north_east_to_geodetic(
+    latitude0: f64,
+    longitude0: f64,
+    north: f64,
+    east: f64,
+) -> (f64, f64) {
+    let lat = latitude0 + (north / EARTH_RADIUS).to_degrees();
+    let lon = longitude0 + (east / (EARTH_RADIUS * latitude0.to_radians().cos())).to_degrees();
+    (lat, lon)
+}
+
+/// The local offset (north, east), m, of a latitude and longitude (deg) from the origin at
+/// `latitude0`, `longitude0`: the inverse of [`north_east_to_geodetic`].
+pub fn geodetic_to_north_east(
+    latitude0: f64,
+    longitude0: f64,
+    latitude: f64,
+    longitude: f64,
+) -> (f64, f64) {
+    let north = (latitude - latitude0).to_radians() * EARTH_RADIUS;
+    let east = (longitude - longitude0).to_radians() * EARTH_RADIUS * latitude0.to_radians().cos();
+    (north, east)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -433,5 +495,40 @@ mod tests {
         // The same axes as a full NED vector converted.
         let v = ned_to_enu(&Vector3::new(3.0, -2.0, 0.0));
         assert_eq!(north_east_to_enu(3.0, -2.0), [v.x, v.y]);
+    }
+
+    #[test]
+    fn degrees_e7_and_millimetres_round_trip_and_keep_their_sign() {
+        assert_eq!(degrees_to_e7(47.397_742_1), 473_977_421);
+        assert_eq!(degrees_to_e7(-122.5), -1_225_000_000);
+        assert_eq!(e7_to_degrees(-1_225_000_000), -122.5);
+        assert!((e7_float_to_degrees(85_455_941.0) - 8.545_594_1).abs() < 1e-12);
+        for deg in [-179.999_999_9, -0.000_000_1, 0.0, 8.545_594, 89.999_999_9] {
+            assert!(
+                (e7_to_degrees(degrees_to_e7(deg)) - deg).abs() <= 0.5e-7,
+                "{deg}"
+            );
+        }
+        // Out of range saturates; NaN is 0, as Rust's float-to-int casts are.
+        assert_eq!(degrees_to_e7(1e6), i32::MAX);
+        assert_eq!(degrees_to_e7(f64::NAN), 0);
+        assert_eq!(degrees_to_e7_checked(-122.5), Some(-1_225_000_000));
+        assert_eq!(degrees_to_e7_checked(215.0), None);
+        assert_eq!(degrees_to_e7_checked(f64::INFINITY), None);
+        assert_eq!(metres_to_mm(488.0), 488_000);
+        assert_eq!(metres_to_mm(-0.0015), -2);
+        assert_eq!(mm_to_metres(-2_500), -2.5);
+    }
+
+    #[test]
+    fn north_and_east_offsets_go_north_and_east_and_come_back() {
+        let (lat0, lon0) = (47.397742, 8.545594);
+        let (lat, lon) = north_east_to_geodetic(lat0, lon0, 100.0, -50.0);
+        assert!(lat > lat0, "north raises the latitude");
+        assert!(lon < lon0, "west lowers the longitude");
+        // 1 deg of latitude is about 111.3 km.
+        assert!(((lat - lat0) * 111_319.5 - 100.0).abs() < 0.1);
+        let (north, east) = geodetic_to_north_east(lat0, lon0, lat, lon);
+        assert!((north - 100.0).abs() < 1e-6 && (east + 50.0).abs() < 1e-6);
     }
 }
