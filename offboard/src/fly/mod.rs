@@ -5,15 +5,21 @@
 //! lockstep every setpoint is answered with the state one control period later; in real time the
 //! loop runs on a timer and uses the newest ODOMETRY.
 //!
-//! - [`session`]: the flight session, one method per phase.
+//! - [`session`]: the flight session, one method per phase, over three parts:
+//!   - `vehicle`: the vehicle set up once (link, airframe, disturbances, speed, streams);
+//!   - `control`: the control loop (controller, control delay, setpoint, stepper);
+//!   - `recorder`: the scored segment's samples and their report.
 //! - [`stepper`]: the loop's clock (lockstep or real time) and its jitter.
 //! - [`setpoints`]: controller output -> validated setpoint message.
 //! - [`console`]: phase lines and real-time progress on stderr, for people.
 
 pub mod console;
+mod control;
+mod recorder;
 pub mod session;
 pub mod setpoints;
 mod stepper;
+mod vehicle;
 pub use stepper::LOCKSTEP_SPIN;
 
 use crate::controller::{ControllerConfig, Divergence};

@@ -1,23 +1,20 @@
-//! A flight session: the client, the clock, the controller, the target and the last state, with
-//! one method per phase of a flight. Each returns a typed outcome; [`super::fly`] lists them.
+//! A flight session: the vehicle set up once ([`super::vehicle`]), the control loop
+//! ([`super::control`]) and the recorder ([`super::recorder`]), with one method per phase of a
+//! flight. Each returns a typed outcome; [`super::fly`] lists them.
 
 use super::console::Speaker;
-use super::setpoints::{self, Target};
-use super::stepper::Stepper;
-use super::{FlightReport, FlyConfig, SetpointKind};
-use crate::client::Client;
-use crate::controller::Output;
-use crate::controller::{divergence, Controller, Divergence};
-use crate::report::{Figures, Sample};
+use super::control::ControlLoop;
+use super::recorder::Recorder;
+use super::setpoints;
+use super::vehicle::Vehicle;
+use super::{FlightReport, FlyConfig};
+use crate::controller::{divergence, Divergence};
 use crate::trajectory::{Climb, Reference, Shifted, Trajectory};
 use crate::FlyError;
-use mavlink::dialects::common::{MavCmd, MavMessage, ESC_STATUS_DATA, ODOMETRY_DATA};
-use mavlink::MessageData;
+use mavlink::dialects::common::{MavCmd, MavMessage};
 use nalgebra::Vector3;
 use protocol::mode::FlightMode;
-use protocol::model::Mixer;
-use protocol::{Airframe, VehicleState};
-use std::collections::VecDeque;
+use protocol::VehicleState;
 use std::future::Future;
 use std::pin::Pin;
 use std::sync::Arc;
@@ -87,22 +84,22 @@ enum Step {
 
 /// A vehicle being flown.
 pub struct Session {
+    /// The flight as configured, with the vehicle's speed filled in.
     config: FlyConfig,
-    client: Client,
-    stepper: Stepper,
-    controller: Controller,
-    airframe: Airframe,
-    mixer: Mixer,
-    target: Target,
+    /// The vehicle, set up once: the link, its ids, its airframe, its speed.
+    vehicle: Vehicle,
+    /// The controller, the control delay, the stepper and the last setpoint.
+    control: ControlLoop,
+    /// The scored segment's samples.
+    recorder: Recorder,
+    /// The vehicle's last state (set by [`Self::prime_stream`] before any phase reads it).
     state: Option<VehicleState>,
-    last_setpoint: MavMessage,
+    /// When the vehicle accepted OFFBOARD: heartbeats after it say whether it is still ours.
     offboard_since: Option<Instant>,
-    phase_start: f64,
-    samples: Vec<Sample>,
-    wall0: Instant,
+    /// Phase lines and progress, for people.
     speaker: Speaker,
-    /// Outputs waiting out the control delay (the oldest is sent).
-    pipeline: VecDeque<Output>,
+    /// When the session began, wall time.
+    wall0: Instant,
 }
 
 impl Session {
@@ -111,76 +108,20 @@ impl Session {
     pub async fn open(config: &FlyConfig) -> Result<Self, FlyError> {
         let wall0 = Instant::now();
         config.controller.validate()?;
-        let tlog = config
-            .tlog
-            .as_deref()
-            .map(protocol::tlog::Tlog::create)
-            .transpose()?;
         let mut speaker = Speaker::new(config.console);
-        let key = config.signing_key.as_ref();
-        let mut client =
-            Client::connect(&config.address, config.heartbeat_timeout, tlog, key).await?;
-        let target = (client.system_id, client.component_id);
-        speaker.phase(&format!(
-            "vehicle: system {} at {}",
-            target.0, config.address
-        ));
-        let (airframe, source) = match &config.airframe {
-            Some(a) => (a.clone(), "given"),
-            None => (client.read_airframe().await?, "read from the vehicle"),
-        };
-        write_vehicle_params(&mut client, config, &mut speaker).await?;
-        let speed = speed_of(&mut client, config).await?;
-        if speed != 1.0 {
-            speaker.phase(&format!(
-                "the vehicle runs at {speed} x real time (SIM_SPEED)"
-            ));
-        }
-        let mut model = airframe.clone();
-        model.mass *= config.model_scale.0;
-        model.inertia = model.inertia.map(|i| i * config.model_scale.1);
-        // Parameters travel as f32: shown with the precision they carry.
-        let a = &airframe;
-        speaker.phase(&format!(
-            "airframe ({source}): m {} kg, b {:e}, k {:e}, w_max {} rad/s",
-            a.mass as f32,
-            a.thrust_coefficient as f32,
-            a.drag_torque_coefficient as f32,
-            a.rotor_speed_max as f32
-        ));
-        let h = Duration::from_secs_f64(config.controller.h);
-        if !config.lockstep {
-            client.request_interval(ODOMETRY_DATA::ID, h).await?;
-        }
-        if config.setpoint == SetpointKind::Attitude {
-            // The torques are the vehicle's then: read its rotor speeds every control period.
-            client.request_interval(ESC_STATUS_DATA::ID, h).await?;
-        }
+        let vehicle = Vehicle::open(config, &mut speaker).await?;
         let mut ours = config.clone();
-        ours.speed = Some(speed);
+        ours.speed = Some(vehicle.speed);
+        let model = vehicle.model(config);
         Ok(Self {
+            control: ControlLoop::new(config, &model, vehicle.target, vehicle.speed)?,
+            recorder: Recorder::new(&vehicle.airframe, config.setpoint, sample_capacity(config)),
             config: ours,
-            stepper: Stepper::new(
-                config.lockstep,
-                config.controller.h,
-                config.telemetry_timeout,
-                speed,
-            )
-            .with_spin(config.lockstep_spin),
-            controller: Controller::new(config.controller, &model)?,
-            mixer: Mixer::new(&airframe),
-            airframe,
-            last_setpoint: setpoints::idle(config.setpoint, target, 0.0, config.lockstep),
-            client,
-            target,
+            vehicle,
             state: None,
             offboard_since: None,
-            phase_start: 0.0,
-            // Every control period's sample, reserved up front (no reallocation in flight).
-            samples: Vec::with_capacity(sample_capacity(config)),
-            wall0,
             speaker,
-            pipeline: VecDeque::with_capacity(config.control_delay + 1),
+            wall0,
         })
     }
 
@@ -189,16 +130,21 @@ impl Session {
         let h = self.config.controller.h;
         for k in 0..PRIMING_PERIODS {
             let idle = self.idle(k as f64 * h);
-            if let Ok(s) = self.stepper.step(&mut self.client, &idle).await {
+            if let Ok(s) = self
+                .control
+                .stepper
+                .step(&mut self.vehicle.client, &idle)
+                .await
+            {
                 self.state = Some(s);
             }
         }
-        let state = self
-            .state
-            .or(self.client.telemetry.state)
-            .ok_or(FlyError::TelemetryLost {
-                seconds: PRIMING_PERIODS as f64 * h,
-            })?;
+        let state =
+            self.state
+                .or(self.vehicle.client.telemetry.state)
+                .ok_or(FlyError::TelemetryLost {
+                    seconds: PRIMING_PERIODS as f64 * h,
+                })?;
         if !state.is_finite() {
             return Err(FlyError::NonFiniteTelemetry);
         }
@@ -208,17 +154,22 @@ impl Session {
         // idle setpoint sent while waiting would step it once per period of the wait, which
         // would make the flight depend on how long the answers took.
         if !self.config.lockstep {
-            self.client.stream = Some((self.idle(0.0), self.wall_period()));
+            self.vehicle.client.stream = Some((self.idle(0.0), self.wall_period()));
         }
         Ok(())
     }
 
     /// Arms, keeps the stream alive across the command round trip, and enters OFFBOARD.
     pub async fn arm_and_enter_offboard(&mut self) -> Result<(), FlyError> {
-        self.client.arm().await?;
+        self.vehicle.client.arm().await?;
         let idle = self.idle(0.0);
-        self.state = Some(self.stepper.step(&mut self.client, &idle).await?);
-        self.client.set_mode(FlightMode::Offboard).await?;
+        self.state = Some(
+            self.control
+                .stepper
+                .step(&mut self.vehicle.client, &idle)
+                .await?,
+        );
+        self.vehicle.client.set_mode(FlightMode::Offboard).await?;
         self.speaker.phase(&format!(
             "armed, OFFBOARD ({} setpoints, {})",
             self.config.setpoint.name(),
@@ -229,7 +180,7 @@ impl Session {
             }
         ));
         self.offboard_since = Some(Instant::now());
-        self.phase_start = self.state().time;
+        self.control.phase_start = self.state().time;
         Ok(())
     }
 
@@ -281,16 +232,16 @@ impl Session {
             tokio::select! {
                 biased;
                 _ = &mut shutdown => return Ok(Outcome::Interrupted),
-                s = self.stepper.step(&mut self.client, &msg) => match s {
+                s = self.control.stepper.step(&mut self.vehicle.client, &msg) => match s {
                     Ok(s) => self.state = Some(s),
                     Err(e) => {
                         // Telemetry lost: stop sending and hand the vehicle to its failsafe.
-                        self.client.request_mode(FlightMode::Loiter).await;
+                        self.vehicle.client.request_mode(FlightMode::Loiter).await;
                         return Err(e);
                     }
                 },
             }
-            self.last_setpoint = msg;
+            self.control.last_setpoint = msg;
         }
         Ok(Outcome::Completed)
     }
@@ -299,12 +250,12 @@ impl Session {
     /// vehicle's words for it show in the log).
     async fn inject(&mut self, f: &crate::scenario::ScheduledFailure, t: f64) {
         let m = protocol::peer::command_long(
-            (self.client.system_id, self.client.component_id),
+            self.vehicle.target,
             MavCmd::MAV_CMD_INJECT_FAILURE,
             f.params(),
             0,
         );
-        match self.client.send(&m).await {
+        match self.vehicle.client.send(&m).await {
             Ok(()) => self
                 .speaker
                 .phase(&format!("failure injected at {t:.2} s: {}", f.what)),
@@ -330,7 +281,7 @@ impl Session {
         }
         let t = self.state.map_or(0.0, |s| s.time);
         if let Some(m) = setpoints::reference(r, t) {
-            if let Err(e) = self.client.send(&m).await {
+            if let Err(e) = self.vehicle.client.send(&m).await {
                 tracing::debug!("reference not sent: {e}");
             }
         }
@@ -348,45 +299,26 @@ impl Session {
                 return Ok(Step::Stop(why));
             }
         }
-        let Ok(out) = self.controller.update(&state, &r) else {
+        let Some(out) = self.control.output(&state, &r) else {
             return Ok(Step::Stop(Divergence::NonFinite));
         };
         if scoring == Scoring::Scored {
-            // Rotor-speed flights: the law's torques are what the vehicle gets. Attitude
-            // flights: the vehicle's own loop makes the torques; measure them from its rotors.
-            let mut sample = Sample::of(t, &state, &r, &out);
-            if let (SetpointKind::Attitude, Some(w)) =
-                (self.config.setpoint, self.client.telemetry.rotor_speeds)
-            {
-                sample.torque = self.mixer.forward(&w).torque;
-                sample.rotor_speeds = w;
-            }
-            self.samples.push(sample);
-            self.stepper.record_jitter = true;
+            let w = self.vehicle.client.telemetry.rotor_speeds;
+            self.recorder.record(t, &state, &r, &out, w);
+            self.control.stepper.record_jitter = true;
         }
         self.check_still_ours()?;
-        // The control delay: send the output of `control_delay` periods ago (the first output
-        // until there is one that old).
-        self.pipeline.push_back(out);
-        if self.pipeline.len() > self.config.control_delay + 1 {
-            self.pipeline.pop_front();
-        }
-        let out = *self.pipeline.front().expect("one output was just queued");
-        let msg = setpoints::encode(
-            self.config.setpoint,
-            &out,
-            &self.airframe,
-            self.target,
-            state.time - self.phase_start,
-            self.config.lockstep,
-        )?;
+        let v = &self.vehicle;
+        let msg = self
+            .control
+            .setpoint(out, &v.airframe, v.target, state.time)?;
         Ok(Step::Send(msg))
     }
 
     /// The vehicle must still be ours: armed and in OFFBOARD (judged on heartbeats sent after
     /// it accepted OFFBOARD).
     fn check_still_ours(&self) -> Result<(), FlyError> {
-        let c = &self.client;
+        let c = &self.vehicle.client;
         let fresh = c
             .telemetry
             .heartbeat_at
@@ -408,7 +340,7 @@ impl Session {
     /// Stops streaming and hands the vehicle to its failsafe (LOITER: hold position).
     pub async fn hand_over_to_loiter(&mut self, t: f64, why: Divergence) {
         tracing::warn!("diverged at t = {t:.2} s ({why}): stopping the stream, vehicle to LOITER");
-        self.client.request_mode(FlightMode::Loiter).await;
+        self.vehicle.client.request_mode(FlightMode::Loiter).await;
     }
 
     /// Lands through the vehicle's LAND mode and waits for it to disarm; keeps the last setpoint
@@ -416,20 +348,26 @@ impl Session {
     /// whether it disarmed in time.
     pub async fn land_and_wait_for_disarm(&mut self) -> Result<bool, FlyError> {
         self.speaker.phase("landing");
-        self.client.stream = Some((self.last_setpoint.clone(), self.wall_period()));
-        self.client
+        self.vehicle.client.stream = Some((self.control.last_setpoint.clone(), self.wall_period()));
+        self.vehicle
+            .client
             .require("landing", MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])
             .await?;
         let land_deadline = self.state().time + LAND_TIMEOUT_SIM;
         let wall_deadline = Instant::now() + LAND_TIMEOUT_WALL;
         while self.state().time < land_deadline && Instant::now() < wall_deadline {
-            if !self.client.armed() {
+            if !self.vehicle.client.armed() {
                 self.speaker.phase("landed and disarmed");
                 return Ok(true);
             }
             // In lockstep the stepper stamps it anew each period (a repeated stamp is a resend).
-            let setpoint = self.last_setpoint.clone();
-            match self.stepper.step(&mut self.client, &setpoint).await {
+            let setpoint = self.control.last_setpoint.clone();
+            match self
+                .control
+                .stepper
+                .step(&mut self.vehicle.client, &setpoint)
+                .await
+            {
                 Ok(s) => self.state = Some(s),
                 Err(FlyError::TelemetryLost { .. }) if !self.config.lockstep => {}
                 Err(e) => return Err(e),
@@ -449,37 +387,25 @@ impl Session {
             Some(l) => format!("fly-{}-{l}", self.config.setpoint.name()),
             None => format!("fly-{}", self.config.setpoint.name()),
         };
-        FlightReport {
-            figures: Figures::compute(
-                &name,
-                &self.samples,
-                self.config.controller.h,
-                divergence.map(|d| d.0),
-                trajectory,
-            ),
-            samples: std::mem::take(&mut self.samples),
-            divergence,
-            jitter_ms: self.stepper.jitter(),
-            wall_s: 0.0,
-            landed: false,
-            signing_rejected: None,
-            resends: 0,
-            duplicates: 0,
-        }
+        let jitter = self.control.stepper.jitter();
+        let h = self.config.controller.h;
+        self.recorder
+            .score(&name, h, divergence, trajectory, jitter)
     }
 
     /// The end of the flight: its wall time into `report`, the `.tlog` written and closed.
     pub fn finish(&mut self, report: &mut FlightReport) -> Result<(), FlyError> {
         report.wall_s = self.wall0.elapsed().as_secs_f64();
-        report.signing_rejected = self.client.signing_stats();
-        report.resends = self.stepper.resends;
-        report.duplicates = self.client.telemetry.stale_states;
-        self.client.close_tlog()?;
+        report.signing_rejected = self.vehicle.client.signing_stats();
+        report.resends = self.control.stepper.resends;
+        report.duplicates = self.vehicle.client.telemetry.stale_states;
+        self.vehicle.client.close_tlog()?;
         Ok(())
     }
 
     fn idle(&self, t: f64) -> MavMessage {
-        setpoints::idle(self.config.setpoint, self.target, t, self.config.lockstep)
+        let target = self.vehicle.target;
+        setpoints::idle(self.config.setpoint, target, t, self.config.lockstep)
     }
 
     /// The last state (set by [`Self::prime_stream`] before any phase that reads it).
@@ -493,57 +419,6 @@ impl Session {
 fn sample_capacity(config: &FlyConfig) -> usize {
     let seconds = config.duration.unwrap_or(config.trajectory.duration()) + 30.0;
     (seconds / config.controller.h.max(1e-3)).clamp(0.0, 200_000.0) as usize
-}
-
-/// The speed to fly at: 1 in lockstep; else `config.speed`, checked against the vehicle's
-/// SIM_SPEED when it publishes its airframe (vehicle-sim), or SIM_SPEED itself when none is
-/// given. A vehicle with no airframe parameters (PX4) is not asked: its speed is `config.speed`
-/// or 1.
-async fn speed_of(client: &mut Client, config: &FlyConfig) -> Result<f64, FlyError> {
-    if config.lockstep {
-        return match config.speed {
-            Some(s) if s != 1.0 => Err(FlyError::Refused {
-                what: "--speed".into(),
-                reason: "lockstep already runs as fast as the vehicle answers".into(),
-            }),
-            _ => Ok(1.0),
-        };
-    }
-    let vehicle = if config.airframe.is_none() {
-        client.read_param("SIM_SPEED").await.ok().map(f64::from)
-    } else {
-        None
-    };
-    match (config.speed, vehicle) {
-        (Some(s), Some(v)) if (s - v).abs() > 1e-3 * v => Err(FlyError::Refused {
-            what: "--speed".into(),
-            reason: format!("the vehicle runs at SIM_SPEED {v}, not {s}"),
-        }),
-        (s, v) => Ok(s.or(v).unwrap_or(1.0)),
-    }
-}
-
-/// A scenario's plant disturbances written to the vehicle (each confirmed), and said.
-async fn write_vehicle_params(
-    client: &mut Client,
-    config: &FlyConfig,
-    speaker: &mut Speaker,
-) -> Result<(), FlyError> {
-    for (name, value) in &config.vehicle_params {
-        client.write_param(name, *value).await?;
-    }
-    if !config.vehicle_params.is_empty() {
-        speaker.phase(&format!(
-            "scenario disturbances set on the vehicle: {}",
-            config
-                .vehicle_params
-                .iter()
-                .map(|(k, v)| format!("{k} = {v}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
-    }
-    Ok(())
 }
 
 /// How recent the vehicle's STATUSTEXT must be to be given as its reason, wall time.
