@@ -5,7 +5,7 @@ use crate::args::invalid;
 use crate::scenario::{airframe_key, Keys};
 use numpy::{PyArray1, PyArrayMethods};
 use offboard::report::Sample;
-use offboard::reproduce::{paper_case_overrides, simulate, PAPER_CASES};
+use offboard::reproduce::{paper_case_overrides, simulate, Run, PAPER_CASES};
 use offboard::scenario::{Override, Source};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -68,24 +68,7 @@ pub fn reproduce<'py>(
     gains: Option<&Bound<'py, PyDict>>,
     set: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (source, mut o) = match scenario {
-        Some(path) => (
-            Source::read(std::path::Path::new(path)).map_err(|e| invalid("scenario", e))?,
-            Vec::new(),
-        ),
-        None => {
-            let o = paper_case_overrides(case).ok_or_else(|| {
-                invalid(
-                    "case",
-                    format!(
-                        "{case:?} is not one of the paper's cases ({})",
-                        PAPER_CASES.join(", ")
-                    ),
-                )
-            })?;
-            (Source::paper(), o)
-        }
-    };
+    let (source, mut o) = source_of(case, scenario)?;
     // The paper's cases run as the paper reads (no limits) unless told otherwise, as the
     // command line does; a scenario file keeps its own.
     match (saturation, scenario) {
@@ -115,6 +98,34 @@ pub fn reproduce<'py>(
     let run = py
         .detach(|| simulate(&s))
         .map_err(|e| invalid("scenario", e))?;
+    run_dict(py, &run)
+}
+
+/// The scenario a call runs: a scenario file, or one of the paper's cases with its overrides.
+fn source_of(case: &str, scenario: Option<&str>) -> PyResult<(Source, Vec<Override>)> {
+    Ok(match scenario {
+        Some(path) => (
+            Source::read(std::path::Path::new(path)).map_err(|e| invalid("scenario", e))?,
+            Vec::new(),
+        ),
+        None => {
+            let o = paper_case_overrides(case).ok_or_else(|| {
+                invalid(
+                    "case",
+                    format!(
+                        "{case:?} is not one of the paper's cases ({})",
+                        PAPER_CASES.join(", ")
+                    ),
+                )
+            })?;
+            (Source::paper(), o)
+        }
+    })
+}
+
+/// A run as the dict `reproduce()` returns: `offboard reproduce --json`'s figures, the
+/// divergence (`None`, or its time and reason) and the samples as arrays.
+fn run_dict<'py>(py: Python<'py>, run: &Run) -> PyResult<Bound<'py, PyDict>> {
     let mut figures = serde_json::to_value(&run.figures).map_err(|e| invalid("figures", e))?;
     figures["saturation"] = run.saturation.name().into();
     let text = serde_json::to_string(&figures).map_err(|e| invalid("figures", e))?;

@@ -48,11 +48,6 @@ fn draw_curves<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(title, (FONT, 20)).map_err(err)?;
     let cells = root.split_evenly((1, 3));
-    type Metric = (
-        &'static str,
-        &'static str,
-        fn(&crate::report::Figures) -> f64,
-    );
     let metrics: [Metric; 3] = [
         ("RMS position error", "[m]", |f| f.pos_rms_m),
         ("peak torque, max over axes", "[N m]", |f| {
@@ -63,57 +58,78 @@ fn draw_curves<DB: DrawingBackend>(
         }),
     ];
     let sx = Scale::fit(points.iter().map(|p| p.0));
-    for (cell, (name, unit, metric)) in cells.iter().zip(metrics) {
-        let sy = Scale::fit(points.iter().map(|p| metric(p.1)));
-        let mut chart = ChartBuilder::on(cell)
-            .caption(name, (FONT, 15))
-            .margin(10)
-            .x_label_area_size(36)
-            .y_label_area_size(70)
-            .build_cartesian_2d(sx.lo..sx.hi, sy.lo..sy.hi)
-            .map_err(err)?;
-        let x_desc = format!("{key}{}", if sx.log { " (log)" } else { "" });
-        let y_desc = format!("{unit}{}", if sy.log { " (log)" } else { "" });
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc(y_desc)
-            .x_label_formatter(&|v| sx.label(*v))
-            .y_label_formatter(&|v| sy.label(*v))
-            .label_style((FONT, 11))
-            .draw()
-            .map_err(err)?;
-        let stable: Vec<(f64, f64)> = points
-            .iter()
-            .filter(|p| p.1.stable)
-            .map(|p| (sx.map(p.0), sy.map(metric(p.1))))
-            .collect();
-        chart
-            .draw_series(LineSeries::new(stable.clone(), BLUE.stroke_width(1)))
-            .map_err(err)?;
-        chart
-            .draw_series(stable.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))
-            .map_err(err)?
-            .label("stable")
-            .legend(|(x, y)| Circle::new((x + 8, y), 4, BLUE.filled()));
-        chart
-            .draw_series(
-                points.iter().filter(|p| !p.1.stable).map(|p| {
-                    Cross::new((sx.map(p.0), sy.map(metric(p.1))), 6, RED.stroke_width(2))
-                }),
-            )
-            .map_err(err)?
-            .label("diverged (figures up to divergence)")
-            .legend(|(x, y)| Cross::new((x + 8, y), 5, RED.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 11))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK.mix(0.3))
-            .draw()
-            .map_err(err)?;
+    for (cell, metric) in cells.iter().zip(metrics) {
+        draw_metric(cell, metric, key, &sx, points)?;
     }
+    Ok(())
+}
+
+/// A figure of the sweep: its name, its unit, and how to read it from a point's figures.
+type Metric = (
+    &'static str,
+    &'static str,
+    fn(&crate::report::Figures) -> f64,
+);
+
+/// One metric over the swept key in `cell`: the stable points joined by a line, the diverged
+/// ones as red crosses, on the axes `sx` (the key) and one fitted to the metric.
+fn draw_metric<DB: DrawingBackend>(
+    cell: &DrawingArea<DB, Shift>,
+    (name, unit, metric): Metric,
+    key: &str,
+    sx: &Scale,
+    points: &[SweepPoint],
+) -> Result<(), Error> {
+    let sy = Scale::fit(points.iter().map(|p| metric(p.1)));
+    let mut chart = ChartBuilder::on(cell)
+        .caption(name, (FONT, 15))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(sx.lo..sx.hi, sy.lo..sy.hi)
+        .map_err(err)?;
+    let x_desc = format!("{key}{}", if sx.log { " (log)" } else { "" });
+    let y_desc = format!("{unit}{}", if sy.log { " (log)" } else { "" });
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&|v| sx.label(*v))
+        .y_label_formatter(&|v| sy.label(*v))
+        .label_style((FONT, 11))
+        .draw()
+        .map_err(err)?;
+    let stable: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|p| p.1.stable)
+        .map(|p| (sx.map(p.0), sy.map(metric(p.1))))
+        .collect();
+    chart
+        .draw_series(LineSeries::new(stable.clone(), BLUE.stroke_width(1)))
+        .map_err(err)?;
+    chart
+        .draw_series(stable.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))
+        .map_err(err)?
+        .label("stable")
+        .legend(|(x, y)| Circle::new((x + 8, y), 4, BLUE.filled()));
+    chart
+        .draw_series(
+            points
+                .iter()
+                .filter(|p| !p.1.stable)
+                .map(|p| Cross::new((sx.map(p.0), sy.map(metric(p.1))), 6, RED.stroke_width(2))),
+        )
+        .map_err(err)?
+        .label("diverged (figures up to divergence)")
+        .legend(|(x, y)| Cross::new((x + 8, y), 5, RED.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 11))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK.mix(0.3))
+        .draw()
+        .map_err(err)?;
     Ok(())
 }
 

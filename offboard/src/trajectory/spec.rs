@@ -168,6 +168,26 @@ impl TrajectorySpec {
                     altitude: *altitude,
                 })
             }
+            TrajectorySpec::Circle { .. } | TrajectorySpec::FigureEight { .. } => {
+                return self.curve()
+            }
+            TrajectorySpec::Waypoints {
+                points,
+                durations,
+                speed,
+                yaw,
+            } => Arc::new(waypoints(points, durations.as_deref(), *speed, *yaw)?),
+            TrajectorySpec::Csv { file } => {
+                let path = base.join(file);
+                Arc::new(CsvTrajectory::load(&path).map_err(|e| ("file", e))?)
+            }
+        })
+    }
+
+    /// The closed curves (circle, figure-eight), checked. Asked of another trajectory, it
+    /// says so.
+    fn curve(&self) -> Result<Arc<dyn Trajectory>, Invalid> {
+        Ok(match self {
             TrajectorySpec::Circle {
                 radius,
                 period,
@@ -213,16 +233,7 @@ impl TrajectorySpec {
                     yaw: *yaw,
                 })
             }
-            TrajectorySpec::Waypoints {
-                points,
-                durations,
-                speed,
-                yaw,
-            } => Arc::new(waypoints(points, durations.as_deref(), *speed, *yaw)?),
-            TrajectorySpec::Csv { file } => {
-                let path = base.join(file);
-                Arc::new(CsvTrajectory::load(&path).map_err(|e| ("file", e))?)
-            }
+            other => return Err(("kind", format!("{} is not a closed curve", other.kind()))),
         })
     }
 }
