@@ -1,8 +1,9 @@
 //! The MAVLink endpoint: owns the link and the vehicle, runs the clock (real time or lockstep)
 //! and the telemetry streams, and hands every received frame to [`dispatch`], which parses it
 //! into a typed request and applies it through the handler of its protocol concern. Each
-//! handler owns its state and is handed what else it needs ([`Io`]: the vehicle, the link, the
-//! data folder), as mini-redis's `apply(db, dst)` is.
+//! handler owns its state and is handed what else it needs, as mini-redis's `apply(db, dst)` is:
+//! the PARAM protocol and [`mission::Missions`] get [`Io`] (the vehicle, the link, the data
+//! folder, lent field by field), the others the parts they read as arguments.
 //!
 //! | module | concern |
 //! |---|---|
