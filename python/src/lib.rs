@@ -5,7 +5,8 @@
 //!
 //! - [`args`]: arguments checked (shapes, finiteness, ranges) into the libraries' types;
 //! - [`scenario`]: keyword arguments read as scenario keys, by the offboard's scenario code;
-//! - [`plant`]: `Plant` and `VecPlant` over one `Body`;
+//! - [`plant`]: `Plant` over the plant crate's `Body`;
+//! - [`vec_plant`]: `VecPlant`, `n` of them at once;
 //! - [`lanes`]: a `VecPlant`'s plants in parts, one a core, stepped side by side;
 //! - [`flight`]: `Plant.run`'s loop and record;
 //! - [`laws`]: `Controller`, the paper's whole law;
@@ -26,6 +27,7 @@ mod reproduce;
 mod scenario;
 mod server;
 mod trajectory;
+mod vec_plant;
 mod vehicle_loop;
 
 use pyo3::prelude::*;
@@ -33,7 +35,7 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<plant::Plant>()?;
-    m.add_class::<plant::VecPlant>()?;
+    m.add_class::<vec_plant::VecPlant>()?;
     m.add_class::<laws::Controller>()?;
     m.add_class::<parts::PositionLaw>()?;
     m.add_class::<parts::TrackingDifferentiator>()?;
