@@ -1,4 +1,4 @@
-"""zuo_quad: the Zuo quadrotor (vehicle-sim's plant) and the paper's PD/TD laws, from Python.
+"""zuo_quad: the Zuo quadrotor (the project's plant crate) and the paper's PD/TD laws, from Python.
 
 Zuo, "Quadrotor Trajectory Tracking Control: a PD Control Algorithm": the rigid body and rotors
 of eqs. (1)-(7), the position law (9), the attitude commands (14)/(17), the thrust (13), the
