@@ -116,8 +116,8 @@ impl Body {
     }
 
     /// The GPS fix now (`None`: the receiver is off), under its failure.
-    pub fn gps(&self, on_ground: bool) -> Option<GpsFix> {
-        sensors::gps(&self.reading(on_ground), self.faults.gps)
+    pub fn gps(&self) -> Option<GpsFix> {
+        sensors::gps(&self.measured(), self.faults.gps)
     }
 
     /// What is failed of each sensor.
@@ -125,13 +125,10 @@ impl Body {
         &self.faults
     }
 
-    /// Fails `sensor` (or ends its failure with [`Fault::Ok`]); a stuck sensor keeps what it
-    /// reads now. `false`, and nothing changes, for a failure the sensor cannot have.
-    pub fn fail(&mut self, sensor: Sensor, fault: Fault, on_ground: bool) -> bool {
-        let fault = match fault {
-            Fault::Stuck(_) => Fault::Stuck(self.reading(on_ground)),
-            f => f,
-        };
+    /// Fails `sensor` (or ends its failure with [`Fault::Ok`]): a stuck one keeps the reading
+    /// it carries ([`Body::reading`] now, usually). `false`, and nothing changes, for a failure
+    /// the sensor cannot have.
+    pub fn fail(&mut self, sensor: Sensor, fault: Fault) -> bool {
         self.faults.set(sensor, fault)
     }
 }
@@ -157,7 +154,7 @@ mod tests {
         let m = imu.mag.unwrap();
         assert!((m - Vector3::new(0.015, -0.21, 0.42)).norm() < 1e-12, "{m}");
         assert_eq!(imu.baro_height, Some(0.0));
-        assert_eq!(b.gps(true).unwrap().position, Vector3::zeros());
+        assert_eq!(b.gps().unwrap().position, Vector3::zeros());
     }
 
     #[test]
@@ -184,14 +181,14 @@ mod tests {
     #[test]
     fn a_failed_sensor_reads_as_failed_and_the_rest_as_before() {
         let mut b = Body::new(Airframe::table1(), 0);
-        assert!(b.fail(Sensor::Baro, Fault::Off, false));
-        assert!(b.fail(Sensor::Gps, Fault::Stuck(b.reading(false)), false));
+        assert!(b.fail(Sensor::Baro, Fault::Off));
+        assert!(b.fail(Sensor::Gps, Fault::Stuck(b.reading(false))));
         b.plant.state.position = Vector3::new(5.0, 0.0, 0.0);
         let imu = b.imu(false);
         assert_eq!(imu.baro_height, None);
         assert!(imu.accel.is_some() && imu.gyro.is_some() && imu.mag.is_some());
-        assert_eq!(b.gps(false).unwrap().position, Vector3::zeros(), "stuck");
-        assert!(!b.fail(Sensor::Mag, Fault::Wrong, false));
+        assert_eq!(b.gps().unwrap().position, Vector3::zeros(), "stuck");
+        assert!(!b.fail(Sensor::Mag, Fault::Wrong));
         assert_eq!(b.faults().mag, Fault::Ok);
     }
 

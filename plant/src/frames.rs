@@ -218,12 +218,6 @@ pub fn e7_to_degrees(e7: i32) -> f64 {
     e7 as f64 * 1e-7
 }
 
-/// A float the wire gives in degrees x 1e7 (MISSION_ITEM_INT's `x` and `y` read as floats) as
-/// degrees.
-pub fn e7_float_to_degrees(e7: f64) -> f64 {
-    e7 * 1e-7
-}
-
 /// Metres as the wire's integer millimetres (rounded; saturating; NaN is 0).
 pub fn metres_to_mm(metres: f64) -> i32 {
     (metres * 1e3).round() as i32
@@ -502,7 +496,6 @@ mod tests {
         assert_eq!(degrees_to_e7(47.397_742_1), 473_977_421);
         assert_eq!(degrees_to_e7(-122.5), -1_225_000_000);
         assert_eq!(e7_to_degrees(-1_225_000_000), -122.5);
-        assert!((e7_float_to_degrees(85_455_941.0) - 8.545_594_1).abs() < 1e-12);
         for deg in [-179.999_999_9, -0.000_000_1, 0.0, 8.545_594, 89.999_999_9] {
             assert!(
                 (e7_to_degrees(degrees_to_e7(deg)) - deg).abs() <= 0.5e-7,

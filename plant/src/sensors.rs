@@ -195,13 +195,17 @@ pub fn imu(now: &Reading, faults: &Faults) -> Imu {
     }
 }
 
-/// The GPS fix for the reading `now` under `fault`: `None` while it is off; the fix it had when
-/// it stuck; with a wrong GPS, PX4's offsets.
-pub fn gps(now: &Reading, fault: Fault) -> Option<GpsFix> {
-    let r = read(fault, now)?;
+/// The GPS fix for the measured state `now` under `fault`: `None` while it is off; the fix it
+/// had when it stuck; with a wrong GPS, PX4's offsets.
+pub fn gps(now: &VehicleState, fault: Fault) -> Option<GpsFix> {
+    let state = match fault {
+        Fault::Stuck(r) => r.state,
+        Fault::Off => return None,
+        Fault::Ok | Fault::Wrong => *now,
+    };
     let mut fix = GpsFix {
-        position: r.state.position,
-        velocity: r.state.velocity,
+        position: state.position,
+        velocity: state.velocity,
         offset_degrees: 0.0,
     };
     if fault == Fault::Wrong {
@@ -253,15 +257,15 @@ mod tests {
             "only the GPS is ever wrong"
         );
         assert_eq!(f.unhealthy(), None);
-        let fix = gps(&now(), f.gps).unwrap();
+        let fix = gps(&now().state, f.gps).unwrap();
         assert_eq!(fix.offset_degrees, 1.0);
         assert_eq!(fix.position, Vector3::new(1.0, 2.0, 103.0));
         // (+5 north, -8 east, +2 down) NED is (-8 east, +5 north, -2 up) ENU.
         assert_eq!(fix.velocity, Vector3::new(0.5 - 8.0, 5.0, -2.0));
-        assert_eq!(gps(&now(), Fault::Off), None);
+        assert_eq!(gps(&now().state, Fault::Off), None);
         let mut moved = now();
         moved.state.position.x = 50.0;
-        let stuck = gps(&moved, Fault::Stuck(now())).unwrap();
+        let stuck = gps(&moved.state, Fault::Stuck(now())).unwrap();
         assert_eq!(stuck.position, now().state.position);
     }
 

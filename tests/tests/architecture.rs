@@ -645,9 +645,8 @@ fn params_imports_nothing_of_the_stack_or_the_vehicle() {
 
 /// Whether `code` scales degrees by 1e7 by hand.
 fn scales_degrees_by_hand(code: &str) -> bool {
-    words_of(code)
-        .iter()
-        .any(|w| ["1e7", "1e-7", "1E7", "1E-7"].contains(w))
+    // A word is cut at the `-` of `1e-7`: that one is looked for in the text.
+    words_of(code).iter().any(|w| ["1e7", "1E7"].contains(w))
         || code.contains("1e-7")
         || code.contains("1E-7")
 }

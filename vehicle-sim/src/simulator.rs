@@ -99,7 +99,7 @@ impl Simulator {
     /// The GPS fix now, ENU (`None`: the receiver is off): now, the fix it had when it stuck, or
     /// off by PX4's offsets when it is wrong.
     pub fn gps(&self) -> Option<GpsFix> {
-        self.body.gps(self.on_ground)
+        self.body.gps()
     }
 
     /// What is failed of each sensor.
@@ -134,7 +134,7 @@ impl Simulator {
                     Kind::Wrong => Fault::Wrong,
                     _ => return Err(i.unsupported()),
                 };
-                if !self.body.fail(sensor, fault, self.on_ground) {
+                if !self.body.fail(sensor, fault) {
                     return Err(i.unsupported());
                 }
                 Ok(format!(

@@ -84,7 +84,7 @@ enum Step {
 
 /// A vehicle being flown.
 pub struct Session {
-    /// The flight as configured, with the vehicle's speed filled in.
+    /// The flight as configured.
     config: FlyConfig,
     /// The vehicle, set up once: the link, its ids, its airframe, its speed.
     vehicle: Vehicle,
@@ -110,13 +110,11 @@ impl Session {
         config.controller.validate()?;
         let mut speaker = Speaker::new(config.console);
         let vehicle = Vehicle::open(config, &mut speaker).await?;
-        let mut ours = config.clone();
-        ours.speed = Some(vehicle.speed);
         let model = vehicle.model(config);
         Ok(Self {
             control: ControlLoop::new(config, &model, vehicle.target, vehicle.speed)?,
             recorder: Recorder::new(&vehicle.airframe, config.setpoint, sample_capacity(config)),
-            config: ours,
+            config: config.clone(),
             vehicle,
             state: None,
             offboard_since: None,
@@ -265,7 +263,7 @@ impl Session {
 
     /// One control period in wall time (`h` of simulated time at the vehicle's speed).
     fn wall_period(&self) -> Duration {
-        let speed = self.config.speed.unwrap_or(1.0);
+        let speed = self.vehicle.speed;
         Duration::from_secs_f64(self.config.controller.h / speed)
     }
 

@@ -241,7 +241,7 @@ impl Session {
             fields,
             self.controls.iter().all(|&u| u == 0.0),
         ))];
-        if let Some(fix) = self.sim.gps().filter(|_| gps) {
+        if let Some(fix) = gps.then(|| self.sim.gps()).flatten() {
             out.push(MavMessage::HIL_GPS(sensors::hil_gps(
                 &fix,
                 &self.home,
